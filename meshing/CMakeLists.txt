@@ -1,0 +1,5 @@
+colonray_add_library(colonray_meshing SOURCES
+  marching_cubes.cpp
+  surface_mesh.cpp
+)
+target_link_libraries(colonray_meshing PUBLIC colonray_core OpenMeshCore)

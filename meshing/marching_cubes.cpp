@@ -1,0 +1,1 @@
+#include "meshing/marching_cubes.h"

@@ -1,0 +1,48 @@
+// Shading: how a hit becomes a colour. One implementation serves both ray paths.
+//
+// A Shader sees the hit record and may issue its own queries through ShadingServices
+// (shadow and ambient-occlusion rays through the same tracer that found the hit, so
+// the implicit path has a reference for those too; the volume for behind-the-wall
+// probes). Colours are linear RGB in [0, 1] before the film's sRGB encoding.
+#pragma once
+
+#include <cstdint>
+
+#include <glm/glm.hpp>
+
+#include "render/ray.h"
+
+namespace colonray {
+
+class SurfaceTracer;
+class Volume;
+
+// Everything known about one primary hit.
+struct ShadingPoint {
+  const Ray& ray;                 // the primary ray (unit direction)
+  const SurfaceHit& hit;          // hit.hit is true
+  glm::dvec3 view_plane_normal;   // unit, from the viewer into the scene
+  int pixel_x = 0;                // for per-pixel seeded sampling
+  int pixel_y = 0;
+};
+
+// What shaders may query besides the hit.
+struct ShadingServices {
+  const SurfaceTracer* tracer = nullptr;  // occlusion queries (shadows, AO)
+  const Volume* volume = nullptr;         // HU volume in world geometry, may be null
+  std::uint64_t seed = 0;                 // seeds per-pixel sampling
+};
+
+class Shader {
+ public:
+  virtual ~Shader() = default;
+  // Linear RGB of a hit. Thread-safe (called concurrently from tile workers).
+  virtual glm::vec3 shade(const ShadingPoint& point, const ShadingServices& services) const = 0;
+  // Linear RGB where the primary ray hits nothing.
+  virtual glm::vec3 background() const { return glm::vec3(0.0f); }
+  // Bit mask of Attribute values (1u << Attribute) the shader reads from hits, so the
+  // pipeline computes only those.
+  virtual std::uint32_t required_attributes() const { return 0; }
+};
+
+}  // namespace colonray
