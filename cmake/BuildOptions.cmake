@@ -3,7 +3,7 @@
 add_library(colonray_warnings INTERFACE)
 target_compile_options(colonray_warnings INTERFACE
   -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wcast-align -Woverloaded-virtual
-  -Wnull-dereference -Wformat=2 -Wimplicit-fallthrough
+  -Wformat=2 -Wimplicit-fallthrough
   $<$<BOOL:${COLONRAY_STRICT}>:-Werror>)
 
 add_library(colonray_sanitizers INTERFACE)

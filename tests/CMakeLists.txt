@@ -14,3 +14,7 @@ endfunction()
 
 colonray_add_test(test_volume SOURCES test_volume.cpp LIBS colonray_core)
 colonray_add_test(test_gaussian_smooth SOURCES test_gaussian_smooth.cpp LIBS colonray_features)
+
+# --- lead: io, scene, pipeline, cli ---
+colonray_add_test(test_volume_io SOURCES test_volume_io.cpp LIBS colonray_io)
+colonray_add_test(test_image_io SOURCES test_image_io.cpp LIBS colonray_io)

@@ -1,1 +1,98 @@
-// under construction
+#include "src/io/image_io.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+#include <OpenImageIO/imageio.h>
+
+#include "src/core/atomic_file.h"
+#include "src/core/errors.h"
+
+namespace colonray {
+
+namespace fs = std::filesystem;
+
+float linear_to_srgb(float linear) {
+  const float c = std::clamp(linear, 0.0f, 1.0f);
+  return c <= 0.0031308f ? 12.92f * c : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
+}
+
+namespace {
+
+void write_pixels(const fs::path& path, const OIIO::ImageSpec& spec, OIIO::TypeDesc type, const void* pixels) {
+  AtomicOutput atomic(path);
+  const std::string temp = atomic.temp_path().string();
+  auto out = OIIO::ImageOutput::create(temp);
+  if (!out) {
+    throw IoError(concat(path.string(), ": cannot write this image format: ", OIIO::geterror()));
+  }
+  if (!out->open(temp, spec) || !out->write_image(type, pixels) || !out->close()) {
+    const std::string message = out->geterror();
+    throw IoError(concat(path.string(), ": writing failed: ", message));
+  }
+  atomic.commit();
+}
+
+}  // namespace
+
+void write_color_image(const fs::path& path, int width, int height, const std::vector<glm::vec3>& linear_rgb) {
+  if (width <= 0 || height <= 0 ||
+      linear_rgb.size() != static_cast<std::size_t>(width) * static_cast<std::size_t>(height)) {
+    throw InvalidInput(concat(path.string(), ": image size ", width, " x ", height, " does not match ",
+                              linear_rgb.size(), " pixels"));
+  }
+  std::vector<std::uint8_t> bytes(linear_rgb.size() * 3);
+  for (std::size_t i = 0; i < linear_rgb.size(); ++i) {
+    for (int c = 0; c < 3; ++c) {
+      const float v = linear_rgb[i][c];
+      const float s = std::isfinite(v) ? linear_to_srgb(v) : 0.0f;
+      bytes[i * 3 + static_cast<std::size_t>(c)] = static_cast<std::uint8_t>(std::lround(s * 255.0f));
+    }
+  }
+  OIIO::ImageSpec spec(width, height, 3, OIIO::TypeDesc::UINT8);
+  spec.attribute("oiio:ColorSpace", "sRGB");
+  spec.attribute("Software", "colonray");
+  write_pixels(path, spec, OIIO::TypeDesc::UINT8, bytes.data());
+}
+
+void write_color_image(const fs::path& path, const Film& film) {
+  write_color_image(path, film.width(), film.height(), film.color());
+}
+
+void write_aov_exr(const fs::path& path, const Film& film) {
+  const std::vector<FilmChannel>& channels = film.channels();
+  if (channels.empty()) throw InvalidInput(concat(path.string(), ": the render has no AOV channels to write"));
+  const std::size_t nc = channels.size();
+  OIIO::ImageSpec spec(film.width(), film.height(), static_cast<int>(nc), OIIO::TypeDesc::FLOAT);
+  spec.channelnames.clear();
+  for (const FilmChannel& c : channels) spec.channelnames.push_back(c.name);
+  spec.attribute("compression", "zip");
+  spec.attribute("Software", "colonray");
+  std::vector<float> interleaved(film.pixel_count() * nc);
+  for (std::size_t p = 0; p < film.pixel_count(); ++p) {
+    for (std::size_t c = 0; c < nc; ++c) interleaved[p * nc + c] = channels[c].data[p];
+  }
+  write_pixels(path, spec, OIIO::TypeDesc::FLOAT, interleaved.data());
+}
+
+Image read_image(const fs::path& path) {
+  auto in = OIIO::ImageInput::open(path.string());
+  if (!in) throw IoError(concat(path.string(), ": cannot read image: ", OIIO::geterror()));
+  const OIIO::ImageSpec& spec = in->spec();
+  Image image;
+  image.width = spec.width;
+  image.height = spec.height;
+  image.channels = spec.nchannels;
+  image.channel_names.assign(spec.channelnames.begin(), spec.channelnames.end());
+  image.pixels.resize(static_cast<std::size_t>(spec.width) * static_cast<std::size_t>(spec.height) *
+                      static_cast<std::size_t>(spec.nchannels));
+  if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, image.pixels.data())) {
+    const std::string message = in->geterror();
+    throw IoError(concat(path.string(), ": cannot decode image: ", message));
+  }
+  in->close();
+  return image;
+}
+
+}  // namespace colonray

@@ -1,0 +1,46 @@
+// Image files through OpenImageIO: the rendered image as 8-bit sRGB PNG and the AOVs
+// as a multi-channel float EXR. Files appear complete or not at all.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "render/film.h"
+
+namespace colonray {
+
+// Linear RGB in [0, 1] (clamped) → sRGB-encoded 8-bit; the format follows the
+// extension (.png, .jpg, .tif, .exr...). Throws IoError naming the file.
+void write_color_image(const std::filesystem::path& path, int width, int height,
+                       const std::vector<glm::vec3>& linear_rgb);
+void write_color_image(const std::filesystem::path& path, const Film& film);
+
+// All film channels as float32 channels of one EXR (zip compression), named as in
+// the film ("depth", "normal.x", ...). Throws IoError, or InvalidInput if the film has
+// no channels.
+void write_aov_exr(const std::filesystem::path& path, const Film& film);
+
+// A decoded image: `channels` floats a pixel, row 0 at the top. 8-bit files are
+// returned as-is in [0, 1] (still sRGB-encoded).
+struct Image {
+  int width = 0;
+  int height = 0;
+  int channels = 0;
+  std::vector<std::string> channel_names;
+  std::vector<float> pixels;
+  float at(int x, int y, int c) const {
+    return pixels[(static_cast<std::size_t>(y) * static_cast<std::size_t>(width) +
+                   static_cast<std::size_t>(x)) * static_cast<std::size_t>(channels) +
+                  static_cast<std::size_t>(c)];
+  }
+};
+// Throws IoError naming the file.
+Image read_image(const std::filesystem::path& path);
+
+// sRGB transfer function (IEC 61966-2-1) of one linear value in [0, 1].
+float linear_to_srgb(float linear);
+
+}  // namespace colonray
