@@ -1,1 +1,170 @@
-// under construction
+#include "src/scene/scene.h"
+
+#include <fstream>
+#include <sstream>
+
+#include "src/core/errors.h"
+#include "src/scene/table_reader.h"
+
+namespace colonray {
+
+namespace fs = std::filesystem;
+using scene_detail::Range;
+using scene_detail::TableReader;
+
+std::string SourceLocation::str() const {
+  if (line <= 0) return file;
+  return concat(file, ":", line, ":", column);
+}
+
+std::string_view to_string(RenderPath path) {
+  switch (path) {
+    case RenderPath::kMesh: return "mesh";
+    case RenderPath::kImplicit: return "implicit";
+  }
+  return "?";
+}
+
+SourceLocation Scene::where(std::string_view key) const {
+  const auto it = locations.find(std::string(key));
+  if (it != locations.end()) return it->second;
+  return SourceLocation{name, 0, 0};
+}
+
+namespace {
+
+constexpr const char* kDefaultSceneName = "<built-in default scene>";
+
+void read_volume(TableReader& t, const fs::path& directory, VolumeSpec& out) {
+  const bool has_path = t.has("path");
+  const bool has_phantom = t.has("phantom");
+  if (has_path == has_phantom) {
+    t.fail(has_path ? "phantom" : "path", "give exactly one of volume.path or volume.phantom");
+  }
+  if (has_path) {
+    const std::string p = t.string("path", "");
+    if (p.empty()) t.fail("path", "expected a file or folder name, got an empty string");
+    out.path = fs::path(p).is_absolute() ? fs::path(p) : directory / p;
+  }
+  if (std::optional<TableReader> ph = t.table("phantom")) {
+    PhantomParams params;
+    const std::string size = ph->string("size", "default", {"small", "default", "full"});
+    params.size = parse_phantom_size(size);
+    params.seed = static_cast<std::uint64_t>(ph->integer64("seed", 1, 0, std::numeric_limits<std::int64_t>::max()));
+    params.noise_sigma_hu = ph->number("noise", params.noise_sigma_hu, Range::closed(0.0, 1000.0));
+    params.blur_sigma_mm = ph->number("blur", params.blur_sigma_mm, Range::closed(0.0, 10.0));
+    params.spacing = ph->vec3("spacing", params.spacing, Range{0.05, 10.0, false, false});
+    const std::string position = ph->string("position", "supine", {"supine", "prone"});
+    params.position = position == "prone" ? PatientPosition::kProne : PatientPosition::kSupine;
+    ph->finish({"size", "seed", "noise", "blur", "spacing", "position"});
+    out.phantom = params;
+  }
+  t.finish({"path", "phantom"});
+}
+
+void read_camera(TableReader& t, PinholeCameraParams& c) {
+  t.require("position");
+  t.require("look_at");
+  c.position = t.vec3("position", c.position);
+  c.look_at = t.vec3("look_at", c.look_at);
+  c.up = t.vec3("up", c.up);
+  c.fov_degrees = t.number("fov", c.fov_degrees, Range::open(0.0, 180.0));
+  c.width = t.integer("width", c.width, 1, 16384);
+  c.height = t.integer("height", c.height, 1, 16384);
+  if (c.position == c.look_at) t.fail("look_at", "must differ from camera.position");
+  const glm::dvec3 forward = glm::normalize(c.look_at - c.position);
+  if (glm::length(c.up) == 0.0 || glm::length(glm::cross(forward, glm::normalize(c.up))) < 1e-6) {
+    t.fail("up", "must not be zero or parallel to the viewing direction (look_at - position)");
+  }
+  t.finish({"position", "look_at", "up", "fov", "width", "height"});
+}
+
+void read_shading(TableReader& t, ShadingSpec& s) {
+  s.model = t.string("model", s.model, {"viewforum"});
+  ViewForumParams& v = s.viewforum;
+  v.ambient_light = t.color("ambient_light", v.ambient_light);
+  v.light_color = t.color("light_color", v.light_color);
+  v.light_intensity = static_cast<float>(t.number("light_intensity", v.light_intensity, Range::non_negative()));
+  v.wall_color = t.color("wall_color", v.wall_color);
+  v.ka = static_cast<float>(t.number("ka", v.ka, Range::non_negative()));
+  v.kd = static_cast<float>(t.number("kd", v.kd, Range::non_negative()));
+  v.ks = static_cast<float>(t.number("ks", v.ks, Range::non_negative()));
+  v.shininess = t.number("shininess", v.shininess, Range{0.0, 10000.0, true, false});
+  v.background = t.color("background", v.background);
+  t.finish({"model", "ambient_light", "light_color", "light_intensity", "wall_color", "ka", "kd", "ks",
+            "shininess", "background"});
+}
+
+void read_render(TableReader& t, RenderSpec& r) {
+  const std::string path = t.string("path", std::string(to_string(r.path)), {"mesh", "implicit"});
+  r.path = path == "implicit" ? RenderPath::kImplicit : RenderPath::kMesh;
+  r.threads = t.integer("threads", r.threads, 0, 1024);
+  r.seed = static_cast<std::uint64_t>(t.integer64("seed", static_cast<std::int64_t>(r.seed), 0,
+                                                  std::numeric_limits<std::int64_t>::max()));
+  t.finish({"path", "threads", "seed"});
+}
+
+void read_output(TableReader& t, OutputSpec& o) {
+  const std::string image = t.string("image", o.image.string());
+  if (image.empty()) t.fail("image", "expected a file name, got an empty string");
+  o.image = image;
+  o.aovs = t.string_list("aovs", o.aovs, {"depth", "normal", "position"});
+  t.finish({"image", "aovs"});
+}
+
+Scene build_scene(const toml::table& doc, const std::string& name, const fs::path& directory,
+                  const std::map<std::string, std::string>& overrides) {
+  Scene scene;
+  scene.name = name;
+  scene.directory = directory;
+  TableReader root(doc, "", name, &scene.locations, &overrides);
+  if (std::optional<TableReader> t = root.table("volume")) {
+    read_volume(*t, directory, scene.volume);
+  } else {
+    throw SceneError(concat(name, ": [volume] is required (volume.path or volume.phantom)"));
+  }
+  if (std::optional<TableReader> t = root.table("surface")) {
+    scene.surface.iso = static_cast<float>(t->number("iso", scene.surface.iso, Range::closed(-1e6, 1e6)));
+    t->finish({"iso"});
+  }
+  if (std::optional<TableReader> t = root.table("camera")) {
+    read_camera(*t, scene.camera);
+  } else {
+    throw SceneError(concat(name, ": [camera] is required (camera.position and camera.look_at)"));
+  }
+  if (std::optional<TableReader> t = root.table("shading")) read_shading(*t, scene.shading);
+  if (std::optional<TableReader> t = root.table("render")) read_render(*t, scene.render);
+  if (std::optional<TableReader> t = root.table("output")) read_output(*t, scene.output);
+  root.finish({"volume", "surface", "camera", "shading", "render", "output"});
+  return scene;
+}
+
+}  // namespace
+
+Scene parse_scene(std::string_view text, const std::string& name, const fs::path& directory,
+                  const std::vector<std::string>& overrides) {
+  toml::table doc;
+  try {
+    doc = toml::parse(text, name);
+  } catch (const toml::parse_error& e) {
+    const auto& begin = e.source().begin;
+    throw SceneError(concat(name, ":", begin.line, ":", begin.column, ": ", e.description()));
+  }
+  const std::map<std::string, std::string> sources = scene_detail::apply_overrides(doc, overrides);
+  return build_scene(doc, name, directory, sources);
+}
+
+Scene load_scene(const fs::path& file, const std::vector<std::string>& overrides) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw IoError(concat(file.string(), ": cannot open the scene file"));
+  std::ostringstream text;
+  text << in.rdbuf();
+  const fs::path directory = file.has_parent_path() ? file.parent_path() : fs::path(".");
+  return parse_scene(text.str(), file.string(), directory, overrides);
+}
+
+Scene default_scene(const std::vector<std::string>& overrides) {
+  return parse_scene(default_scene_text(), kDefaultSceneName, fs::current_path(), overrides);
+}
+
+}  // namespace colonray

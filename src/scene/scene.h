@@ -1,0 +1,93 @@
+// Scene description: what to load, which surface, which camera, how to shade, what
+// to write. Scenes are TOML files (docs/scene-reference.md lists every key with its
+// default and unit) parsed into the typed structs below; every value remembers where
+// it was set, and an unknown, mistyped or out-of-range key is a SceneError naming
+// "file:line:column: section.key" and what was expected.
+#pragma once
+
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "render/camera.h"
+#include "render/phong_shader.h"
+#include "src/phantom/phantom.h"
+
+namespace colonray {
+
+struct SourceLocation {
+  std::string file;  // scene file, "<built-in default scene>" or "--set key=value"
+  int line = 0;      // 1-based; 0 when unknown (command-line overrides)
+  int column = 0;
+  // "file:line:column", or just "file" when the line is unknown.
+  std::string str() const;
+};
+
+// [volume]: where the HU volume comes from.
+struct VolumeSpec {
+  std::filesystem::path path;            // resolved against the scene's folder; empty for a phantom
+  std::optional<PhantomParams> phantom;  // [volume.phantom]
+};
+
+// [surface]: the iso-surface both ray paths render.
+struct SurfaceSpec {
+  float iso = -650.0f;  // HU
+};
+
+enum class RenderPath { kMesh, kImplicit };
+std::string_view to_string(RenderPath path);
+
+// [render]
+struct RenderSpec {
+  RenderPath path = RenderPath::kMesh;
+  int threads = 0;         // 0: all hardware threads
+  std::uint64_t seed = 1;  // per-pixel sampling seed
+};
+
+// [shading]
+struct ShadingSpec {
+  std::string model = "viewforum";
+  ViewForumParams viewforum;
+};
+
+// [output]: files a render writes. Relative paths are relative to the current folder.
+struct OutputSpec {
+  std::filesystem::path image = "out/render.png";
+  std::vector<std::string> aovs;  // any of "depth", "normal", "position"
+};
+
+struct Scene {
+  std::string name;                 // the scene file, or "<built-in default scene>"
+  std::filesystem::path directory;  // relative volume paths resolve against this
+  VolumeSpec volume;
+  SurfaceSpec surface;
+  PinholeCameraParams camera;
+  ShadingSpec shading;
+  RenderSpec render;
+  OutputSpec output;
+  // "section.key" -> where its value was set; keys left at their default are absent.
+  std::map<std::string, SourceLocation> locations;
+
+  // Where `key` was set, or the scene itself when it kept its default.
+  SourceLocation where(std::string_view key) const;
+};
+
+// Parses a scene file, then applies "--set section.key=value" overrides (in order).
+// Throws SceneError (syntax, unknown key, wrong type, out-of-range value, missing
+// required key) or IoError (file cannot be read).
+Scene load_scene(const std::filesystem::path& file, const std::vector<std::string>& overrides = {});
+
+// Parses scene text; `name` is used in messages, `directory` resolves relative paths.
+Scene parse_scene(std::string_view text, const std::string& name, const std::filesystem::path& directory,
+                  const std::vector<std::string>& overrides = {});
+
+// The built-in default scene (scenes/default.toml compiled into the program): the
+// default phantom seen from inside the colon, looking at a contrast-covered flat
+// lesion between two folds, like figure 4.2 of the thesis.
+Scene default_scene(const std::vector<std::string>& overrides = {});
+std::string_view default_scene_text();
+
+}  // namespace colonray
