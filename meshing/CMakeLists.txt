@@ -1,5 +1,7 @@
 colonray_add_library(colonray_meshing SOURCES
   marching_cubes.cpp
+  mesh_export.cpp
+  mesh_topology.cpp
   surface_mesh.cpp
 )
 target_link_libraries(colonray_meshing PUBLIC colonray_core OpenMeshCore)

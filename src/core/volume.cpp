@@ -79,12 +79,14 @@ void VolumeGeometry::validate(const std::string& what) const {
 
 Volume::Volume(const VolumeGeometry& geometry, float fill) : geometry_(geometry) {
   geometry_.validate("volume");
+  world_gradient_from_index_ = glm::inverseTranspose(geometry_.linear_world_from_voxel());
   samples_.assign(geometry_.voxel_count(), fill);
 }
 
 Volume::Volume(const VolumeGeometry& geometry, std::vector<float> samples)
     : geometry_(geometry), samples_(std::move(samples)) {
   geometry_.validate("volume");
+  world_gradient_from_index_ = glm::inverseTranspose(geometry_.linear_world_from_voxel());
   if (samples_.size() != geometry_.voxel_count()) {
     throw InvalidInput(concat("volume: ", samples_.size(), " samples given for a ",
                               geometry_.dims.x, " x ", geometry_.dims.y, " x ",
@@ -162,7 +164,7 @@ glm::dvec3 Volume::gradient_at_voxel(int i, int j, int k) const {
       diff(d.x, i, [&](int x) { return static_cast<double>(at(x, j, k)); }),
       diff(d.y, j, [&](int y) { return static_cast<double>(at(i, y, k)); }),
       diff(d.z, k, [&](int z) { return static_cast<double>(at(i, j, z)); }));
-  return geometry_.world_gradient_from_index(g_index);
+  return world_gradient_from_index_ * g_index;
 }
 
 glm::dvec3 Volume::gradient_trilinear(const glm::dvec3& index) const {

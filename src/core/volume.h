@@ -88,6 +88,9 @@ class Volume {
 
  private:
   VolumeGeometry geometry_;
+  // geometry_.world_gradient_from_index as a matrix, computed once (the geometry never
+  // changes after construction).
+  glm::dmat3 world_gradient_from_index_{1.0};
   std::vector<float> samples_;
 };
 
