@@ -8,8 +8,11 @@ target_compile_options(colonray_warnings INTERFACE
 
 add_library(colonray_sanitizers INTERFACE)
 if(COLONRAY_SANITIZE)
+  # GCC's maybe-uninitialized analysis gives false positives inside OpenMesh and the
+  # standard library once the sanitizers instrument the code; it stays on in normal builds.
   target_compile_options(colonray_sanitizers INTERFACE
-    -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+    -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
+    -Wno-maybe-uninitialized)
   target_link_options(colonray_sanitizers INTERFACE -fsanitize=address,undefined)
 endif()
 
