@@ -3,5 +3,6 @@ colonray_add_library(colonray_meshing SOURCES
   mesh_export.cpp
   mesh_topology.cpp
   surface_mesh.cpp
+  vtp_writer.cpp
 )
 target_link_libraries(colonray_meshing PUBLIC colonray_core OpenMeshCore)

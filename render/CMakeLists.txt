@@ -1,5 +1,22 @@
 colonray_add_library(colonray_render SOURCES
   camera.cpp
+  embree_device.cpp
   film.cpp
+  image_metrics.cpp
+  integrator.cpp
+  lights.cpp
+  mesh_tracer.cpp
+  phong_shader.cpp
+  # implicit iso-surface caster (implicit task)
+  cubic_roots.cpp
+  implicit_tracer.cpp
+  minmax_bricks.cpp
+  # navigation: camera path, unfolded cube, flattened wall (navigation task, issue 5)
+  camera_path.cpp
+  flattened_wall_camera.cpp
+  unfolded_cube_camera.cpp
+  # curvature colour maps and shader (curvature task, issue 7)
+  colormap.cpp
+  curvature_shader.cpp
 )
 target_link_libraries(colonray_render PUBLIC colonray_meshing colonray_features embree)

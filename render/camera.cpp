@@ -1,1 +1,68 @@
 #include "render/camera.h"
+
+#include <cmath>
+#include <limits>
+
+#include "src/core/errors.h"
+
+namespace colonray {
+
+namespace {
+
+bool finite3(const glm::dvec3& v) {
+  return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
+}
+
+}  // namespace
+
+PinholeCamera::PinholeCamera(const PinholeCameraParams& params) : params_(params) {
+  if (!finite3(params.position) || !finite3(params.look_at) || !finite3(params.up)) {
+    throw InvalidInput("pinhole camera: position, look_at and up must be finite (world LPS mm)");
+  }
+  const glm::dvec3 view = params.look_at - params.position;
+  const double view_length = glm::length(view);
+  if (!(view_length > 0.0)) {
+    throw InvalidInput(concat("pinhole camera: look_at equals position (", params.position.x, ", ",
+                              params.position.y, ", ", params.position.z,
+                              "); expected a point to look at away from the camera"));
+  }
+  const double up_length = glm::length(params.up);
+  if (!(up_length > 0.0)) {
+    throw InvalidInput("pinhole camera: up is the zero vector; expected a world direction");
+  }
+  forward_ = view / view_length;
+  const glm::dvec3 side = glm::cross(forward_, params.up / up_length);
+  const double side_length = glm::length(side);
+  // sin of the angle between up and the view direction; 1e-6 rad is "parallel".
+  if (!(side_length > 1e-6)) {
+    throw InvalidInput(concat("pinhole camera: up (", params.up.x, ", ", params.up.y, ", ",
+                              params.up.z,
+                              ") is parallel to the view direction; expected an up vector "
+                              "across the view"));
+  }
+  if (!(params.fov_degrees > 0.0 && params.fov_degrees < 180.0)) {
+    throw InvalidInput(concat("pinhole camera: fov ", params.fov_degrees,
+                              " degrees is outside (0, 180); expected the vertical field of view"));
+  }
+  if (params.width <= 0 || params.height <= 0) {
+    throw InvalidInput(concat("pinhole camera: image size ", params.width, " x ", params.height,
+                              " is not positive"));
+  }
+  right_ = side / side_length;             // right = forward × up
+  up_ = glm::cross(right_, forward_);      // so that forward × up_ = right_ exactly
+  tan_half_fov_ = std::tan(0.5 * params.fov_degrees * 3.14159265358979323846 / 180.0);
+}
+
+bool PinholeCamera::generate_ray(double x, double y, Ray& ray) const {
+  const double aspect = static_cast<double>(params_.width) / static_cast<double>(params_.height);
+  // Image plane at distance 1: x spans [-aspect, aspect]·tan, y spans [tan, -tan] top to bottom.
+  const double sx = (2.0 * x / params_.width - 1.0) * aspect * tan_half_fov_;
+  const double sy = (1.0 - 2.0 * y / params_.height) * tan_half_fov_;
+  ray.origin = params_.position;
+  ray.direction = glm::normalize(forward_ + sx * right_ + sy * up_);
+  ray.tnear = 0.0;
+  ray.tfar = std::numeric_limits<double>::infinity();
+  return true;
+}
+
+}  // namespace colonray

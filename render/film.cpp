@@ -1,10 +1,18 @@
 #include "render/film.h"
 
+#include <algorithm>
+#include <cmath>
 #include <limits>
 
 #include "src/core/errors.h"
 
 namespace colonray {
+
+float linear_to_srgb(float linear) {
+  if (!std::isfinite(linear)) return 0.0f;
+  const float c = std::clamp(linear, 0.0f, 1.0f);
+  return c <= 0.0031308f ? 12.92f * c : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
+}
 
 Film::Film(int width, int height) : width_(width), height_(height) {
   constexpr int kMaxSide = 16384;

@@ -14,6 +14,10 @@
 
 namespace colonray {
 
+// sRGB transfer function (IEC 61966-2-1) of a linear value, clamped to [0, 1]; NaN
+// and infinities become 0. This is how film colour is displayed and written to PNG.
+float linear_to_srgb(float linear);
+
 struct FilmChannel {
   std::string name;
   std::vector<float> data;  // one value a pixel, row 0 at the top

@@ -7,14 +7,60 @@ function(colonray_add_test name)
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest_main GTest::gmock colonray_build_flags)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
+  # Where the sources (scenes/, bench data) and the colonray executable are.
+  target_compile_definitions(${name} PRIVATE COLONRAY_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    COLONRAY_BINARY="$<TARGET_FILE:colonray>")
   add_test(NAME ${name} COMMAND ${name} --gtest_brief=1)
-  set_tests_properties(${name} PROPERTIES TIMEOUT 900
-    ENVIRONMENT "COLONRAY_SOURCE_DIR=${PROJECT_SOURCE_DIR};COLONRAY_BINARY=$<TARGET_FILE:colonray>")
+  set_tests_properties(${name} PROPERTIES TIMEOUT 900)
 endfunction()
 
 colonray_add_test(test_volume SOURCES test_volume.cpp LIBS colonray_core)
 colonray_add_test(test_gaussian_smooth SOURCES test_gaussian_smooth.cpp LIBS colonray_features)
 
+# meshing: marching cubes, mesh invariants and PLY export (marching cubes task)
+colonray_add_test(test_marching_cubes SOURCES test_marching_cubes.cpp LIBS colonray_meshing)
+colonray_add_test(test_mesh_topology SOURCES test_mesh_topology.cpp LIBS colonray_meshing)
+colonray_add_test(test_mesh_export SOURCES test_mesh_export.cpp LIBS colonray_meshing)
+
 # --- lead: io, scene, pipeline, cli ---
 colonray_add_test(test_volume_io SOURCES test_volume_io.cpp LIBS colonray_io)
 colonray_add_test(test_image_io SOURCES test_image_io.cpp LIBS colonray_io)
+colonray_add_test(test_scene SOURCES test_scene.cpp LIBS colonray_scene)
+colonray_add_test(test_pipeline SOURCES test_pipeline.cpp LIBS colonray_pipeline)
+colonray_add_test(test_cli SOURCES test_cli.cpp LIBS colonray_io)
+colonray_add_test(test_image_metrics SOURCES test_image_metrics.cpp LIBS colonray_render)
+add_dependencies(test_cli colonray)
+
+# io: medical volume formats through ITK and DICOM series through GDCM (issue 3, io task)
+colonray_add_test(test_volume_formats SOURCES test_volume_formats.cpp LIBS colonray_io colonray_meshing)
+colonray_add_test(test_dicom SOURCES test_dicom.cpp LIBS colonray_io colonray_meshing)
+
+# render: Embree mesh path, pinhole camera, integrator, Phong / ViewForum (render task)
+colonray_add_test(test_camera SOURCES test_camera.cpp LIBS colonray_render)
+colonray_add_test(test_mesh_tracer SOURCES test_mesh_tracer.cpp LIBS colonray_render)
+colonray_add_test(test_integrator SOURCES test_integrator.cpp LIBS colonray_render)
+colonray_add_test(test_phong SOURCES test_phong.cpp LIBS colonray_render)
+
+# phantom: the built-in colon phantom with ground truth (phantom task)
+colonray_add_test(test_phantom SOURCES test_phantom.cpp LIBS colonray_phantom)
+
+# render: implicit iso-surface caster, root finding, numerical stability of both paths (implicit task)
+colonray_add_test(test_root_finding SOURCES test_root_finding.cpp LIBS colonray_render)
+colonray_add_test(test_implicit_tracer SOURCES test_implicit_tracer.cpp LIBS colonray_render)
+colonray_add_test(test_stability SOURCES test_stability.cpp LIBS colonray_render)
+
+# curvature: volumetric and mesh shape index / curvedness, colour maps, curvature shader,
+# annotated mesh export (curvature task, issue 7)
+colonray_add_test(test_shape_index SOURCES test_shape_index.cpp LIBS colonray_features)
+colonray_add_test(test_mesh_curvature SOURCES test_mesh_curvature.cpp LIBS colonray_features)
+colonray_add_test(test_mesh_attributes_export SOURCES test_mesh_attributes_export.cpp
+  LIBS colonray_meshing nlohmann_json::nlohmann_json)
+colonray_add_test(test_colormap SOURCES test_colormap.cpp LIBS colonray_render)
+colonray_add_test(test_curvature_shader SOURCES test_curvature_shader.cpp LIBS colonray_render)
+
+# navigation: lumen mask, centerline, camera path, unfolded cube, flattened wall (navigation task, issue 5)
+colonray_add_test(test_lumen_mask SOURCES test_lumen_mask.cpp LIBS colonray_features)
+colonray_add_test(test_centerline SOURCES test_centerline.cpp LIBS colonray_features colonray_phantom)
+colonray_add_test(test_camera_path SOURCES test_camera_path.cpp LIBS colonray_render)
+colonray_add_test(test_unfolded_cube SOURCES test_unfolded_cube.cpp LIBS colonray_render)
+colonray_add_test(test_flattened_wall SOURCES test_flattened_wall.cpp LIBS colonray_render colonray_phantom)

@@ -166,8 +166,9 @@ TEST_F(MeshExport, FailuresThrowAndLeaveNothing) {
     EXPECT_FALSE(fs::exists("/proc/colonray_mesh_export_test.ply"));
   }
 
-  // Extensions other than .ply, for now.
-  for (const char* name : {"mesh.obj", "mesh.vtp", "mesh.stl", "mesh"}) {
+  // Extensions write_mesh does not write (.ply, .vtp, .obj, .stl are covered by
+  // test_mesh_attributes_export.cpp).
+  for (const char* name : {"mesh.off", "mesh.vtk", "mesh"}) {
     try {
       write_mesh(mesh, dir_ / name);
       FAIL() << name << " was accepted";

@@ -1,1 +1,106 @@
-int main() { return 0; }
+// colonray's command line. CLI11 is confined to this file (it costs ~8 s and 350 MB
+// per including translation unit); the commands live in commands.cpp.
+#include <cstdlib>
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+
+#include "src/app/commands.h"
+#include "src/core/errors.h"
+#include "src/core/parallel.h"
+
+namespace {
+
+using namespace colonray;
+
+// Exit codes: 0 success, 1 runtime or I/O failure, 2 bad input (arguments, scene,
+// data), 3 internal error (a bug).
+constexpr int kExitFailure = 1;
+constexpr int kExitBadInput = 2;
+constexpr int kExitInternal = 3;
+
+void add_set_option(CLI::App* command, std::vector<std::string>& sets) {
+  command->add_option("--set", sets, "Override a scene value: section.key=value (repeatable)")
+      ->allow_extra_args(false)
+      ->type_name("KEY=VALUE");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App cli("colonray: rendering and analysis for CT colonography research", "colonray");
+  cli.require_subcommand(1);
+  cli.fallthrough();  // --threads and -q work before or after the command
+  cli.set_version_flag("--version", "colonray 0.1.0");
+  app::CommonArgs common;
+  cli.add_option("--threads", common.threads, "Worker threads (0: all)")->check(CLI::NonNegativeNumber);
+  cli.add_flag("-q,--quiet", common.quiet, "Print no timing summary");
+
+  app::RenderArgs render;
+  CLI::App* render_cmd = cli.add_subcommand("render", "Render a scene (default: the built-in scene) to an image");
+  render_cmd->add_option("scene", render.scene, "Scene file (TOML)")->check(CLI::ExistingFile);
+  render_cmd->add_option("-o,--output", render.output, "Output image (overrides output.image)");
+  render_cmd->add_option("--path", render.path, "Ray path (overrides render.path)")
+      ->check(CLI::IsMember({"mesh", "implicit"}));
+  render_cmd->add_option("--series", render.series, "DICOM series UID (overrides volume.series)");
+  add_set_option(render_cmd, render.sets);
+
+  app::MeshArgs mesh;
+  CLI::App* mesh_cmd = cli.add_subcommand("mesh", "Export the surface a scene renders");
+  mesh_cmd->add_option("scene", mesh.scene, "Scene file (TOML)")->required()->check(CLI::ExistingFile);
+  mesh_cmd->add_option("-o,--output", mesh.output, "Output mesh (.ply)")->required();
+  mesh_cmd->add_flag("--ascii", mesh.ascii, "Write ASCII PLY instead of binary");
+  mesh_cmd->add_option("--series", mesh.series, "DICOM series UID (overrides volume.series)");
+  add_set_option(mesh_cmd, mesh.sets);
+
+  app::PhantomArgs phantom;
+  CLI::App* phantom_cmd = cli.add_subcommand("phantom", "Write the built-in colon phantom and its ground truth");
+  phantom_cmd->add_option("--size", phantom.size, "small | default | full")
+      ->check(CLI::IsMember({"small", "default", "full"}))
+      ->capture_default_str();
+  phantom_cmd->add_option("--seed", phantom.seed, "Random seed")->capture_default_str();
+  phantom_cmd->add_option("-o,--output", phantom.output,
+                          "Volume file: .nii, .nii.gz, .nrrd, .nhdr, .mha, .mhd, .json/.raw; or a folder with --dicom")
+      ->required();
+  phantom_cmd->add_flag("--dicom", phantom.dicom, "Write a DICOM series (int16 CT slices) into the folder -o");
+  phantom_cmd->add_option("--truth", phantom.truth, "Ground-truth JSON file");
+  phantom_cmd->add_option("--type", phantom.type, "Sample type on disk")
+      ->check(CLI::IsMember({"uint8", "int8", "uint16", "int16", "uint32", "int32", "float32", "float64"}))
+      ->capture_default_str();
+  phantom_cmd->add_option("--noise", phantom.noise, "Noise sigma, HU")->check(CLI::Range(0.0, 1000.0))->capture_default_str();
+  phantom_cmd->add_option("--position", phantom.position, "supine | prone")
+      ->check(CLI::IsMember({"supine", "prone"}))
+      ->capture_default_str();
+
+  app::InfoArgs info;
+  CLI::App* info_cmd = cli.add_subcommand("info", "Describe a volume file or DICOM folder");
+  info_cmd->add_option("path", info.path, "Volume file or DICOM folder")->required();
+  info_cmd->add_option("--series", info.series, "DICOM series UID to describe");
+
+  try {
+    cli.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return cli.exit(e);
+  }
+
+  try {
+    const ThreadLimit threads(common.threads);
+    if (*render_cmd) return app::run_render(render, common);
+    if (*mesh_cmd) return app::run_mesh(mesh, common);
+    if (*phantom_cmd) return app::run_phantom(phantom, common);
+    if (*info_cmd) return app::run_info(info, common);
+  } catch (const InvalidInput& e) {
+    std::cerr << "colonray: error: " << e.what() << '\n';
+    return kExitBadInput;
+  } catch (const InternalError& e) {
+    std::cerr << "colonray: internal error (please report): " << e.what() << '\n';
+    return kExitInternal;
+  } catch (const std::bad_alloc&) {
+    std::cerr << "colonray: error: out of memory\n";
+    return kExitFailure;
+  } catch (const std::exception& e) {
+    std::cerr << "colonray: error: " << e.what() << '\n';
+    return kExitFailure;
+  }
+  return kExitFailure;
+}

@@ -151,7 +151,7 @@ float Volume::sample_trilinear(const glm::dvec3& index) const {
   return static_cast<float>(c0 + fz * (c1 - c0));
 }
 
-glm::dvec3 Volume::gradient_at_voxel(int i, int j, int k) const {
+glm::dvec3 Volume::index_gradient_at_voxel(int i, int j, int k) const {
   const glm::ivec3& d = geometry_.dims;
   DCHECK(i >= 0 && j >= 0 && k >= 0 && i < d.x && j < d.y && k < d.z);
   auto diff = [&](int n, int c, auto value_at) -> double {
@@ -160,11 +160,13 @@ glm::dvec3 Volume::gradient_at_voxel(int i, int j, int k) const {
     if (c == n - 1) return value_at(n - 1) - value_at(n - 2);
     return 0.5 * (value_at(c + 1) - value_at(c - 1));
   };
-  const glm::dvec3 g_index(
-      diff(d.x, i, [&](int x) { return static_cast<double>(at(x, j, k)); }),
-      diff(d.y, j, [&](int y) { return static_cast<double>(at(i, y, k)); }),
-      diff(d.z, k, [&](int z) { return static_cast<double>(at(i, j, z)); }));
-  return world_gradient_from_index_ * g_index;
+  return glm::dvec3(diff(d.x, i, [&](int x) { return static_cast<double>(at(x, j, k)); }),
+                    diff(d.y, j, [&](int y) { return static_cast<double>(at(i, y, k)); }),
+                    diff(d.z, k, [&](int z) { return static_cast<double>(at(i, j, z)); }));
+}
+
+glm::dvec3 Volume::gradient_at_voxel(int i, int j, int k) const {
+  return world_gradient_from_index_ * index_gradient_at_voxel(i, j, k);
 }
 
 glm::dvec3 Volume::gradient_trilinear(const glm::dvec3& index) const {
@@ -178,11 +180,12 @@ glm::dvec3 Volume::gradient_trilinear(const glm::dvec3& index) const {
   const int j1 = std::min(j + 1, d.y - 1);
   const int k1 = std::min(k + 1, d.z - 1);
   auto lerp = [](const glm::dvec3& a, const glm::dvec3& b, double t) { return a + t * (b - a); };
-  const glm::dvec3 c00 = lerp(gradient_at_voxel(i, j, k), gradient_at_voxel(i1, j, k), fx);
-  const glm::dvec3 c10 = lerp(gradient_at_voxel(i, j1, k), gradient_at_voxel(i1, j1, k), fx);
-  const glm::dvec3 c01 = lerp(gradient_at_voxel(i, j, k1), gradient_at_voxel(i1, j, k1), fx);
-  const glm::dvec3 c11 = lerp(gradient_at_voxel(i, j1, k1), gradient_at_voxel(i1, j1, k1), fx);
-  return lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz);
+  // Blend in index space, map to world once (the map is linear).
+  const glm::dvec3 c00 = lerp(index_gradient_at_voxel(i, j, k), index_gradient_at_voxel(i1, j, k), fx);
+  const glm::dvec3 c10 = lerp(index_gradient_at_voxel(i, j1, k), index_gradient_at_voxel(i1, j1, k), fx);
+  const glm::dvec3 c01 = lerp(index_gradient_at_voxel(i, j, k1), index_gradient_at_voxel(i1, j, k1), fx);
+  const glm::dvec3 c11 = lerp(index_gradient_at_voxel(i, j1, k1), index_gradient_at_voxel(i1, j1, k1), fx);
+  return world_gradient_from_index_ * lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz);
 }
 
 std::pair<float, float> Volume::value_range() const {

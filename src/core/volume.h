@@ -83,6 +83,10 @@ class Volume {
   // is the gradient both ray paths use for normals.
   glm::dvec3 gradient_trilinear(const glm::dvec3& index) const;
 
+  // The central-difference gradient at a sample in index space (HU per voxel step),
+  // before the geometry maps it to world space.
+  glm::dvec3 index_gradient_at_voxel(int i, int j, int k) const;
+
   // Smallest and largest sample value (NaNs are ignored). Empty volume: {0, 0}.
   std::pair<float, float> value_range() const;
 

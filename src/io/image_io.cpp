@@ -13,11 +13,6 @@ namespace colonray {
 
 namespace fs = std::filesystem;
 
-float linear_to_srgb(float linear) {
-  const float c = std::clamp(linear, 0.0f, 1.0f);
-  return c <= 0.0031308f ? 12.92f * c : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
-}
-
 namespace {
 
 void write_pixels(const fs::path& path, const OIIO::ImageSpec& spec, OIIO::TypeDesc type, const void* pixels) {
@@ -45,8 +40,7 @@ void write_color_image(const fs::path& path, int width, int height, const std::v
   std::vector<std::uint8_t> bytes(linear_rgb.size() * 3);
   for (std::size_t i = 0; i < linear_rgb.size(); ++i) {
     for (int c = 0; c < 3; ++c) {
-      const float v = linear_rgb[i][c];
-      const float s = std::isfinite(v) ? linear_to_srgb(v) : 0.0f;
+      const float s = linear_to_srgb(linear_rgb[i][c]);
       bytes[i * 3 + static_cast<std::size_t>(c)] = static_cast<std::uint8_t>(std::lround(s * 255.0f));
     }
   }

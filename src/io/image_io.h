@@ -40,7 +40,4 @@ struct Image {
 // Throws IoError naming the file.
 Image read_image(const std::filesystem::path& path);
 
-// sRGB transfer function (IEC 61966-2-1) of one linear value in [0, 1].
-float linear_to_srgb(float linear);
-
 }  // namespace colonray

@@ -45,6 +45,11 @@ void read_volume(TableReader& t, const fs::path& directory, VolumeSpec& out) {
     const std::string p = t.string("path", "");
     if (p.empty()) t.fail("path", "expected a file or folder name, got an empty string");
     out.path = fs::path(p).is_absolute() ? fs::path(p) : directory / p;
+    out.series = t.string("series", "");
+    out.resample_uneven_slices = t.boolean("resample_uneven_slices", false);
+    if (t.has("replace_non_finite")) {
+      out.replace_non_finite = static_cast<float>(t.number("replace_non_finite", 0.0, Range::closed(-1e5, 1e5)));
+    }
   }
   if (std::optional<TableReader> ph = t.table("phantom")) {
     PhantomParams params;
@@ -59,7 +64,10 @@ void read_volume(TableReader& t, const fs::path& directory, VolumeSpec& out) {
     ph->finish({"size", "seed", "noise", "blur", "spacing", "position"});
     out.phantom = params;
   }
-  t.finish({"path", "phantom"});
+  for (const char* key : {"series", "resample_uneven_slices", "replace_non_finite"}) {
+    if (!has_path && t.has(key)) t.fail(key, "applies only to a volume read from volume.path");
+  }
+  t.finish({"path", "phantom", "series", "resample_uneven_slices", "replace_non_finite"});
 }
 
 void read_camera(TableReader& t, PinholeCameraParams& c) {
@@ -104,6 +112,18 @@ void read_render(TableReader& t, RenderSpec& r) {
   t.finish({"path", "threads", "seed"});
 }
 
+void read_implicit(TableReader& t, ImplicitSpec& im) {
+  im.mode = parse_root_mode(t.string("mode", std::string(root_mode_name(im.mode)),
+                                     {"exact", "isvr", "midpoint", "linear"}));
+  im.isvr_subdivisions = t.integer("isvr_subdivisions", im.isvr_subdivisions, 0, 30);
+  im.regula_falsi_iterations = t.integer("regula_falsi_iterations", im.regula_falsi_iterations, 0, 100);
+  im.tolerance_vox = t.number("tolerance_vox", im.tolerance_vox, Range{0.0, 0.5, true, false});
+  im.brick_cells = t.integer("brick_cells", im.brick_cells, 1, 1024);
+  im.empty_space_skipping = t.boolean("empty_space_skipping", im.empty_space_skipping);
+  t.finish({"mode", "isvr_subdivisions", "regula_falsi_iterations", "tolerance_vox", "brick_cells",
+            "empty_space_skipping"});
+}
+
 void read_output(TableReader& t, OutputSpec& o) {
   const std::string image = t.string("image", o.image.string());
   if (image.empty()) t.fail("image", "expected a file name, got an empty string");
@@ -134,8 +154,9 @@ Scene build_scene(const toml::table& doc, const std::string& name, const fs::pat
   }
   if (std::optional<TableReader> t = root.table("shading")) read_shading(*t, scene.shading);
   if (std::optional<TableReader> t = root.table("render")) read_render(*t, scene.render);
+  if (std::optional<TableReader> t = root.table("implicit")) read_implicit(*t, scene.implicit);
   if (std::optional<TableReader> t = root.table("output")) read_output(*t, scene.output);
-  root.finish({"volume", "surface", "camera", "shading", "render", "output"});
+  root.finish({"volume", "surface", "camera", "shading", "render", "implicit", "output"});
   return scene;
 }
 

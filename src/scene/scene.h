@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "render/camera.h"
+#include "render/implicit_tracer.h"
 #include "render/phong_shader.h"
 #include "src/phantom/phantom.h"
 
@@ -30,6 +31,9 @@ struct SourceLocation {
 struct VolumeSpec {
   std::filesystem::path path;            // resolved against the scene's folder; empty for a phantom
   std::optional<PhantomParams> phantom;  // [volume.phantom]
+  std::string series;                    // DICOM: series UID when the folder holds several
+  bool resample_uneven_slices = false;   // DICOM: resample missing/uneven slices instead of refusing
+  std::optional<float> replace_non_finite;  // HU written over NaN/inf voxels instead of refusing
 };
 
 // [surface]: the iso-surface both ray paths render.
@@ -39,6 +43,9 @@ struct SurfaceSpec {
 
 enum class RenderPath { kMesh, kImplicit };
 std::string_view to_string(RenderPath path);
+
+// [implicit]: the reference caster's root finding (render/implicit_tracer.h).
+using ImplicitSpec = ImplicitOptions;
 
 // [render]
 struct RenderSpec {
@@ -67,6 +74,7 @@ struct Scene {
   PinholeCameraParams camera;
   ShadingSpec shading;
   RenderSpec render;
+  ImplicitSpec implicit;
   OutputSpec output;
   // "section.key" -> where its value was set; keys left at their default are absent.
   std::map<std::string, SourceLocation> locations;

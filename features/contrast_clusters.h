@@ -1,0 +1,79 @@
+// Contrast fluid sticking to lesions (thesis §6.5, "Obtaining the small cluster contrast
+// mask"): the voxels over 100 HU inside the wall mask of six lumen dilations, grouped into
+// connected components; the clusters of 20-100 voxels are the thesis's flat-lesion
+// candidates (its Appendix A: contrast films on flat lesions), larger ones are mostly
+// contrast pools and tagged stool. The kept clusters are dilated like §6.4.2 (without the
+// mean filter, which §6.5 found to degrade contrast) and coloured on the surface.
+//
+// Connectivity: 26 by default (the 3D analogue of the 8-connected 2D labelling the thesis
+// describes); 6 is available. The size window is in voxels, as the thesis's: at
+// 0.7 x 0.7 x 1.0 mm, 20-100 voxels are 9.8-49 mm³. Each cluster also reports its volume.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "features/connected_components.h"
+#include "features/dilation.h"
+#include "features/wall_masks.h"
+#include "meshing/surface_mesh.h"
+#include "src/core/volume.h"
+
+namespace colonray {
+
+struct ContrastClusterParams {
+  float threshold_hu = 100.0f;  // voxels strictly above this, HU
+  int wall_layers = 6;          // the wall mask: layers 1..wall_layers of the WallMasks
+  std::size_t min_voxels = 20;  // clusters smaller than this are dropped (noise)
+  std::size_t max_voxels = 100; // clusters larger than this are dropped (pools) ...
+  bool keep_large = false;      // ... unless keep_large (the variant of figure 6.19)
+  Connectivity connectivity = Connectivity::k26;
+};
+
+struct ContrastCluster {
+  int id = 0;                       // 1..clusters.size(), raster order of the first voxel
+  std::vector<std::size_t> voxels;  // linear indices, ascending
+  double volume_mm3 = 0.0;          // voxels x voxel volume
+  glm::dvec3 centroid{0.0};         // world LPS mm, unweighted mean of the voxel centres
+  float peak_hu = 0.0f;             // largest sample
+  glm::dvec3 peak_position{0.0};    // world LPS mm of that sample (first in raster order)
+  bool large = false;               // above max_voxels (kept only with keep_large)
+};
+
+struct ContrastClusters {
+  VolumeGeometry geometry;
+  ContrastClusterParams params;
+  std::vector<ContrastCluster> clusters;  // the kept ones
+  std::size_t candidate_voxels = 0;       // voxels over the threshold in the wall mask
+  std::size_t components = 0;             // all components before the size window
+  std::size_t removed_small = 0;          // components below min_voxels
+  std::size_t removed_large = 0;          // components above max_voxels (0 with keep_large)
+};
+
+// Thresholds, masks, labels and filters by size. `masks` must come from
+// layered_wall_masks on this volume with at least params.wall_layers layers. Throws
+// InvalidInput for masks of other dimensions or with fewer layers, a non-finite threshold,
+// wall_layers outside 1..255, or min_voxels > max_voxels. Deterministic.
+ContrastClusters find_contrast_clusters(const Volume& volume, const WallMasks& masks,
+                                        const ContrastClusterParams& params = {});
+
+// The volume with the Gaussian of `splat` added around every voxel of every kept cluster
+// (the §6.5 dilation; figure 6.15). `report` (may be null) gets the seed count and the
+// largest raise. Throws InvalidInput for clusters of another geometry or bad parameters.
+Volume dilate_clusters(const Volume& volume, const ContrastClusters& clusters,
+                       const GaussianSplatParams& splat = {}, DilationReport* report = nullptr);
+
+// Writes the vertex properties `contrast` (int, the id of the cluster with the voxel
+// nearest to the vertex, 0 = none) and `contrast_peak_hu` (float, that cluster's peak HU,
+// 0 where none), considering cluster voxels within radius_mm of the vertex (world
+// distance to the voxel centre). The default covers the ~2.8-4 mm by which the default
+// dilation moves the surface away from the cluster. Returns the number of labelled
+// vertices. Throws InvalidInput if radius_mm is not positive and finite. Parallel;
+// deterministic (ties go to the smaller id).
+std::size_t assign_contrast_properties(SurfaceMesh& mesh, const ContrastClusters& clusters,
+                                       double radius_mm = 5.0);
+
+}  // namespace colonray

@@ -1,0 +1,278 @@
+#include "features/dilation.h"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
+
+#include "meshing/marching_cubes.h"
+#include "src/core/check.h"
+#include "src/core/errors.h"
+
+namespace colonray {
+
+namespace {
+
+void validate_splat(const GaussianSplatParams& p) {
+  if (p.size_vox < 1 || p.size_vox > 31 || p.size_vox % 2 == 0) {
+    throw InvalidInput(concat("dilation: Gaussian kernel of ", p.size_vox,
+                              " voxels; expected an odd size from 1 to 31"));
+  }
+  if (!std::isfinite(p.sigma_vox) || p.sigma_vox <= 0.0) {
+    throw InvalidInput(concat("dilation: Gaussian sigma of ", p.sigma_vox,
+                              " voxels; expected a positive, finite value"));
+  }
+  if (!std::isfinite(p.peak_hu)) {
+    throw InvalidInput(concat("dilation: Gaussian peak of ", p.peak_hu, " HU is not finite"));
+  }
+}
+
+// The 1D factor exp(-d² / 2σ²) for d = -r..r.
+std::vector<double> splat_profile(const GaussianSplatParams& p) {
+  const int r = p.size_vox / 2;
+  std::vector<double> g(static_cast<std::size_t>(2 * r + 1));
+  for (int d = -r; d <= r; ++d) {
+    g[static_cast<std::size_t>(d + r)] = std::exp(-(d * d) / (2.0 * p.sigma_vox * p.sigma_vox));
+  }
+  return g;
+}
+
+}  // namespace
+
+double splat_value(const GaussianSplatParams& params, int dx, int dy, int dz) {
+  validate_splat(params);
+  const int r = params.size_vox / 2;
+  if (std::abs(dx) > r || std::abs(dy) > r || std::abs(dz) > r) return 0.0;
+  return params.peak_hu *
+         std::exp(-(dx * dx + dy * dy + dz * dz) / (2.0 * params.sigma_vox * params.sigma_vox));
+}
+
+double add_gaussians(Volume& volume, std::span<const std::size_t> seeds,
+                     const GaussianSplatParams& params) {
+  validate_splat(params);
+  for (std::size_t s = 0; s < seeds.size(); ++s) {
+    if (seeds[s] >= volume.size()) {
+      throw InvalidInput(concat("dilation: seed ", s, " is voxel ", seeds[s], " of a grid of ",
+                                volume.size(), " voxels"));
+    }
+    if (s > 0 && seeds[s] <= seeds[s - 1]) {
+      throw InvalidInput(concat("dilation: seeds are not strictly ascending at ", s, " (voxel ",
+                                seeds[s], " after ", seeds[s - 1], ")"));
+    }
+  }
+  if (seeds.empty()) return 0.0;
+  const glm::ivec3 d = volume.dims();
+  const std::size_t nx = static_cast<std::size_t>(d.x);
+  const std::size_t nxy = nx * static_cast<std::size_t>(d.y);
+  const int r = params.size_vox / 2;
+  const std::vector<double> g = splat_profile(params);
+  float* samples = volume.samples().data();
+
+  const int z_first = static_cast<int>(seeds.front() / nxy);
+  const int z_last = static_cast<int>(seeds.back() / nxy);
+  const int k_begin = std::max(0, z_first - r);
+  const int k_end = std::min(d.z - 1, z_last + r) + 1;
+  // Each task owns whole output slices and adds the seeds of slices k - r..k + r in seed
+  // order, so every sample receives its contributions in the same order on any schedule.
+  return tbb::parallel_reduce(
+      tbb::blocked_range<int>(k_begin, k_end, 1), 0.0,
+      [&](const tbb::blocked_range<int>& range, double max_raise) {
+        std::vector<float> raise(nxy);
+        for (int k = range.begin(); k != range.end(); ++k) {
+          const std::size_t lo_index = static_cast<std::size_t>(std::max(0, k - r)) * nxy;
+          const std::size_t hi_index = static_cast<std::size_t>(std::min(d.z - 1, k + r) + 1) * nxy;
+          const auto lo = std::lower_bound(seeds.begin(), seeds.end(), lo_index);
+          const auto hi = std::lower_bound(lo, seeds.end(), hi_index);
+          if (lo == hi) continue;
+          std::fill(raise.begin(), raise.end(), 0.0f);
+          for (auto it = lo; it != hi; ++it) {
+            const std::size_t s = *it;
+            const int sz = static_cast<int>(s / nxy);
+            const std::size_t rem = s - static_cast<std::size_t>(sz) * nxy;
+            const int sy = static_cast<int>(rem / nx);
+            const int sx = static_cast<int>(rem - static_cast<std::size_t>(sy) * nx);
+            const double wz = params.peak_hu * g[static_cast<std::size_t>(k - sz + r)];
+            const int y0 = std::max(0, sy - r), y1 = std::min(d.y - 1, sy + r);
+            const int x0 = std::max(0, sx - r), x1 = std::min(d.x - 1, sx + r);
+            for (int y = y0; y <= y1; ++y) {
+              const double wzy = wz * g[static_cast<std::size_t>(y - sy + r)];
+              float* line = raise.data() + nx * static_cast<std::size_t>(y);
+              for (int x = x0; x <= x1; ++x) {
+                line[x] += static_cast<float>(wzy * g[static_cast<std::size_t>(x - sx + r)]);
+              }
+            }
+          }
+          float* slice = samples + static_cast<std::size_t>(k) * nxy;
+          for (std::size_t i = 0; i < nxy; ++i) {
+            if (raise[i] == 0.0f) continue;
+            slice[i] += raise[i];
+            max_raise = std::max(max_raise, static_cast<double>(std::abs(raise[i])));
+          }
+        }
+        return max_raise;
+      },
+      [](double a, double b) { return std::max(a, b); });
+}
+
+Volume dilate_lesions(const Volume& volume, const WallMasks& masks, const DilationParams& params,
+                      DilationReport* report) {
+  if (masks.geometry.dims != volume.dims() || masks.layer.size() != volume.size()) {
+    throw InvalidInput(concat("dilation: wall masks of ", masks.geometry.dims.x, " x ",
+                              masks.geometry.dims.y, " x ", masks.geometry.dims.z,
+                              " voxels given for a volume of ", volume.dims().x, " x ",
+                              volume.dims().y, " x ", volume.dims().z));
+  }
+  if (!std::isfinite(params.threshold_hu)) {
+    throw InvalidInput(concat("dilation: threshold ", params.threshold_hu, " HU is not finite"));
+  }
+  validate_splat(params.splat);
+  Volume filtered;
+  if (params.filter_wall) filtered = masked_wall_filter(volume, masks, params.filter);
+  const float* tested = params.filter_wall ? filtered.samples().data() : volume.samples().data();
+
+  // Seeds in ascending order: rows in parallel, concatenated in row order.
+  const glm::ivec3 d = volume.dims();
+  const std::size_t nx = static_cast<std::size_t>(d.x);
+  const std::size_t rows = static_cast<std::size_t>(d.y) * static_cast<std::size_t>(d.z);
+  const std::size_t grain = 256;
+  std::vector<std::vector<std::size_t>> parts((rows + grain - 1) / grain);
+  std::vector<std::size_t> wall_counts(parts.size(), 0);
+  tbb::parallel_for(std::size_t{0}, parts.size(), [&](std::size_t c) {
+    for (std::size_t row = c * grain; row < std::min(rows, (c + 1) * grain); ++row) {
+      for (std::size_t i = row * nx; i < (row + 1) * nx; ++i) {
+        if (masks.layer[i] == 0) continue;
+        ++wall_counts[c];
+        if (tested[i] > params.threshold_hu) parts[c].push_back(i);
+      }
+    }
+  });
+  std::vector<std::size_t> seeds;
+  std::size_t wall = 0;
+  for (std::size_t c = 0; c < parts.size(); ++c) {
+    seeds.insert(seeds.end(), parts[c].begin(), parts[c].end());
+    wall += wall_counts[c];
+  }
+  filtered = Volume();  // release before the copy below
+
+  Volume out = volume;
+  const double max_raise = add_gaussians(out, seeds, params.splat);
+  if (report) {
+    report->wall_voxels = wall;
+    report->seed_voxels = seeds.size();
+    report->max_raise_hu = max_raise;
+  }
+  return out;
+}
+
+DisplacementReport compute_displacement(const Volume& original, SurfaceMesh& dilated_surface,
+                                        float iso, const DisplacementParams& params) {
+  if (!std::isfinite(iso)) {
+    throw InvalidInput(concat("displacement: iso-value ", iso, " HU is not finite"));
+  }
+  if (!std::isfinite(params.max_distance_mm) || params.max_distance_mm < 0.0) {
+    throw InvalidInput(concat("displacement: max_distance_mm ", params.max_distance_mm,
+                              "; expected a finite value >= 0"));
+  }
+  if (!std::isfinite(params.step_mm) || params.step_mm < 0.0) {
+    throw InvalidInput(
+        concat("displacement: step_mm ", params.step_mm, "; expected a finite value >= 0"));
+  }
+  const VolumeGeometry& geo = original.geometry();
+  const double step = params.step_mm > 0.0 ? params.step_mm : 0.25 * geo.min_spacing();
+  const double max_t = params.max_distance_mm;
+  const glm::dmat3 voxel_from_world_linear = glm::inverse(geo.linear_world_from_voxel());
+  const auto handle =
+      ensure_vertex_property<float>(dilated_surface, vertex_property::kDisplacement);
+  const std::size_t nv = dilated_surface.n_vertices();
+
+  struct Acc {
+    std::size_t displaced = 0, unresolved = 0;
+    double max_mm = 0.0, sum_mm = 0.0;
+  };
+  const Acc acc = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, nv, 1024), Acc{},
+      [&](const tbb::blocked_range<std::size_t>& range, Acc a) {
+        for (std::size_t v = range.begin(); v != range.end(); ++v) {
+          const SurfaceMesh::VertexHandle vh(static_cast<int>(v));
+          const SurfaceMesh::Point& pp = dilated_surface.point(vh);
+          const SurfaceMesh::Normal& nn = dilated_surface.normal(vh);
+          glm::dvec3 n(nn[0], nn[1], nn[2]);
+          const double len = glm::length(n);
+          n = len > 0.0 ? n / len : glm::dvec3(0.0);
+          // Index-space start and direction of the probe p - t n.
+          const glm::dvec3 p0 = voxel_from_world_linear * (glm::dvec3(pp[0], pp[1], pp[2]) - geo.origin);
+          const glm::dvec3 dir = voxel_from_world_linear * (-n);
+          auto g = [&](double t) {
+            return static_cast<double>(original.sample_trilinear(p0 + t * dir)) - iso;
+          };
+          double t_hit = 0.0;
+          double g0 = g(0.0);
+          if (g0 < 0.0 && len > 0.0) {
+            double t_lo = 0.0, t_hi = -1.0;
+            for (double t = step;; t += step) {
+              const double tt = std::min(t, max_t);
+              if (g(tt) >= 0.0) {
+                t_hi = tt;
+                break;
+              }
+              t_lo = tt;
+              if (tt >= max_t) break;
+            }
+            if (t_hi < 0.0) {
+              t_hit = max_t;
+              ++a.unresolved;
+            } else {
+              // Bisection on the bracket [t_lo, t_hi] with g(t_lo) < 0 <= g(t_hi).
+              while (t_hi - t_lo > 1e-4) {
+                const double mid = 0.5 * (t_lo + t_hi);
+                (g(mid) >= 0.0 ? t_hi : t_lo) = mid;
+              }
+              t_hit = 0.5 * (t_lo + t_hi);
+            }
+          }
+          dilated_surface.property(handle, vh) = static_cast<float>(t_hit);
+          if (t_hit > 0.01) {
+            ++a.displaced;
+            a.sum_mm += t_hit;
+          }
+          a.max_mm = std::max(a.max_mm, t_hit);
+        }
+        return a;
+      },
+      [](Acc a, const Acc& b) {
+        a.displaced += b.displaced;
+        a.unresolved += b.unresolved;
+        a.max_mm = std::max(a.max_mm, b.max_mm);
+        a.sum_mm += b.sum_mm;
+        return a;
+      });
+  DisplacementReport report;
+  report.vertices = nv;
+  report.displaced = acc.displaced;
+  report.unresolved = acc.unresolved;
+  report.max_mm = acc.max_mm;
+  report.mean_displaced_mm = acc.displaced ? acc.sum_mm / static_cast<double>(acc.displaced) : 0.0;
+  return report;
+}
+
+DilatedSurface extract_dilated_surface(const Volume& original, const Volume& dilated, float iso,
+                                       const DisplacementParams& params) {
+  const VolumeGeometry& a = original.geometry();
+  const VolumeGeometry& b = dilated.geometry();
+  if (a.dims != b.dims || a.spacing != b.spacing || a.origin != b.origin ||
+      a.direction != b.direction) {
+    throw InvalidInput("dilated surface: the original and dilated volumes differ in geometry");
+  }
+  DilatedSurface out;
+  MarchingCubesOptions options;
+  options.iso = iso;
+  const IsoSurface surface = marching_cubes(dilated, options);
+  out.mesh = to_surface_mesh(surface, &out.build);
+  out.displacement = compute_displacement(original, out.mesh, iso, params);
+  return out;
+}
+
+}  // namespace colonray

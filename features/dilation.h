@@ -1,0 +1,110 @@
+// Flat-lesion dilation (thesis §6.4.2, "Dilating the flat lesion candidates", figures
+// 6.9-6.10 and 6.14): raise the HU values around suspicious wall voxels by adding a
+// Gaussian centred on each of them, so the −650 HU iso-surface extracted afterwards bulges
+// into the lumen there, and measure how far every vertex of that surface moved.
+//
+// The Gaussian is added, not convolved: every seed voxel s adds
+//   peak_hu · exp(-|v - s|² / (2 σ²))
+// to every sample v of the (2r + 1)³ box around it (r = size_vox / 2; distances in voxel
+// steps, like the thesis's 9 x 9 x 9 kernel with σ 2.3, which it accepted to be
+// anisotropic on anisotropic data). Seeds add up where they are close. The thesis
+// multiplies "the normalised kernel by 1000" and quotes "values of 450 near the centre";
+// a 9³ kernel with σ 2.3 normalised to sum 1 has a centre of 0.006, so the two statements
+// disagree. We take the quoted 450 HU as the value a single seed adds at its own centre
+// (peak_hu); a plane of seeds then adds peak_hu · S² · exp(-d² / 2σ²) at depth d (S = the
+// 1D kernel sum, 5.485 for the defaults), which saturates a 9-voxel box: the surface
+// moves to about r voxels beyond the outermost seeds. Lower peak_hu for a displacement
+// that grows with the amount of raised tissue.
+#pragma once
+
+#include <cstddef>
+#include <span>
+
+#include "features/masked_filter.h"
+#include "features/wall_masks.h"
+#include "meshing/surface_mesh.h"
+#include "src/core/volume.h"
+
+namespace colonray {
+
+struct GaussianSplatParams {
+  int size_vox = 9;         // kernel box edge, odd, 1..31
+  double sigma_vox = 2.3;   // voxel steps
+  double peak_hu = 450.0;   // added at the seed itself, HU
+};
+
+// The value one seed adds at offset (dx, dy, dz) voxel steps, HU (0 outside the box).
+double splat_value(const GaussianSplatParams& params, int dx, int dy, int dz);
+
+// Adds the Gaussian of `params` around every seed (linear voxel indices, strictly
+// ascending) to `volume` in place; returns the largest total added to one sample, HU.
+// Runs in parallel over z slices, each seed's contributions summed in seed order:
+// deterministic. Cost: seeds x size_vox³. Throws InvalidInput for a size that is even or
+// outside 1..31, a σ that is not positive and finite, a peak that is not finite, or
+// seeds that are not ascending or lie outside the grid.
+double add_gaussians(Volume& volume, std::span<const std::size_t> seeds,
+                     const GaussianSplatParams& params);
+
+struct DilationParams {
+  // The wall is filtered inside its layers before thresholding (§6.4.2, best with the
+  // masked 5 x 5 x 5 mean). filter_wall = false thresholds the raw values.
+  bool filter_wall = true;
+  MaskedFilterParams filter{};
+  // Seeds: wall voxels whose (filtered) value is strictly above this, HU. The thesis
+  // thresholds the wall against 100 HU.
+  float threshold_hu = 100.0f;
+  GaussianSplatParams splat{};
+};
+
+struct DilationReport {
+  std::size_t wall_voxels = 0;  // voxels tested against the threshold
+  std::size_t seed_voxels = 0;  // voxels over it, each the centre of one Gaussian
+  double max_raise_hu = 0.0;    // largest total added to one sample
+};
+
+// The volume with a Gaussian added around every wall voxel over the threshold. The masks
+// must come from layered_wall_masks on this volume (throws InvalidInput for other
+// dimensions), and the parameters must be valid (see add_gaussians and
+// masked_wall_filter; a non-finite threshold throws InvalidInput).
+Volume dilate_lesions(const Volume& volume, const WallMasks& masks, const DilationParams& params = {},
+                      DilationReport* report = nullptr);
+
+struct DisplacementParams {
+  double max_distance_mm = 10.0;  // search depth along the normal
+  double step_mm = 0.0;           // bracketing step; 0: a quarter of the smallest spacing
+};
+
+struct DisplacementReport {
+  std::size_t vertices = 0;
+  std::size_t displaced = 0;   // vertices moved by more than 0.01 mm
+  std::size_t unresolved = 0;  // no original surface within max_distance_mm: set to it
+  double max_mm = 0.0;
+  double mean_displaced_mm = 0.0;  // mean over the displaced vertices
+};
+
+// Writes the vertex property `displacement` (vertex_property::kDisplacement, float, mm):
+// for every vertex p with unit normal n (into the lumen) of a surface extracted from a
+// dilated volume, the distance t >= 0 back to the original iso-surface along -n, the
+// first root of original(p - t n) = iso of the original volume's trilinear interpolant
+// (bracketed by steps of step_mm, refined by bisection to 1e-4 mm). Dilation only adds HU,
+// so original(p) <= iso on the dilated surface and the root lies behind it; where the
+// original value at p is already >= iso the displacement is 0. Chosen over the thesis's HU
+// difference of the two volumes because it is a length the user can read off (mm) and does
+// not saturate. Throws InvalidInput if iso is not finite, max_distance_mm or step_mm is
+// negative or not finite. Runs in parallel over vertices; deterministic.
+DisplacementReport compute_displacement(const Volume& original, SurfaceMesh& dilated_surface,
+                                        float iso, const DisplacementParams& params = {});
+
+struct DilatedSurface {
+  SurfaceMesh mesh;  // with the displacement property
+  MeshBuildReport build;
+  DisplacementReport displacement;
+};
+
+// Marching cubes of `dilated` at iso (meshing/marching_cubes.h), the OpenMesh surface and
+// compute_displacement against `original`: the surface of figure 6.14. The volumes must
+// have the same geometry (throws InvalidInput otherwise).
+DilatedSurface extract_dilated_surface(const Volume& original, const Volume& dilated, float iso,
+                                       const DisplacementParams& params = {});
+
+}  // namespace colonray

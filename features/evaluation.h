@@ -1,0 +1,109 @@
+// Evaluation of lesion candidates against ground truth: sensitivity per lesion kind (and
+// for contrast-covered flat lesions apart, the thesis's target, §6.5 and §8.3) and false
+// positives per scan, for each candidate kind separately.
+//
+// A candidate matches a lesion when its centre lies within match_radius_mm of the
+// lesion's centre (world LPS mm). A lesion is found by a candidate kind when at least
+// one candidate of that kind matches it; a candidate that matches no lesion is a false
+// positive. False positives are attributed to the nearest distractor within the radius
+// (contrast pool, tagged stool, ...) or to "none", so a table can say what they were.
+//
+// The truth is the "lesions" (and optional "distractors") part of the phantom's truth
+// JSON (src/phantom/phantom_truth.h), read here without the rest, so the same reader
+// takes hand-made truth for real scans: {"lesions": [{"id", "kind", "center": [x, y, z],
+// "contrast": bool}, ...], "distractors": [{"id", "kind", "center"}, ...]}.
+#pragma once
+
+#include <cstddef>
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+#include <nlohmann/json.hpp>
+
+#include "features/candidates.h"
+
+namespace colonray {
+
+struct TruthLesion {
+  std::string id;
+  std::string kind;  // "flat", "polyp-sessile", "polyp-pedunculated", or any label
+  glm::dvec3 center{0.0};
+  bool contrast = false;  // covered by a contrast film
+};
+
+struct TruthDistractor {
+  std::string id;
+  std::string kind;  // "contrast-pool", "stool-tagged", ...
+  glm::dvec3 center{0.0};
+};
+
+struct EvaluationTruth {
+  std::vector<TruthLesion> lesions;
+  std::vector<TruthDistractor> distractors;
+};
+
+// Reads "lesions" (required: id and kind non-empty strings, center 3 finite numbers,
+// contrast optional boolean, default false) and "distractors" (optional, same keys
+// without contrast); other keys are ignored. Throws InvalidInput naming the key path
+// ("lesions[2].center") for anything missing, mistyped or not finite.
+EvaluationTruth evaluation_truth_from_json(const nlohmann::json& json);
+// The same from a file: IoError if it cannot be read or is not JSON, InvalidInput naming
+// the file for malformed content.
+EvaluationTruth read_evaluation_truth_json(const std::filesystem::path& path);
+
+struct Sensitivity {
+  std::size_t lesions = 0;
+  std::size_t found = 0;
+  std::vector<std::string> missed;  // ids, in truth order
+  // found / lesions; empty when there are no lesions of the group.
+  std::optional<double> value() const;
+};
+
+struct DetectorEvaluation {
+  CandidateKind kind = CandidateKind::kContrastCluster;
+  std::size_t candidates = 0;
+  std::size_t true_positives = 0;   // candidates matching at least one lesion
+  std::size_t false_positives = 0;  // candidates matching none
+  std::map<std::string, Sensitivity> per_lesion_kind;  // every kind in the truth
+  Sensitivity contrast_flat;  // lesions of kind "flat" with contrast
+  Sensitivity all_lesions;
+  // False positives by the kind of the nearest distractor within the radius, or "none".
+  std::map<std::string, std::size_t> false_positives_by_distractor;
+};
+
+struct EvaluationResult {
+  double match_radius_mm = 10.0;
+  std::size_t scans = 1;
+  std::vector<DetectorEvaluation> detectors;  // one per CandidateKind, in kCandidateKinds order
+
+  const DetectorEvaluation& detector(CandidateKind kind) const;  // throws InvalidInput if absent
+  // false_positives / scans of a detector.
+  double false_positives_per_scan(CandidateKind kind) const;
+};
+
+// Evaluates one scan's candidates (every kind in kCandidateKinds is reported, with no
+// candidates if none of that kind are given). Throws InvalidInput if match_radius_mm is
+// not positive and finite.
+EvaluationResult evaluate(const std::vector<Candidate>& candidates, const EvaluationTruth& truth,
+                          double match_radius_mm = 10.0);
+
+// Sums evaluations of several scans (counts add, scans add, missed ids are prefixed by
+// "scan <n>: "). Throws InvalidInput for an empty list or different match radii.
+EvaluationResult merge_evaluations(const std::vector<EvaluationResult>& results);
+
+// {"match_radius_mm", "scans", "detectors": [{"kind", "candidates", "true_positives",
+// "false_positives", "false_positives_per_scan", "false_positives_by_distractor": {...},
+// "sensitivity": {"contrast_flat": {"lesions", "found", "sensitivity", "missed"},
+// "all": {...}, "per_kind": {"flat": {...}, ...}}}]}; a sensitivity without lesions is
+// null. See docs/lesions.md.
+nlohmann::json evaluation_to_json(const EvaluationResult& result);
+
+// A few lines for a terminal: per detector, contrast-flat and overall sensitivity and FP
+// per scan.
+std::string evaluation_summary(const EvaluationResult& result);
+
+}  // namespace colonray

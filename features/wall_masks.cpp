@@ -1,0 +1,248 @@
+#include "features/wall_masks.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <numeric>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include "src/core/check.h"
+#include "src/core/errors.h"
+
+namespace colonray {
+
+std::size_t WallMasks::wall_voxels() const {
+  return std::accumulate(layer_voxels.begin(), layer_voxels.end(), std::size_t{0});
+}
+
+glm::dvec3 wall_layer_thickness_mm(const VolumeGeometry& geometry) { return geometry.spacing; }
+
+namespace {
+
+// Neighbour steps of a connectivity (and, once a grid is known, their linear offsets).
+struct Offsets {
+  std::vector<glm::ivec3> steps;
+  std::vector<std::ptrdiff_t> linear;
+};
+
+Offsets offsets_for(Connectivity connectivity) {
+  Offsets o;
+  for (int dz = -1; dz <= 1; ++dz) {
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        const int manhattan = std::abs(dx) + std::abs(dy) + std::abs(dz);
+        if (manhattan == 0) continue;
+        if (connectivity == Connectivity::k6 && manhattan != 1) continue;
+        o.steps.emplace_back(dx, dy, dz);
+      }
+    }
+  }
+  return o;
+}
+
+struct Grid {
+  glm::ivec3 dims;
+  std::size_t nx, nxy;
+  explicit Grid(const glm::ivec3& d)
+      : dims(d),
+        nx(static_cast<std::size_t>(d.x)),
+        nxy(static_cast<std::size_t>(d.x) * static_cast<std::size_t>(d.y)) {}
+  // True if all 26 neighbours of c are inside the grid.
+  bool interior(const glm::ivec3& c) const {
+    return c.x > 0 && c.y > 0 && c.z > 0 && c.x < dims.x - 1 && c.y < dims.y - 1 &&
+           c.z < dims.z - 1;
+  }
+  std::ptrdiff_t offset(const glm::ivec3& step) const {
+    return static_cast<std::ptrdiff_t>(step.x) +
+           static_cast<std::ptrdiff_t>(nx) * step.y + static_cast<std::ptrdiff_t>(nxy) * step.z;
+  }
+  glm::ivec3 coord(std::size_t i) const {
+    const std::size_t z = i / nxy;
+    const std::size_t rem = i - z * nxy;
+    const std::size_t y = rem / nx;
+    return {static_cast<int>(rem - y * nx), static_cast<int>(y), static_cast<int>(z)};
+  }
+  std::size_t index(const glm::ivec3& c) const {
+    return static_cast<std::size_t>(c.x) + nx * static_cast<std::size_t>(c.y) +
+           nxy * static_cast<std::size_t>(c.z);
+  }
+  bool inside(const glm::ivec3& c) const {
+    return c.x >= 0 && c.y >= 0 && c.z >= 0 && c.x < dims.x && c.y < dims.y && c.z < dims.z;
+  }
+};
+
+// Runs `work(begin, end, out)` over [0, n) in fixed chunks in parallel and concatenates
+// the per-chunk outputs in chunk order.
+template <typename Work>
+std::vector<std::size_t> parallel_collect(std::size_t n, std::size_t grain, Work&& work) {
+  const std::size_t chunks = (n + grain - 1) / grain;
+  std::vector<std::vector<std::size_t>> parts(chunks);
+  tbb::parallel_for(std::size_t{0}, chunks, [&](std::size_t c) {
+    work(c * grain, std::min(n, (c + 1) * grain), parts[c]);
+  });
+  std::size_t total = 0;
+  for (const auto& p : parts) total += p.size();
+  std::vector<std::size_t> out;
+  out.reserve(total);
+  for (const auto& p : parts) out.insert(out.end(), p.begin(), p.end());
+  return out;
+}
+
+}  // namespace
+
+std::vector<std::uint8_t> threshold_lumen_mask(const Volume& volume, float threshold_hu,
+                                               bool exclude_border_air,
+                                               std::size_t* border_air_voxels) {
+  if (!std::isfinite(threshold_hu)) {
+    throw InvalidInput(concat("lumen mask: threshold ", threshold_hu, " HU is not finite"));
+  }
+  const std::span<const float> v = volume.samples();
+  std::vector<std::uint8_t> air(v.size(), 0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, v.size(), 1 << 16),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                        air[i] = v[i] < threshold_hu ? 1 : 0;  // NaN compares false
+                      }
+                    });
+  std::size_t removed = 0;
+  if (exclude_border_air) {
+    const Components comps = connected_components(volume.dims(), air, Connectivity::k6);
+    const std::vector<std::uint8_t> border = components_touching_border(comps);
+    const std::size_t nx = static_cast<std::size_t>(volume.dims().x);
+    const std::size_t ny = static_cast<std::size_t>(volume.dims().y);
+    for (std::size_t r = 0; r < comps.runs.size(); ++r) {
+      if (!border[comps.run_component[r] - 1]) continue;
+      const VoxelRun& run = comps.runs[r];
+      const std::size_t base =
+          nx * (static_cast<std::size_t>(run.y) + ny * static_cast<std::size_t>(run.z));
+      std::fill(air.begin() + static_cast<std::ptrdiff_t>(base + static_cast<std::size_t>(run.x_begin)),
+                air.begin() + static_cast<std::ptrdiff_t>(base + static_cast<std::size_t>(run.x_end)),
+                std::uint8_t{0});
+      removed += static_cast<std::size_t>(run.length());
+    }
+  }
+  if (border_air_voxels) *border_air_voxels = removed;
+  return air;
+}
+
+WallMasks layered_wall_masks(const Volume& volume, const WallMaskParams& params) {
+  if (params.layers < 1 || params.layers > 255) {
+    throw InvalidInput(concat("wall masks: ", params.layers, " layers; expected 1 to 255"));
+  }
+  WallMasks masks;
+  masks.geometry = volume.geometry();
+  masks.lumen = threshold_lumen_mask(volume, params.lumen_threshold_hu, params.exclude_border_air,
+                                     &masks.border_air_voxels);
+  masks.lumen_voxels = static_cast<std::size_t>(
+      std::count(masks.lumen.begin(), masks.lumen.end(), std::uint8_t{1}));
+  if (masks.lumen_voxels == 0) {
+    throw InvalidInput(concat(
+        "wall masks: no lumen: no sample below ", params.lumen_threshold_hu, " HU",
+        params.exclude_border_air
+            ? concat(" outside the air that touches the volume border (", masks.border_air_voxels,
+                     " voxels removed; set exclude_border_air = false for a volume cropped "
+                     "through the colon)")
+            : std::string()));
+  }
+  const std::size_t n = volume.size();
+  masks.layer.assign(n, 0);
+  const Grid grid(volume.dims());
+  auto offsets_in_grid = [&](Connectivity c) {
+    Offsets o = offsets_for(c);
+    for (const glm::ivec3& step : o.steps) o.linear.push_back(grid.offset(step));
+    return o;
+  };
+  const Offsets all = offsets_in_grid(Connectivity::k26);
+  const std::uint8_t* lumen = masks.lumen.data();
+  std::uint8_t* layer = masks.layer.data();
+
+  // Frontier: voxels of the grown set S (lumen and the layers so far) with a 26-neighbour
+  // outside S. Every voxel a dilation can add is a neighbour of the frontier, so each layer
+  // costs O(frontier), not O(grid). The frontier's order is irrelevant to the result.
+  auto in_set = [&](std::size_t i) { return lumen[i] != 0 || layer[i] != 0; };
+  // Neighbour loops take the linear offsets away from the grid's border (almost every
+  // voxel) and check coordinates only on it.
+  auto on_frontier = [&](std::size_t i) {
+    const glm::ivec3 c = grid.coord(i);
+    if (grid.interior(c)) {
+      for (const std::ptrdiff_t o : all.linear) {
+        if (!in_set(static_cast<std::size_t>(static_cast<std::ptrdiff_t>(i) + o))) return true;
+      }
+      return false;
+    }
+    for (const glm::ivec3& s : all.steps) {
+      const glm::ivec3 q = c + s;
+      if (grid.inside(q) && !in_set(grid.index(q))) return true;
+    }
+    return false;
+  };
+  const std::size_t rows = static_cast<std::size_t>(grid.dims.y) * static_cast<std::size_t>(grid.dims.z);
+  std::vector<std::size_t> frontier =
+      parallel_collect(rows, 16, [&](std::size_t b, std::size_t e, std::vector<std::size_t>& out) {
+        for (std::size_t row = b; row < e; ++row) {
+          const std::size_t base = row * grid.nx;
+          // Skip rows without lumen quickly: most of the grid is not near the colon.
+          if (std::find(lumen + base, lumen + base + grid.nx, std::uint8_t{1}) == lumen + base + grid.nx) {
+            continue;
+          }
+          for (std::size_t x = 0; x < grid.nx; ++x) {
+            if (lumen[base + x] && on_frontier(base + x)) out.push_back(base + x);
+          }
+        }
+      });
+
+  Connectivity connectivity = params.first_connectivity;
+  for (int L = 1; L <= params.layers; ++L) {
+    const Offsets steps = offsets_in_grid(connectivity);
+    const auto label = static_cast<std::uint8_t>(L);
+    // Pass 1: claim every unlabelled neighbour of the frontier for layer L. Several
+    // frontier voxels may reach the same voxel; the compare-exchange lets exactly one of
+    // them list it, and all of them would write the same label, so the mask does not
+    // depend on the schedule.
+    std::vector<std::size_t> added = parallel_collect(
+        frontier.size(), 4096, [&](std::size_t b, std::size_t e, std::vector<std::size_t>& out) {
+          auto claim = [&](std::size_t qi) {
+            if (lumen[qi]) return;
+            std::atomic_ref<std::uint8_t> slot(layer[qi]);
+            std::uint8_t expected = 0;
+            if (slot.load(std::memory_order_relaxed) != 0) return;
+            if (slot.compare_exchange_strong(expected, label, std::memory_order_relaxed)) {
+              out.push_back(qi);
+            }
+          };
+          for (std::size_t f = b; f < e; ++f) {
+            const std::size_t i = frontier[f];
+            const glm::ivec3 c = grid.coord(i);
+            if (grid.interior(c)) {
+              for (const std::ptrdiff_t o : steps.linear) {
+                claim(static_cast<std::size_t>(static_cast<std::ptrdiff_t>(i) + o));
+              }
+              continue;
+            }
+            for (const glm::ivec3& s : steps.steps) {
+              const glm::ivec3 q = c + s;
+              if (grid.inside(q)) claim(grid.index(q));
+            }
+          }
+        });
+    masks.layer_voxels.push_back(added.size());
+    masks.layer_connectivity.push_back(connectivity);
+    if (L == params.layers) break;
+    // Pass 2: the new frontier, from the old one and the new layer.
+    frontier.insert(frontier.end(), added.begin(), added.end());
+    frontier = parallel_collect(
+        frontier.size(), 4096, [&](std::size_t b, std::size_t e, std::vector<std::size_t>& out) {
+          for (std::size_t f = b; f < e; ++f) {
+            if (on_frontier(frontier[f])) out.push_back(frontier[f]);
+          }
+        });
+    connectivity = connectivity == Connectivity::k26 ? Connectivity::k6 : Connectivity::k26;
+  }
+  masks.layer_count = params.layers;
+  CHECK(static_cast<int>(masks.layer_voxels.size()) == masks.layer_count);
+  return masks;
+}
+
+}  // namespace colonray

@@ -1,0 +1,151 @@
+#include "render/curvature_shader.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "src/core/check.h"
+#include "src/core/errors.h"
+
+namespace colonray {
+namespace {
+
+// The wall colour of the ambient + diffuse probe: D·kDiffuseProbe stays below Phong's clamp
+// at 1 for D < 1/kDiffuseProbe.
+constexpr float kDiffuseProbe = 0.25f;
+
+constexpr std::uint32_t bit(Attribute a) {
+  return 1u << static_cast<int>(a);
+}
+
+PhongParams diffuse_probe(PhongParams p) {
+  p.wall_color = glm::vec3(kDiffuseProbe);
+  p.ks = glm::vec3(0.0f);
+  return p;
+}
+
+PhongParams specular_probe(PhongParams p) {
+  p.wall_color = glm::vec3(0.0f);
+  return p;
+}
+
+void check_params(const CurvatureShaderParams& p) {
+  if (!std::isfinite(p.curvedness_max) || !(p.curvedness_max > 0.0)) {
+    throw InvalidInput(concat("curvature shader: curvedness_max ", p.curvedness_max,
+                              " mm^-1; expected a positive, finite value"));
+  }
+  const PolypHighlightParams& h = p.highlight;
+  if (!std::isfinite(h.si_min) || !std::isfinite(h.si_max) || !(h.si_min <= h.si_max)) {
+    throw InvalidInput(concat("curvature shader: highlight shape index window [", h.si_min, ", ",
+                              h.si_max, "]; expected finite bounds, min <= max"));
+  }
+  if (!std::isfinite(h.cv_min) || !std::isfinite(h.cv_max) || !(h.cv_min <= h.cv_max)) {
+    throw InvalidInput(concat("curvature shader: highlight curvedness window [", h.cv_min, ", ",
+                              h.cv_max, "] mm^-1; expected finite bounds, min <= max"));
+  }
+  for (int i = 0; i < 3; ++i) {
+    if (!std::isfinite(h.color[i]) || h.color[i] < 0.0f) {
+      throw InvalidInput(concat("curvature shader: highlight colour (", h.color.r, ", ", h.color.g,
+                                ", ", h.color.b, ") must be finite and non-negative"));
+    }
+  }
+  if (!(h.strength >= 0.0f && h.strength <= 1.0f)) {
+    throw InvalidInput(
+        concat("curvature shader: highlight strength ", h.strength, "; expected 0 to 1"));
+  }
+}
+
+// The mode's colour map, after the parameters passed their checks.
+Colormap checked_colormap(const CurvatureShaderParams& p) {
+  check_params(p);
+  return p.coloring == CurvatureColoring::kCurvedness ? curvedness_colormap(p.curvedness_max)
+                                                      : shape_index_colormap();
+}
+
+float attribute(const AttributeSet& attributes, Attribute a, const char* name) {
+  CHECK(attributes.has(a), "the hit has no ", name,
+        " attribute; bind the shader's required_attributes() on the tracer");
+  return attributes.get(a);
+}
+
+}  // namespace
+
+bool is_polyp_candidate(double shape_index, double curvedness, const PolypHighlightParams& params) {
+  // In float, the precision of attributes: 0.2f is above 0.2 in double.
+  const float si = static_cast<float>(shape_index), cv = static_cast<float>(curvedness);
+  return si >= static_cast<float>(params.si_min) && si <= static_cast<float>(params.si_max) &&
+         cv >= static_cast<float>(params.cv_min) && cv <= static_cast<float>(params.cv_max);
+}
+
+CurvatureShader::CurvatureShader(const CurvatureShaderParams& params, const PhongParams& phong,
+                                 std::vector<std::shared_ptr<const Light>> lights)
+    : params_(params),
+      wall_color_(phong.wall_color),
+      background_(phong.background),
+      colormap_(checked_colormap(params)) {
+  // The probes validate everything of `phong` but the wall colour they replace.
+  for (int i = 0; i < 3; ++i) {
+    if (!std::isfinite(wall_color_[i]) || wall_color_[i] < 0.0f) {
+      throw InvalidInput(concat("curvature shader: wall colour (", wall_color_.r, ", ",
+                                wall_color_.g, ", ", wall_color_.b,
+                                ") must be finite and non-negative"));
+    }
+  }
+  diffuse_ = std::make_unique<PhongShader>(diffuse_probe(phong), lights);
+  specular_ = std::make_unique<PhongShader>(specular_probe(phong), std::move(lights));
+}
+
+std::uint32_t CurvatureShader::required_attributes() const {
+  switch (params_.coloring) {
+    case CurvatureColoring::kShapeIndex:
+      return bit(Attribute::kShapeIndex);
+    case CurvatureColoring::kCurvedness:
+      return bit(Attribute::kCurvedness);
+    case CurvatureColoring::kPolypHighlight:
+      return bit(Attribute::kShapeIndex) | bit(Attribute::kCurvedness);
+  }
+  return 0;
+}
+
+glm::vec3 CurvatureShader::surface_color(const AttributeSet& attributes) const {
+  switch (params_.coloring) {
+    case CurvatureColoring::kShapeIndex:
+      return colormap_.linear_rgb(attribute(attributes, Attribute::kShapeIndex, "shape_index"));
+    case CurvatureColoring::kCurvedness:
+      return colormap_.linear_rgb(attribute(attributes, Attribute::kCurvedness, "curvedness"));
+    case CurvatureColoring::kPolypHighlight: {
+      const double si = attribute(attributes, Attribute::kShapeIndex, "shape_index");
+      const double cv = attribute(attributes, Attribute::kCurvedness, "curvedness");
+      if (!is_polyp_candidate(si, cv, params_.highlight)) return wall_color_;
+      return glm::mix(wall_color_, params_.highlight.color, params_.highlight.strength);
+    }
+  }
+  return wall_color_;
+}
+
+glm::vec3 CurvatureShader::shade(const ShadingPoint& point, const ShadingServices& services) const {
+  const glm::vec3 color = surface_color(point.hit.attributes);
+  const glm::vec3 diffuse = diffuse_->shade(point, services) / kDiffuseProbe;
+  const glm::vec3 specular = specular_->shade(point, services);
+  return glm::clamp(color * diffuse + specular, glm::vec3(0.0f), glm::vec3(1.0f));
+}
+
+std::unique_ptr<CurvatureShader> make_viewforum_curvature_shader(
+    const CurvatureShaderParams& params, const ViewForumParams& viewforum) {
+  // The ViewForum shader's own parameters and light, reused rather than rebuilt.
+  const std::unique_ptr<PhongShader> base = make_viewforum_shader(viewforum);
+  std::vector<std::shared_ptr<const Light>> lights(base->lights().begin(), base->lights().end());
+  return std::make_unique<CurvatureShader>(params, base->params(), std::move(lights));
+}
+
+void set_volumetric_curvature_attributes(const VolumetricCurvature& curvature, std::uint32_t mask,
+                                         SurfaceHit& hit) {
+  if (!hit.hit) return;
+  const bool si = (mask & bit(Attribute::kShapeIndex)) != 0;
+  const bool cv = (mask & bit(Attribute::kCurvedness)) != 0;
+  if (!si && !cv) return;
+  const CurvatureSample s = curvature.at(hit.position);
+  if (si) hit.attributes.set(Attribute::kShapeIndex, static_cast<float>(s.shape_index));
+  if (cv) hit.attributes.set(Attribute::kCurvedness, static_cast<float>(s.curvedness));
+}
+
+}  // namespace colonray

@@ -1,0 +1,142 @@
+#include "render/integrator.h"
+
+#include <algorithm>
+#include <array>
+#include <limits>
+#include <span>
+#include <vector>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include "src/core/errors.h"
+#include "src/core/progress.h"
+
+namespace colonray {
+
+namespace {
+
+constexpr int kBlock = 4;  // 4 x 4 pixels = one 16-ray packet
+constexpr int kBlockRays = kBlock * kBlock;
+
+// Raw pointers into the film's AOV channels (null where the film has none).
+struct AovTargets {
+  float* depth = nullptr;
+  std::array<float*, 3> normal{};
+  std::array<float*, 3> position{};
+
+  explicit AovTargets(Film& film) {
+    auto find = [&](const char* name) -> float* {
+      const int index = film.find_channel(name);
+      return index < 0 ? nullptr : film.channel(index).data.data();
+    };
+    depth = find("depth");
+    normal = {find("normal.x"), find("normal.y"), find("normal.z")};
+    position = {find("position.x"), find("position.y"), find("position.z")};
+  }
+
+  void write_miss(std::size_t pixel) const {
+    if (depth) depth[pixel] = std::numeric_limits<float>::infinity();
+    for (int a = 0; a < 3; ++a) {
+      if (normal[a]) normal[a][pixel] = 0.0f;
+      if (position[a]) position[a][pixel] = 0.0f;
+    }
+  }
+
+  void write_hit(std::size_t pixel, const SurfaceHit& hit) const {
+    if (depth) depth[pixel] = static_cast<float>(hit.t);
+    for (int a = 0; a < 3; ++a) {
+      if (normal[a]) normal[a][pixel] = static_cast<float>(hit.normal[a]);
+      if (position[a]) position[a][pixel] = static_cast<float>(hit.position[a]);
+    }
+  }
+};
+
+// One thread's scratch for one 4 x 4 block; lives on the worker's stack, reused for
+// every block of a tile, so no pixel allocates.
+struct BlockScratch {
+  std::array<Ray, kBlockRays> rays;
+  std::array<SurfaceHit, kBlockRays> hits;
+  std::array<std::size_t, kBlockRays> pixels{};
+  std::array<glm::ivec2, kBlockRays> xy{};  // kept: a division per pixel was measurable
+};
+
+}  // namespace
+
+void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shader& shader,
+                  const ShadingServices& services, Film& film, const RenderSettings& settings,
+                  Progress* progress) {
+  const int width = camera.width();
+  const int height = camera.height();
+  if (film.width() != width || film.height() != height) {
+    throw InvalidInput(concat("render: film is ", film.width(), " x ", film.height(),
+                              " pixels but the camera is ", width, " x ", height,
+                              "; expected the same size"));
+  }
+  const int tile = settings.tile_size;
+  if (tile <= 0 || tile % kBlock != 0) {
+    throw InvalidInput(concat("render: tile size ", tile, " is not a positive multiple of ",
+                              kBlock));
+  }
+  const int tiles_x = (width + tile - 1) / tile;
+  const int tiles_y = (height + tile - 1) / tile;
+  const AovTargets aov(film);
+  std::vector<glm::vec3>& color = film.color();
+  const glm::vec3 background = shader.background();
+
+  auto render_tile = [&](int tile_index) {
+    const int x0 = (tile_index % tiles_x) * tile;
+    const int y0 = (tile_index / tiles_x) * tile;
+    const int x1 = std::min(x0 + tile, width);
+    const int y1 = std::min(y0 + tile, height);
+    BlockScratch scratch;
+    for (int by = y0; by < y1; by += kBlock) {
+      for (int bx = x0; bx < x1; bx += kBlock) {
+        // 1. Rays of the block's pixels inside the image, row by row.
+        std::size_t n = 0;
+        for (int y = by; y < std::min(by + kBlock, y1); ++y) {
+          for (int x = bx; x < std::min(bx + kBlock, x1); ++x) {
+            const std::size_t pixel = film.pixel_index(x, y);
+            Ray& ray = scratch.rays[n];
+            if (camera.generate_ray(x + 0.5, y + 0.5, ray)) {
+              scratch.xy[n] = glm::ivec2(x, y);
+              scratch.pixels[n++] = pixel;
+            } else {
+              color[pixel] = background;
+              aov.write_miss(pixel);
+            }
+          }
+        }
+        if (n == 0) continue;
+        // 2. One batch for the block.
+        tracer.intersect(std::span<const Ray>(scratch.rays.data(), n),
+                         std::span<SurfaceHit>(scratch.hits.data(), n));
+        // 3. Shade and write.
+        for (std::size_t k = 0; k < n; ++k) {
+          const std::size_t pixel = scratch.pixels[k];
+          const SurfaceHit& hit = scratch.hits[k];
+          if (!hit.hit) {
+            color[pixel] = background;
+            aov.write_miss(pixel);
+            continue;
+          }
+          const Ray& ray = scratch.rays[k];
+          const ShadingPoint point{ray, hit, camera.view_plane_normal(ray), scratch.xy[k].x,
+                                   scratch.xy[k].y};
+          color[pixel] = shader.shade(point, services);
+          aov.write_hit(pixel, hit);
+        }
+      }
+    }
+    if (progress) {
+      progress->advance(static_cast<std::size_t>(x1 - x0) * static_cast<std::size_t>(y1 - y0));
+    }
+  };
+
+  tbb::parallel_for(tbb::blocked_range<int>(0, tiles_x * tiles_y),
+                    [&](const tbb::blocked_range<int>& range) {
+                      for (int t = range.begin(); t != range.end(); ++t) render_tile(t);
+                    });
+}
+
+}  // namespace colonray

@@ -1,0 +1,40 @@
+// The primary-ray integrator: one frame from a camera, a tracer and a shader.
+//
+// The image is cut into square tiles rendered in parallel (TBB); each tile is traced
+// in 4 x 4 pixel blocks, one 16-ray batch a block, so the mesh path traces coherent
+// rtcIntersect16 packets. Block boundaries are fixed by the image, not by the
+// scheduler, and shaders seed per pixel, so every pixel is identical for any number of
+// threads.
+#pragma once
+
+#include "render/camera.h"
+#include "render/film.h"
+#include "render/shading.h"
+#include "render/tracer.h"
+
+namespace colonray {
+
+class Progress;
+
+struct RenderSettings {
+  // Tile side in pixels: a positive multiple of 4 (the block size). 16 keeps a tile's
+  // 16 packets in cache and gives a 1024² frame 4096 tiles to balance.
+  int tile_size = 16;
+};
+
+// Renders `camera` into `film`: colour (the shader's background where the ray misses or
+// the camera has no ray) and the AOV channels the film has (Film::add_aov):
+//   "depth"            t, mm along the unit primary ray; +inf on a miss or no ray;
+//   "normal.x/y/z"     world shading normal as the tracer stores it (into the lumen,
+//                      not flipped towards the viewer); 0 on a miss;
+//   "position.x/y/z"   world hit position, mm; 0 on a miss.
+// Pixel (x, y) uses the ray through its centre (x + 0.5, y + 0.5); row 0 is the top.
+// `progress`, if given, advances by each tile's pixel count (create it with a total of
+// width × height). Throws InvalidInput if the film size differs from the camera's or
+// settings.tile_size is not a positive multiple of 4; exceptions from the tracer or the
+// shader propagate.
+void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shader& shader,
+                  const ShadingServices& services, Film& film, const RenderSettings& settings,
+                  Progress* progress = nullptr);
+
+}  // namespace colonray

@@ -1,0 +1,333 @@
+#include "render/mesh_tracer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "src/core/check.h"
+#include "src/core/errors.h"
+
+namespace colonray {
+
+namespace {
+
+constexpr int kPacketSize = 16;
+constexpr float kInfinity = std::numeric_limits<float>::infinity();
+
+bool finite3(const glm::dvec3& v) {
+  return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
+}
+
+const char* attribute_label(Attribute a) {
+  switch (a) {
+    case Attribute::kShapeIndex: return "shape index";
+    case Attribute::kCurvedness: return "curvedness";
+    case Attribute::kContrast: return "contrast";
+    case Attribute::kContrastPeak: return "contrast peak";
+    case Attribute::kAmbientOcclusion: return "ambient occlusion";
+    case Attribute::kDisplacement: return "displacement";
+    case Attribute::kWallThickness: return "wall thickness";
+    case Attribute::kCount: break;
+  }
+  return "unknown attribute";
+}
+
+// The caller passed a ray no tracer can trace: a bug, reported with the ray.
+[[noreturn]] void fail_ray(const Ray& ray) {
+  throw InternalError(concat("ray with a non-finite origin (", ray.origin.x, ", ", ray.origin.y,
+                             ", ", ray.origin.z, ") or direction (", ray.direction.x, ", ",
+                             ray.direction.y, ", ", ray.direction.z, ") or a negative tnear (",
+                             ray.tnear, ")"));
+}
+
+// Checks a ray the tracer is asked to trace; returns false for an empty interval.
+inline bool check_ray(const Ray& ray) {
+  if (!(finite3(ray.origin) && finite3(ray.direction) && ray.tnear >= 0.0)) [[unlikely]] {
+    fail_ray(ray);
+  }
+  DCHECK(std::abs(glm::dot(ray.direction, ray.direction) - 1.0) < 1e-6,
+         "ray direction is not unit");
+  return ray.tnear <= ray.tfar;
+}
+
+float to_float_distance(double t) {
+  if (t >= static_cast<double>(std::numeric_limits<float>::max())) return kInfinity;
+  return static_cast<float>(t);
+}
+
+}  // namespace
+
+double secondary_ray_offset_for(double extent_mm, double max_abs_local_mm) {
+  // ulp of a float of magnitude m: 2^(exponent - 23).
+  const double m = std::max(max_abs_local_mm, static_cast<double>(std::numeric_limits<float>::min()));
+  const double ulp = std::ldexp(1.0, std::ilogb(m) - 23);
+  return std::max(kMinSecondaryRayOffsetMm,
+                  kSecondaryRayOffsetPerExtent * extent_mm + kSecondaryRayOffsetUlps * ulp);
+}
+
+const char* default_vertex_property(Attribute attribute) {
+  switch (attribute) {
+    case Attribute::kShapeIndex: return vertex_property::kShapeIndex;
+    case Attribute::kCurvedness: return vertex_property::kCurvedness;
+    case Attribute::kContrast: return vertex_property::kContrast;
+    case Attribute::kContrastPeak: return vertex_property::kContrastPeak;
+    case Attribute::kAmbientOcclusion: return vertex_property::kAmbientOcclusion;
+    case Attribute::kDisplacement: return vertex_property::kDisplacement;
+    case Attribute::kWallThickness: return vertex_property::kWallThickness;
+    case Attribute::kCount: break;
+  }
+  throw InvalidInput(concat("attribute ", static_cast<int>(attribute),
+                            " has no vertex property; expected one of the Attribute values"));
+}
+
+std::vector<AttributeBinding> default_attribute_bindings(std::uint32_t mask) {
+  std::vector<AttributeBinding> bindings;
+  for (int i = 0; i < kAttributeCount; ++i) {
+    if ((mask >> i) & 1u) {
+      const auto a = static_cast<Attribute>(i);
+      bindings.push_back({a, default_vertex_property(a)});
+    }
+  }
+  return bindings;
+}
+
+MeshTracer::MeshTracer(const SurfaceMesh& mesh, const MeshTracerOptions& options) {
+  const std::size_t nv = mesh.n_vertices();
+  const std::size_t nf = mesh.n_faces();
+  CHECK(nv < std::numeric_limits<std::uint32_t>::max() && nf < std::numeric_limits<std::uint32_t>::max(),
+        "mesh too large for 32-bit indices: ", nv, " vertices, ", nf, " faces");
+
+  // Points in double (for hit positions), normals as given.
+  vertices_.resize(nv);
+  glm::dvec3 lo(std::numeric_limits<double>::infinity());
+  glm::dvec3 hi(-std::numeric_limits<double>::infinity());
+  for (std::size_t i = 0; i < nv; ++i) {
+    const auto vh = mesh.vertex_handle(static_cast<int>(i));
+    const SurfaceMesh::Point& p = mesh.point(vh);
+    vertices_[i].position = glm::dvec3(p[0], p[1], p[2]);
+    if (!finite3(vertices_[i].position)) {
+      throw InvalidInput(concat("surface mesh: vertex ", i, " is not finite (", p[0], ", ", p[1],
+                                ", ", p[2], "); expected world coordinates in mm"));
+    }
+    if (mesh.has_vertex_normals()) {
+      const SurfaceMesh::Normal& n = mesh.normal(vh);
+      vertices_[i].normal = glm::vec3(n[0], n[1], n[2]);
+    }
+    lo = glm::min(lo, vertices_[i].position);
+    hi = glm::max(hi, vertices_[i].position);
+  }
+
+  triangles_.reserve(nf);
+  // By index, not mesh.faces(): that range silently skips deleted faces, which would
+  // shift every primitive id after them.
+  for (std::size_t f = 0; f < nf; ++f) {
+    const auto fh = mesh.face_handle(static_cast<int>(f));
+    if (mesh.has_face_status() && mesh.status(fh).deleted()) {
+      throw InvalidInput(concat("surface mesh: face ", fh.idx(),
+                                " is marked deleted; call garbage_collection() before tracing"));
+    }
+    // The face's halfedge loop keeps the winding the face was created with.
+    const auto h0 = mesh.halfedge_handle(fh);
+    const auto h1 = mesh.next_halfedge_handle(h0);
+    const auto h2 = mesh.next_halfedge_handle(h1);
+    CHECK(mesh.next_halfedge_handle(h2) == h0, "face ", fh.idx(), " is not a triangle");
+    const std::array<std::uint32_t, 3> t{static_cast<std::uint32_t>(mesh.to_vertex_handle(h0).idx()),
+                                         static_cast<std::uint32_t>(mesh.to_vertex_handle(h1).idx()),
+                                         static_cast<std::uint32_t>(mesh.to_vertex_handle(h2).idx())};
+    triangles_.push_back(t);
+  }
+
+  // Attributes to carry: copy the property values so the mesh may change afterwards.
+  std::uint32_t bound_mask = 0;
+  for (const AttributeBinding& binding : options.attributes) {
+    const int index = static_cast<int>(binding.attribute);
+    if (index < 0 || index >= kAttributeCount) {
+      throw InvalidInput(concat("attribute binding for property \"", binding.property,
+                                "\": attribute ", index, " is not an Attribute value"));
+    }
+    if ((bound_mask >> index) & 1u) {
+      throw InvalidInput(concat("attribute ", attribute_label(binding.attribute),
+                                " is bound twice; expected one vertex property per attribute"));
+    }
+    bound_mask |= 1u << index;
+    BoundAttribute bound;
+    bound.attribute = binding.attribute;
+    bound.nearest_vertex = binding.attribute == Attribute::kContrast;
+    bound.values.resize(nv);
+    const char* expected_type = bound.nearest_vertex ? "int" : "float";
+    auto missing = [&]() {
+      const OpenMesh::BaseProperty* any = mesh._get_vprop(binding.property);
+      return InvalidInput(concat(
+          "surface mesh: ", attribute_label(binding.attribute), " needs the vertex property \"",
+          binding.property, "\" of type ", expected_type, ", but the mesh ",
+          any ? concat("has it with type ", any->internal_type_name()) : std::string("has none")));
+    };
+    if (bound.nearest_vertex) {
+      const auto handle = find_vertex_property<int>(mesh, binding.property.c_str());
+      if (!handle) throw missing();
+      for (std::size_t i = 0; i < nv; ++i) {
+        bound.values[i] = static_cast<float>(mesh.property(*handle, mesh.vertex_handle(static_cast<int>(i))));
+      }
+    } else {
+      const auto handle = find_vertex_property<float>(mesh, binding.property.c_str());
+      if (!handle) throw missing();
+      for (std::size_t i = 0; i < nv; ++i) {
+        bound.values[i] = mesh.property(*handle, mesh.vertex_handle(static_cast<int>(i)));
+      }
+    }
+    attributes_.push_back(std::move(bound));
+  }
+
+  // Local frame: anchor at the bounding-box centre.
+  std::vector<glm::vec3> local(nv);
+  double max_abs_local = 0.0;
+  if (nv > 0) {
+    anchor_ = 0.5 * (lo + hi);
+    extent_ = glm::length(hi - lo);
+    for (std::size_t i = 0; i < nv; ++i) {
+      local[i] = glm::vec3(vertices_[i].position - anchor_);
+      max_abs_local = std::max({max_abs_local, std::abs(static_cast<double>(local[i].x)),
+                                std::abs(static_cast<double>(local[i].y)),
+                                std::abs(static_cast<double>(local[i].z))});
+    }
+  }
+  secondary_ray_offset_ = secondary_ray_offset_for(extent_, max_abs_local);
+
+  auto device = options.device ? options.device : std::make_shared<const EmbreeDevice>();
+  scene_ = std::make_unique<EmbreeScene>(std::move(device), options.scene);
+  scene_->add_triangle_mesh(local, triangles_);
+  scene_->commit();
+}
+
+void MeshTracer::fill_hit(const Ray& ray, std::uint32_t primitive, float u, float v,
+                          const glm::vec3& ng, SurfaceHit& hit) const {
+  CHECK(primitive < triangles_.size(), "Embree returned primitive ", primitive, " of ",
+        triangles_.size());
+  const std::array<std::uint32_t, 3>& tri = triangles_[primitive];
+  const VertexRecord& r0 = vertices_[tri[0]];
+  const VertexRecord& r1 = vertices_[tri[1]];
+  const VertexRecord& r2 = vertices_[tri[2]];
+  const glm::dvec3& p0 = r0.position;
+  const glm::dvec3& p1 = r1.position;
+  const glm::dvec3& p2 = r2.position;
+  const double bu = u;
+  const double bv = v;
+  const double bw = 1.0 - bu - bv;
+
+  hit.hit = true;
+  hit.primitive = primitive;
+  hit.barycentric = glm::vec2(u, v);
+  hit.position = bw * p0 + bu * p1 + bv * p2;
+  hit.t = glm::dot(hit.position - ray.origin, ray.direction);
+
+  // Geometric normal in double from the double points; Embree's float Ng (same formula,
+  // same orientation) only if the triangle is too thin for that.
+  glm::dvec3 g = glm::cross(p1 - p0, p2 - p0);
+  double g_len = glm::length(g);
+  if (!(g_len > 0.0 && std::isfinite(g_len))) {
+    g = glm::dvec3(ng);
+    g_len = glm::length(g);
+  }
+  hit.geometric_normal = g_len > 0.0 ? g * (1.0 / g_len) : -ray.direction;
+
+  const glm::dvec3 n = bw * glm::dvec3(r0.normal) + bu * glm::dvec3(r1.normal) +
+                       bv * glm::dvec3(r2.normal);
+  const double n_len = glm::length(n);
+  hit.normal = (n_len > 1e-6 && std::isfinite(n_len)) ? n * (1.0 / n_len) : hit.geometric_normal;
+
+  hit.attributes = AttributeSet{};
+  if (attributes_.empty()) return;
+  // Nearest corner by distance, for labels.
+  const double d0 = glm::dot(hit.position - p0, hit.position - p0);
+  const double d1 = glm::dot(hit.position - p1, hit.position - p1);
+  const double d2 = glm::dot(hit.position - p2, hit.position - p2);
+  const std::uint32_t nearest = d0 <= d1 && d0 <= d2 ? tri[0] : (d1 <= d2 ? tri[1] : tri[2]);
+  for (const BoundAttribute& a : attributes_) {
+    if (a.nearest_vertex) {
+      hit.attributes.set(a.attribute, a.values[nearest]);
+    } else {
+      const double value = bw * a.values[tri[0]] + bu * a.values[tri[1]] + bv * a.values[tri[2]];
+      hit.attributes.set(a.attribute, static_cast<float>(value));
+    }
+  }
+}
+
+void MeshTracer::intersect(std::span<const Ray> rays, std::span<SurfaceHit> hits) const {
+  CHECK(hits.size() == rays.size(), "intersect: ", rays.size(), " rays but ", hits.size(), " hits");
+  if (triangles_.empty()) {
+    for (std::size_t i = 0; i < rays.size(); ++i) {
+      check_ray(rays[i]);
+      hits[i] = SurfaceHit{};
+    }
+    return;
+  }
+  RTCIntersectContext context = make_intersect_context(/*coherent=*/true);
+  for (std::size_t first = 0; first < rays.size(); first += kPacketSize) {
+    const int n = static_cast<int>(std::min<std::size_t>(kPacketSize, rays.size() - first));
+    // RTCRayHit16 is declared 64-byte aligned; the valid mask must be too (AVX-512).
+    RTCRayHit16 packet;
+    alignas(64) int valid[kPacketSize];
+    for (int lane = 0; lane < kPacketSize; ++lane) {
+      if (lane < n && check_ray(rays[first + static_cast<std::size_t>(lane)])) {
+        const Ray& r = rays[first + static_cast<std::size_t>(lane)];
+        set_packet_ray(packet, lane, local_from_world(r.origin), glm::vec3(r.direction),
+                       static_cast<float>(r.tnear), to_float_distance(r.tfar),
+                       static_cast<unsigned>(lane));
+        valid[lane] = -1;
+      } else {
+        set_packet_lane_inactive(packet, lane, valid);
+      }
+    }
+    rtcIntersect16(valid, scene_->handle(), &context, &packet);
+    for (int lane = 0; lane < n; ++lane) {
+      const std::size_t i = first + static_cast<std::size_t>(lane);
+      SurfaceHit& hit = hits[i];
+      if (valid[lane] == 0 || packet.hit.geomID[lane] == RTC_INVALID_GEOMETRY_ID) {
+        hit = SurfaceHit{};
+        continue;
+      }
+      fill_hit(rays[i], packet.hit.primID[lane], packet.hit.u[lane], packet.hit.v[lane],
+               glm::vec3(packet.hit.Ng_x[lane], packet.hit.Ng_y[lane], packet.hit.Ng_z[lane]),
+               hit);
+    }
+  }
+  scene_->device().check("rtcIntersect16");
+}
+
+void MeshTracer::occluded(std::span<const Ray> rays, std::span<std::uint8_t> occluded) const {
+  CHECK(occluded.size() == rays.size(), "occluded: ", rays.size(), " rays but ", occluded.size(),
+        " results");
+  if (triangles_.empty()) {
+    for (std::size_t i = 0; i < rays.size(); ++i) {
+      check_ray(rays[i]);
+      occluded[i] = 0;
+    }
+    return;
+  }
+  RTCIntersectContext context = make_intersect_context(/*coherent=*/false);
+  for (std::size_t first = 0; first < rays.size(); first += kPacketSize) {
+    const int n = static_cast<int>(std::min<std::size_t>(kPacketSize, rays.size() - first));
+    RTCRay16 packet;
+    alignas(64) int valid[kPacketSize];
+    for (int lane = 0; lane < kPacketSize; ++lane) {
+      if (lane < n && check_ray(rays[first + static_cast<std::size_t>(lane)])) {
+        const Ray& r = rays[first + static_cast<std::size_t>(lane)];
+        set_packet_ray(packet, lane, local_from_world(r.origin), glm::vec3(r.direction),
+                       static_cast<float>(r.tnear), to_float_distance(r.tfar),
+                       static_cast<unsigned>(lane));
+        valid[lane] = -1;
+      } else {
+        set_packet_lane_inactive(packet, lane, valid);
+      }
+    }
+    rtcOccluded16(valid, scene_->handle(), &context, &packet);
+    for (int lane = 0; lane < n; ++lane) {
+      // Embree marks an occluded ray by setting tfar to -inf.
+      occluded[first + static_cast<std::size_t>(lane)] =
+          valid[lane] != 0 && packet.tfar[lane] == -kInfinity ? 1 : 0;
+    }
+  }
+  scene_->device().check("rtcOccluded16");
+}
+
+}  // namespace colonray

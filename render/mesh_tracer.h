@@ -1,0 +1,133 @@
+// The mesh ray path: Embree over the colon surface mesh (DESIGN.md, "The two ray paths").
+//
+// The mesh is copied into Embree in a LOCAL frame, world minus an anchor (the centre of
+// the mesh's bounding box, kept in double), so float precision holds for volumes far
+// from the world origin: a float has 24 bits, i.e. 8e-3 mm resolution at 1e5 mm but
+// 1.5e-5 mm at 200 mm. Ray origins are moved into the same frame; results come back in
+// world coordinates. Rays are traced as 16-wide packets (rtcIntersect16 /
+// rtcOccluded16): callers pass coherent batches, typically one 4 x 4 pixel block.
+//
+// Hit record (render/ray.h): t in mm along the unit ray; the position is recomputed in
+// double from the barycentrics and the double mesh points, (1 - u - v)·p0 + u·p1 + v·p2
+// (more accurate than origin + t·direction, LIBS.md), and t is its distance along the
+// ray; the geometric normal is the unit face normal (p1 - p0) × (p2 - p0), which points
+// into the lumen because triangles wind counter-clockwise seen from the lumen (the
+// mesh's contract); the shading normal is the barycentric blend of the vertex normals,
+// renormalised, or the geometric normal where that blend degenerates. The primitive id
+// is the OpenMesh face index, and the barycentrics refer to the face's corners in the
+// order the face was added (the corner after halfedge_handle(face) first): u weights
+// the second corner, v the third.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "meshing/surface_mesh.h"
+#include "render/embree_device.h"
+#include "render/ray.h"
+#include "render/tracer.h"
+
+namespace colonray {
+
+// Secondary rays (shadow, AO) start at hit.position + offset · normal, with offset
+//   max(kMinSecondaryRayOffsetMm,
+//       kSecondaryRayOffsetPerExtent · extent + kSecondaryRayOffsetUlps · ulp(max |local|)),
+// where extent is the bounding-box diagonal and max |local| the largest local-frame
+// coordinate magnitude. The floor is the distance LIBS.md measured as free of self-hits
+// at 300 mm coordinates; the extent term keeps a fixed relative margin for larger
+// scenes; the ulp term covers the rounding of float vertices and origins in the local
+// frame. For a 300 mm colon this is about 3.7e-4 mm, far below a 0.5 mm wall.
+inline constexpr double kMinSecondaryRayOffsetMm = 1e-4;
+inline constexpr double kSecondaryRayOffsetPerExtent = 1e-6;
+inline constexpr double kSecondaryRayOffsetUlps = 4.0;
+
+// The formula above; extent_mm and max_abs_local_mm >= 0.
+double secondary_ray_offset_for(double extent_mm, double max_abs_local_mm);
+
+// Which vertex property feeds which hit attribute. Float properties are interpolated
+// with the barycentrics; Attribute::kContrast reads an int property (cluster label) and
+// takes the label of the vertex nearest to the hit.
+struct AttributeBinding {
+  Attribute attribute = Attribute::kShapeIndex;
+  std::string property;  // vertex property name, see meshing/surface_mesh.h
+};
+
+// The property name meshing/surface_mesh.h uses for each attribute
+// (vertex_property::kShapeIndex for Attribute::kShapeIndex, ...).
+const char* default_vertex_property(Attribute attribute);
+// One binding with the default property name for every attribute bit set in `mask`
+// (bit i = 1u << i for Attribute i, as Shader::required_attributes()).
+std::vector<AttributeBinding> default_attribute_bindings(std::uint32_t mask);
+
+struct MeshTracerOptions {
+  EmbreeSceneOptions scene;
+  std::vector<AttributeBinding> attributes;  // empty: no attributes on hits
+  // Shared device; null makes a device of the tracer's own with Embree's defaults.
+  std::shared_ptr<const EmbreeDevice> device;
+};
+
+class MeshTracer final : public SurfaceTracer {
+ public:
+  // Copies points, vertex normals, faces and the bound properties out of `mesh` (the
+  // mesh may change or die afterwards) and builds the BVH. Vertex normals must point
+  // into the lumen and faces wind counter-clockwise seen from the lumen. An empty mesh
+  // is allowed: every ray misses. Throws InvalidInput if the mesh holds deleted faces
+  // (call garbage_collection() first), a point is not finite, a bound property does not
+  // exist or has the wrong type (float; int for kContrast), or an attribute is bound
+  // twice; EmbreeError if Embree fails.
+  explicit MeshTracer(const SurfaceMesh& mesh, const MeshTracerOptions& options = {});
+
+  // Closest hits, 16 rays a packet. Rays with tnear > tfar miss. Throws InternalError
+  // for a non-finite origin or direction or a negative tnear (a caller's bug).
+  void intersect(std::span<const Ray> rays, std::span<SurfaceHit> hits) const override;
+  void occluded(std::span<const Ray> rays, std::span<std::uint8_t> occluded) const override;
+  double secondary_ray_offset() const override { return secondary_ray_offset_; }
+  std::string_view name() const override { return "mesh"; }
+
+  // World position (mm) of the local frame's origin: the bounding-box centre.
+  const glm::dvec3& anchor() const { return anchor_; }
+  // Bounding-box diagonal of the mesh points, mm (0 for an empty mesh).
+  double extent() const { return extent_; }
+  std::size_t triangle_count() const { return triangles_.size(); }
+  std::size_t vertex_count() const { return vertices_.size(); }
+  // The Embree scene, in the local frame, for callers that trace it directly (the
+  // benchmark's bare-Embree baseline).
+  const EmbreeScene& scene() const { return *scene_; }
+  glm::vec3 local_from_world(const glm::dvec3& world) const {
+    return glm::vec3(world - anchor_);
+  }
+
+ private:
+  struct BoundAttribute {
+    Attribute attribute = Attribute::kShapeIndex;
+    bool nearest_vertex = false;  // label (kContrast) rather than interpolated value
+    std::vector<float> values;    // one per vertex
+  };
+
+  void fill_hit(const Ray& ray, std::uint32_t primitive, float u, float v, const glm::vec3& ng,
+                SurfaceHit& hit) const;
+
+  glm::dvec3 anchor_{0.0};
+  double extent_ = 0.0;
+  double secondary_ray_offset_ = kMinSecondaryRayOffsetMm;
+  // Position and normal side by side: a primary hit usually lands on a triangle no
+  // neighbouring pixel touched, so hit records are bound by cache misses, and one
+  // record a vertex halves them (bench_render).
+  struct VertexRecord {
+    glm::dvec3 position{0.0};  // world mm
+    glm::vec3 normal{0.0f};    // unit, into the lumen (as given)
+  };
+  std::vector<VertexRecord> vertices_;
+  std::vector<std::array<std::uint32_t, 3>> triangles_;
+  std::vector<BoundAttribute> attributes_;
+  std::unique_ptr<EmbreeScene> scene_;
+};
+
+}  // namespace colonray

@@ -1,0 +1,82 @@
+// Phong shading (thesis §2.3.4, eq. of figure 2.13) and the ViewForum baseline (§4.2).
+//
+//   I = ka·Ia·C + Σ_l I_l [kd·C·(N·L_l) + ks·(N·H_l)^ns]
+//
+// with RGB coefficients (thesis §2.4: "replacing the constants k with an RGB vector"),
+// C the wall colour (it multiplies the ambient and the diffuse terms, not the specular
+// highlight), L_l the unit direction to light l, V = -ray direction the unit direction
+// to the viewer and H_l = normalize(L_l + V) the halfway vector. N·L is clamped at 0,
+// and a light with N·L <= 0 adds no highlight either. Two-sided: where the camera sees
+// the back of the surface (geometric normal · V < 0) both normals are flipped to face
+// the viewer, so the outside of the mesh shades like the inside. The result is clamped
+// to [0, 1] per channel (linear RGB, shading.h).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "render/light.h"
+#include "render/shading.h"
+
+namespace colonray {
+
+struct PhongParams {
+  glm::vec3 wall_color{1.0f};     // C, linear RGB
+  glm::vec3 ambient_light{0.0f};  // Ia, linear RGB
+  glm::vec3 ka{1.0f};             // ambient coefficient
+  glm::vec3 kd{1.0f};             // diffuse coefficient
+  glm::vec3 ks{0.0f};             // specular coefficient
+  double shininess = 20.0;        // ns, > 0
+  glm::vec3 background{0.0f};     // where rays miss
+};
+
+class PhongShader final : public Shader {
+ public:
+  // Throws InvalidInput if a colour or coefficient is negative or not finite, the
+  // shininess is not positive and finite, or a light is null.
+  PhongShader(const PhongParams& params, std::vector<std::shared_ptr<const Light>> lights);
+
+  glm::vec3 shade(const ShadingPoint& point, const ShadingServices& services) const override;
+  glm::vec3 background() const override { return params_.background; }
+
+  const PhongParams& params() const { return params_; }
+  std::span<const std::shared_ptr<const Light>> lights() const { return lights_; }
+
+ private:
+  PhongParams params_;
+  std::vector<std::shared_ptr<const Light>> lights_;
+  int integer_shininess_ = 0;  // > 0: shininess is this integer (fast power)
+  glm::dvec3 ambient_{0.0};    // ka·Ia·C
+  glm::dvec3 diffuse_{0.0};    // kd·C
+  glm::dvec3 specular_{0.0};   // ks
+};
+
+// The Philips ViewForum look the thesis benchmarks against (§4.2): Phong with a dark
+// yellow ambient term and one slightly yellow, high-intensity directional light along
+// the view plane normal. The thesis gives no numbers; these defaults are chosen to look
+// like its figure 4.2 and a CT-colonography fly-through: a pinkish-beige wall, lit
+// head-on, with a moderate highlight where the wall faces the camera.
+struct ViewForumParams {
+  glm::vec3 wall_color{0.85f, 0.55f, 0.48f};     // pinkish beige
+  glm::vec3 ambient_light{0.30f, 0.22f, 0.07f};  // dark yellow
+  glm::vec3 light_color{1.0f, 0.95f, 0.80f};     // slightly yellow
+  float light_intensity = 1.1f;                  // high: saturates only in highlights
+  float ka = 1.0f;
+  float kd = 0.75f;
+  float ks = 0.25f;
+  double shininess = 20.0;
+  glm::vec3 background{0.0f};
+};
+
+// The Phong parameters of the ViewForum look (lights excluded).
+PhongParams viewforum_phong_params(const ViewForumParams& params);
+// The ViewForum shader: Phong with viewforum_phong_params() and one DirectionalLight
+// following the view plane normal with intensity light_color · light_intensity.
+// Throws InvalidInput for the same reasons as PhongShader.
+std::unique_ptr<PhongShader> make_viewforum_shader(const ViewForumParams& params = {});
+
+}  // namespace colonray

@@ -1,0 +1,165 @@
+#include "src/app/commands.h"
+
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+
+#include "meshing/mesh_export.h"
+#include "src/core/atomic_file.h"
+#include "src/core/errors.h"
+#include "src/io/image_io.h"
+#include "src/io/dicom_series.h"
+#include "src/io/volume_io.h"
+#include "src/phantom/phantom.h"
+#include "src/pipeline/pipeline.h"
+
+namespace colonray::app {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+Scene load(const std::string& scene_file, const std::vector<std::string>& sets, const std::string& series) {
+  Scene scene = scene_file.empty() ? default_scene(sets) : load_scene(scene_file, sets);
+  if (!series.empty()) {
+    if (scene.volume.path.empty()) throw InvalidInput("--series applies only to a scene whose volume is a DICOM folder");
+    scene.volume.series = series;
+    scene.locations["volume.series"] = SourceLocation{"--series " + series};
+  }
+  return scene;
+}
+
+void print_timings(const Timings& timings, const CommonArgs& common) {
+  if (!common.quiet) timings.print(std::cerr, "timing summary");
+}
+
+// `<stem>.exr` beside the image.
+fs::path aov_path_for(const fs::path& image) {
+  fs::path p = image;
+  return p.replace_extension(".exr");
+}
+
+}  // namespace
+
+int run_render(const RenderArgs& args, const CommonArgs& common) {
+  Timings timings;
+  Scene scene = load(args.scene, args.sets, args.series);
+  // Command-line options win over the scene and --set, and are named as themselves.
+  if (!args.output.empty()) {
+    scene.output.image = args.output;
+    scene.locations["output.image"] = SourceLocation{"-o " + args.output};
+  }
+  if (!args.path.empty()) {
+    scene.render.path = args.path == "implicit" ? RenderPath::kImplicit : RenderPath::kMesh;
+    scene.locations["render.path"] = SourceLocation{"--path " + args.path};
+  }
+  StageCache cache;
+  Pipeline pipeline(std::move(scene), cache, timings);
+  const Film film = pipeline.render();
+  const fs::path image = pipeline.scene().output.image;
+  {
+    ScopedTiming t(timings, "write");
+    write_color_image(image, film);
+    if (!film.channels().empty()) write_aov_exr(aov_path_for(image), film);
+  }
+  std::cout << "wrote " << image.string();
+  if (!film.channels().empty()) std::cout << " and " << aov_path_for(image).string();
+  std::cout << " (" << film.width() << " x " << film.height() << ", "
+            << to_string(pipeline.scene().render.path) << " path)\n";
+  print_timings(timings, common);
+  return 0;
+}
+
+int run_mesh(const MeshArgs& args, const CommonArgs& common) {
+  Timings timings;
+  StageCache cache;
+  Pipeline pipeline(load(args.scene, args.sets, args.series), cache, timings);
+  const std::shared_ptr<const SurfaceMesh> mesh = pipeline.surface_mesh();
+  MeshExportOptions options;
+  options.ascii = args.ascii;
+  {
+    ScopedTiming t(timings, "write");
+    write_mesh(*mesh, args.output, options);
+  }
+  std::cout << "wrote " << args.output << " (" << mesh->n_vertices() << " vertices, " << mesh->n_faces()
+            << " triangles)\n";
+  print_timings(timings, common);
+  return 0;
+}
+
+int run_phantom(const PhantomArgs& args, const CommonArgs& common) {
+  PhantomParams params;
+  params.size = parse_phantom_size(args.size);
+  params.seed = args.seed;
+  params.noise_sigma_hu = args.noise;
+  params.position = parse_patient_position(args.position);
+  VolumeWriteOptions write_options;
+  write_options.type = parse_sample_type(args.type);
+  Timings timings;
+  Phantom phantom;
+  {
+    ScopedTiming t(timings, "phantom");
+    Progress progress("phantom", 100);
+    phantom = make_phantom(params, &progress);
+  }
+  {
+    ScopedTiming t(timings, "write");
+    if (args.dicom) {
+      DicomWriteOptions dicom;
+      dicom.description = concat("colonray phantom ", args.size, " seed ", args.seed, " ", args.position);
+      write_dicom_series(phantom.volume, args.output, dicom);
+    } else {
+      write_volume(phantom.volume, args.output, write_options);
+    }
+    if (!args.truth.empty()) {
+      AtomicOutput out(args.truth);
+      std::ofstream file(out.temp_path());
+      file << std::setw(2) << truth_to_json(phantom.truth) << '\n';
+      file.close();
+      if (!file) throw IoError(concat(args.truth, ": write failed"));
+      out.commit();
+    }
+  }
+  const glm::ivec3 d = phantom.volume.dims();
+  std::cout << "wrote " << args.output << " (" << d.x << " x " << d.y << " x " << d.z << " voxels, "
+            << args.type << ")";
+  if (!args.truth.empty()) std::cout << " and " << args.truth;
+  std::cout << '\n';
+  print_timings(timings, common);
+  return 0;
+}
+
+int run_info(const InfoArgs& args, const CommonArgs&) {
+  VolumeReadOptions options;
+  options.series_uid = args.series;
+  const VolumeInfo info = read_volume_info(args.path, options);
+  // 7 significant digits: formats such as NIfTI store geometry as float32.
+  std::cout << std::setprecision(7);
+  std::cout << "path:       " << args.path << '\n' << "format:     " << to_string(info.format) << '\n';
+  if (!info.series.empty()) {
+    std::cout << "series:     " << info.series.size() << " found\n";
+    for (const DicomSeriesInfo& s : info.series) {
+      std::cout << "  " << s.uid << "  " << s.modality << "  " << s.files << " files  " << s.description
+                << (s.uid == info.series_uid ? "  (described below)" : "") << '\n';
+    }
+    if (!info.has_volume) {
+      std::cout << "(several series: pick one with --series UID)\n";
+      return 0;
+    }
+  }
+  const VolumeGeometry& g = info.geometry;
+  std::cout << "dimensions: " << g.dims.x << " x " << g.dims.y << " x " << g.dims.z << " voxels\n"
+            << "spacing:    " << g.spacing.x << " x " << g.spacing.y << " x " << g.spacing.z << " mm\n"
+            << "origin:     (" << g.origin.x << ", " << g.origin.y << ", " << g.origin.z << ") mm, LPS\n"
+            << "direction:  ";
+  for (int r = 0; r < 3; ++r) {
+    std::cout << (r ? "            " : "") << "[" << g.direction[0][r] << ", " << g.direction[1][r] << ", "
+              << g.direction[2][r] << "]\n";
+  }
+  std::cout << "samples:    " << info.component_type << " on disk\n"
+            << "values:     " << info.min_value << " to " << info.max_value << " HU\n";
+  return 0;
+}
+
+}  // namespace colonray::app

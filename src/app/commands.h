@@ -1,0 +1,52 @@
+// The colonray commands, one function each; main.cpp parses the command line (CLI11)
+// into these structs and calls them. Each returns the process exit code and throws
+// colonray exceptions for bad input, which main turns into a message and exit code.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace colonray::app {
+
+struct CommonArgs {
+  int threads = 0;      // 0: all hardware threads
+  bool quiet = false;   // no timing summary
+};
+
+struct RenderArgs {
+  std::string scene;                  // empty: the built-in default scene
+  std::string output;                 // overrides output.image
+  std::string path;                   // "mesh" | "implicit", overrides render.path
+  std::string series;                 // DICOM series UID, overrides volume.series
+  std::vector<std::string> sets;      // --set section.key=value
+};
+int run_render(const RenderArgs& args, const CommonArgs& common);
+
+struct MeshArgs {
+  std::string scene;
+  std::string output;                 // .ply
+  bool ascii = false;
+  std::string series;
+  std::vector<std::string> sets;
+};
+int run_mesh(const MeshArgs& args, const CommonArgs& common);
+
+struct PhantomArgs {
+  std::string size = "default";
+  unsigned long long seed = 1;
+  std::string output;                 // volume file or DICOM folder (format by extension)
+  bool dicom = false;                 // write `output` as a DICOM series folder
+  std::string truth;                  // ground-truth JSON, optional
+  std::string type = "int16";         // sample type on disk
+  double noise = 20.0;                // HU
+  std::string position = "supine";
+};
+int run_phantom(const PhantomArgs& args, const CommonArgs& common);
+
+struct InfoArgs {
+  std::string path;
+  std::string series;                 // DICOM: describe this series of a folder
+};
+int run_info(const InfoArgs& args, const CommonArgs& common);
+
+}  // namespace colonray::app

@@ -1,0 +1,82 @@
+// The pipeline: from a scene to the data it needs, computing only that.
+//
+// Each accessor is a stage that declares its inputs (other stages) and parameters in
+// its cache key (stage_cache.h): asking for the mesh tracer pulls the mesh, which pulls
+// the volume; nothing else runs. A render pulls only what its path, shading, camera and
+// outputs need, and re-uses any stage whose inputs and parameters are unchanged.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "meshing/marching_cubes.h"
+#include "meshing/surface_mesh.h"
+#include "render/camera.h"
+#include "render/film.h"
+#include "render/shading.h"
+#include "render/tracer.h"
+#include "src/core/progress.h"
+#include "src/core/volume.h"
+#include "src/phantom/phantom.h"
+#include "src/pipeline/stage_cache.h"
+#include "src/scene/scene.h"
+
+namespace colonray {
+
+// What the volume stage produces: the HU volume, and its ground truth for a phantom.
+struct VolumeStage {
+  std::shared_ptr<const Volume> volume;
+  std::shared_ptr<const PhantomTruth> truth;  // null unless the volume is a phantom
+};
+
+// Stage names as they appear in timing summaries and StageCache::runs().
+namespace stage {
+inline constexpr std::string_view kVolume = "volume";
+inline constexpr std::string_view kMarchingCubes = "marching cubes";
+inline constexpr std::string_view kMeshBuild = "mesh build";
+inline constexpr std::string_view kBvh = "bvh build";
+inline constexpr std::string_view kBricks = "min/max bricks";
+inline constexpr std::string_view kRender = "trace + shade";
+}  // namespace stage
+
+class Pipeline {
+ public:
+  // `cache` and `timings` outlive the pipeline; several pipelines (a sweep, a
+  // fly-through) may share one cache.
+  Pipeline(Scene scene, StageCache& cache, Timings& timings);
+
+  const Scene& scene() const { return scene_; }
+
+  // The HU volume: the phantom of [volume.phantom] or the file of [volume.path].
+  std::shared_ptr<const Volume> volume();
+  // Ground truth when the volume is a phantom, else null.
+  std::shared_ptr<const PhantomTruth> phantom_truth();
+  // Marching cubes at [surface] iso on the volume.
+  std::shared_ptr<const IsoSurface> iso_surface();
+  // The OpenMesh surface (throws InternalError if marching cubes produced faces
+  // OpenMesh refuses; they are counted in the message).
+  std::shared_ptr<const SurfaceMesh> surface_mesh();
+  // The tracer of a ray path: an Embree BVH over the mesh for RenderPath::kMesh; the
+  // iso-surface caster with its min/max bricks (no mesh, no BVH) for kImplicit.
+  std::shared_ptr<const SurfaceTracer> tracer(RenderPath path);
+
+  std::unique_ptr<Camera> make_camera() const;
+  std::unique_ptr<Shader> make_shader() const;
+
+  // Renders the scene's camera with the scene's path and shading; the film holds the
+  // AOV channels listed in [output] aovs.
+  Film render();
+  Film render(RenderPath path);
+
+ private:
+  std::shared_ptr<const VolumeStage> volume_stage();
+  std::string volume_key() const;
+  std::string mesh_key() const;
+  std::string implicit_key() const;
+
+  Scene scene_;
+  StageCache& cache_;
+  Timings& timings_;
+};
+
+}  // namespace colonray

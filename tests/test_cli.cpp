@@ -1,0 +1,157 @@
+// End-to-end tests of the colonray executable: exit codes, messages, files written.
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "src/io/image_io.h"
+#include "tests/temp_dir.h"
+
+namespace colonray {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Result {
+  int exit_code = -1;
+  std::string output;  // stdout and stderr together
+};
+
+// Runs `colonray <args>` in `dir` through the shell.
+Result run(const std::string& args, const fs::path& dir = fs::temp_directory_path()) {
+  const std::string command = "cd '" + dir.string() + "' && '" + COLONRAY_BINARY + "' " + args + " 2>&1";
+  Result r;
+  FILE* pipe = ::popen(command.c_str(), "r");
+  if (!pipe) return r;
+  std::array<char, 4096> buffer{};
+  while (std::fgets(buffer.data(), static_cast<int>(buffer.size()), pipe)) r.output += buffer.data();
+  const int status = ::pclose(pipe);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+constexpr const char* kSmallScene = R"(
+[volume.phantom]
+size = "small"
+seed = 4
+
+[camera]
+position = [0.0, 0.0, -25.0]
+look_at = [0.0, 0.0, 20.0]
+width = 48
+height = 32
+
+[output]
+image = "out/small.png"
+aovs = ["depth", "normal"]
+)";
+
+bool contains(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+
+TEST(Cli, RenderWritesImageAndAovsAndATimingSummary) {
+  TempDir dir;
+  std::ofstream(dir.path() / "s.toml") << kSmallScene;
+  const Result r = run("render s.toml", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(contains(r.output, "wrote out/small.png and out/small.exr (48 x 32, mesh path)")) << r.output;
+  EXPECT_TRUE(contains(r.output, "timing summary")) << r.output;
+  const Image png = read_image(dir.path() / "out/small.png");
+  EXPECT_EQ(png.width, 48);
+  EXPECT_EQ(png.height, 32);
+  const Image exr = read_image(dir.path() / "out/small.exr");
+  EXPECT_EQ(exr.channels, 4);  // depth, normal.x/y/z
+}
+
+TEST(Cli, OutputOptionAndOverridesWin) {
+  TempDir dir;
+  std::ofstream(dir.path() / "s.toml") << kSmallScene;
+  const Result r = run("-q render s.toml -o x/y.png --set camera.width=20 --set output.aovs=[]", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_FALSE(contains(r.output, "timing summary")) << "-q silences it";
+  EXPECT_EQ(read_image(dir.path() / "x/y.png").width, 20);
+  EXPECT_FALSE(fs::exists(dir.path() / "x/y.exr"));
+}
+
+TEST(Cli, BadSceneIsExitTwoWithFileLineAndNoOutput) {
+  TempDir dir;
+  std::ofstream(dir.path() / "bad.toml") << std::string(kSmallScene) + "\n[camera2]\n";
+  Result r = run("render bad.toml", dir.path());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(contains(r.output, "bad.toml:16:2: unknown key camera2")) << r.output;
+  EXPECT_FALSE(fs::exists(dir.path() / "out"));
+
+  std::ofstream(dir.path() / "s.toml") << kSmallScene;
+  r = run("render s.toml --set camera.fov=-3", dir.path());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(contains(r.output, "--set camera.fov=-3: camera.fov: expected a number in (0, 180), got -3")) << r.output;
+
+  r = run("render missing.toml", dir.path());
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_TRUE(contains(r.output, "missing.toml")) << r.output;
+}
+
+TEST(Cli, UnwritableOutputFailsWithoutPartialFiles) {
+  TempDir dir;
+  std::ofstream(dir.path() / "s.toml") << kSmallScene;
+  std::ofstream(dir.path() / "blocker") << "x";
+  const Result r = run("render s.toml -o blocker/img.png", dir.path());
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_TRUE(contains(r.output, "blocker/img.png")) << r.output;
+  std::size_t entries = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir.path())) ++entries;
+  EXPECT_EQ(entries, 2u);  // s.toml and blocker only
+}
+
+TEST(Cli, MeshExportsThePly) {
+  TempDir dir;
+  std::ofstream(dir.path() / "s.toml") << kSmallScene;
+  const Result r = run("mesh s.toml -o colon.ply", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(contains(r.output, "wrote colon.ply (")) << r.output;
+  std::ifstream ply(dir.path() / "colon.ply", std::ios::binary);
+  std::string magic;
+  std::getline(ply, magic);
+  EXPECT_EQ(magic, "ply");
+}
+
+TEST(Cli, PhantomWritesVolumeAndTruthThatInfoDescribes) {
+  TempDir dir;
+  Result r = run("phantom --size small --seed 9 -o ph.nii.gz --truth truth.json", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(fs::exists(dir.path() / "ph.nii.gz"));
+  EXPECT_TRUE(fs::exists(dir.path() / "truth.json"));
+  r = run("info ph.nii.gz", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(contains(r.output, "dimensions: 128 x 128 x 110 voxels")) << r.output;
+  EXPECT_TRUE(contains(r.output, "spacing:    0.7 x 0.7 x 1 mm")) << r.output;
+  r = run("info nothing.nii", dir.path());
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_TRUE(contains(r.output, "nothing.nii")) << r.output;
+}
+
+TEST(Cli, UsageErrorsAreReported) {
+  EXPECT_NE(run("").exit_code, 0);
+  EXPECT_NE(run("frobnicate").exit_code, 0);
+  const Result r = run("phantom --size huge -o x.nii");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_TRUE(contains(r.output, "huge")) << r.output;
+  EXPECT_EQ(run("--version").exit_code, 0);
+}
+
+TEST(Cli, BuiltInDefaultSceneRenders) {
+  TempDir dir;
+  const Result r = run("render --set camera.width=64 --set camera.height=64", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(contains(r.output, "wrote out/default.png")) << r.output;
+  const Image png = read_image(dir.path() / "out/default.png");
+  // The camera looks at the colon wall: the centre pixel is lit wall, not background.
+  EXPECT_GT(png.at(32, 32, 0), 0.2f);
+}
+
+}  // namespace
+}  // namespace colonray

@@ -1,0 +1,272 @@
+#include "features/dilation.h"
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "meshing/marching_cubes.h"
+#include "src/core/errors.h"
+#include "src/core/parallel.h"
+#include "src/core/random.h"
+
+namespace colonray {
+namespace {
+
+constexpr float kIso = -650.0f;
+
+double profile(double d, double sigma) { return std::exp(-d * d / (2.0 * sigma * sigma)); }
+
+// The 1D kernel sum Σ_{d=-r..r} exp(-d² / 2σ²).
+double kernel_sum(const GaussianSplatParams& p) {
+  double s = 0.0;
+  for (int d = -p.size_vox / 2; d <= p.size_vox / 2; ++d) s += profile(d, p.sigma_vox);
+  return s;
+}
+
+TEST(Dilation, SplatValueIsTheTruncatedGaussian) {
+  const GaussianSplatParams p;  // 9 x 9 x 9, σ 2.3, 450 HU
+  EXPECT_DOUBLE_EQ(splat_value(p, 0, 0, 0), 450.0);
+  EXPECT_NEAR(splat_value(p, 1, -2, 3), 450.0 * std::exp(-14.0 / (2.0 * 2.3 * 2.3)), 1e-9);
+  EXPECT_NEAR(splat_value(p, 4, 4, 4), 450.0 * std::exp(-48.0 / (2.0 * 2.3 * 2.3)), 1e-9);
+  EXPECT_EQ(splat_value(p, 5, 0, 0), 0.0);
+  // The thesis's "normalised kernel times 1000" would put 1000 / S³ = 6 HU at the centre.
+  EXPECT_NEAR(1000.0 / std::pow(kernel_sum(p), 3), 6.06, 0.01);
+}
+
+TEST(Dilation, AddGaussiansAddsOneKernelPerSeed) {
+  VolumeGeometry g;
+  g.dims = {21, 23, 25};
+  g.spacing = {0.7, 0.7, 1.0};
+  Volume v(g, 0.0f);
+  GaussianSplatParams p;
+  p.peak_hu = 100.0;
+  const std::vector<std::size_t> seed{v.index(10, 11, 12)};
+  const double max_raise = add_gaussians(v, seed, p);
+  EXPECT_NEAR(max_raise, 100.0, 1e-4);
+  double total = 0.0;
+  for (int k = 0; k < 25; ++k)
+    for (int j = 0; j < 23; ++j)
+      for (int i = 0; i < 21; ++i) {
+        total += v.at(i, j, k);
+        ASSERT_NEAR(v.at(i, j, k), splat_value(p, i - 10, j - 11, k - 12), 1e-4)
+            << "voxel (" << i << ", " << j << ", " << k << ")";
+      }
+  EXPECT_NEAR(total, 100.0 * std::pow(kernel_sum(p), 3), 1e-2);
+
+  // A second seed adds linearly, also where the kernel is clipped by the grid's face.
+  Volume w(g, 0.0f);
+  const std::vector<std::size_t> two{w.index(0, 11, 12), w.index(10, 11, 12)};
+  add_gaussians(w, two, p);
+  for (int i = 0; i < 21; ++i) {
+    EXPECT_NEAR(w.at(i, 11, 12), splat_value(p, i, 0, 0) + splat_value(p, i - 10, 0, 0), 1e-4) << i;
+  }
+}
+
+TEST(Dilation, AddGaussiansRejectsBadSeedsAndParameters) {
+  VolumeGeometry g;
+  g.dims = {8, 8, 8};
+  Volume v(g, 0.0f);
+  const std::vector<std::size_t> unsorted{5, 3};
+  EXPECT_THROW(add_gaussians(v, unsorted, {}), InvalidInput);
+  const std::vector<std::size_t> repeated{3, 3};
+  EXPECT_THROW(add_gaussians(v, repeated, {}), InvalidInput);
+  const std::vector<std::size_t> outside{512};
+  EXPECT_THROW(add_gaussians(v, outside, {}), InvalidInput);
+  GaussianSplatParams p;
+  p.size_vox = 8;
+  EXPECT_THROW(add_gaussians(v, {}, p), InvalidInput);
+  p.size_vox = 9;
+  p.sigma_vox = -1.0;
+  EXPECT_THROW(add_gaussians(v, {}, p), InvalidInput);
+  p.sigma_vox = 2.3;
+  p.peak_hu = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(add_gaussians(v, {}, p), InvalidInput);
+}
+
+// A planar wall: a linear HU ramp of `gradient` HU/mm across z with the −650 HU surface at
+// z = surface_mm (between samples), air below, and a contrast layer of 200 HU planted on
+// the plane k = layer_k inside the wall.
+struct PlanarWall {
+  Volume volume;
+  double surface_mm;
+  double gradient;
+  int layer_k;
+  double original(int k) const {
+    return k == layer_k ? 200.0 : -650.0 + gradient * (k * volume.geometry().spacing.z - surface_mm);
+  }
+};
+
+PlanarWall planar_wall() {
+  PlanarWall w;
+  w.surface_mm = 12.3;
+  w.gradient = 100.0;
+  w.layer_k = 15;
+  VolumeGeometry g;
+  g.dims = {40, 40, 30};
+  g.spacing = {0.7, 0.7, 1.0};
+  w.volume = Volume(g, 0.0f);
+  for (int k = 0; k < 30; ++k)
+    for (int j = 0; j < 40; ++j)
+      for (int i = 0; i < 40; ++i) w.volume.at(i, j, k) = static_cast<float>(w.original(k));
+  return w;
+}
+
+WallMasks planar_masks(const Volume& v) {
+  WallMaskParams p;
+  p.layers = 6;
+  p.exclude_border_air = false;
+  return layered_wall_masks(v, p);
+}
+
+// The iso-surface of the dilated ramp along one interior column: the samples are
+// original(k) + peak · S² · g(k - layer_k) (a full plane of seeds), linear in between.
+double expected_dilated_surface_mm(const PlanarWall& w, const GaussianSplatParams& p) {
+  const double s2 = kernel_sum(p) * kernel_sum(p);
+  const int r = p.size_vox / 2;
+  auto dilated = [&](int k) {
+    const int d = k - w.layer_k;
+    return w.original(k) + (std::abs(d) <= r ? p.peak_hu * s2 * profile(d, p.sigma_vox) : 0.0);
+  };
+  for (int k = 1; k < w.volume.dims().z; ++k) {
+    if (dilated(k) >= kIso) {
+      const double v0 = dilated(k - 1), v1 = dilated(k);
+      return (k - 1 + (kIso - v0) / (v1 - v0)) * w.volume.geometry().spacing.z;
+    }
+  }
+  ADD_FAILURE() << "no surface";
+  return 0.0;
+}
+
+void expect_planar_displacement(const GaussianSplatParams& splat, bool filter_wall) {
+  const PlanarWall w = planar_wall();
+  const WallMasks m = planar_masks(w.volume);
+  ASSERT_EQ(m.layer[m.index(5, 5, w.layer_k)], 3) << "the planted plane is the third layer";
+  DilationParams p;
+  p.filter_wall = filter_wall;
+  p.threshold_hu = 100.0f;
+  p.splat = splat;
+  DilationReport report;
+  const Volume dilated = dilate_lesions(w.volume, m, p, &report);
+  EXPECT_EQ(report.wall_voxels, 6u * 40u * 40u);
+  EXPECT_EQ(report.seed_voxels, 40u * 40u) << "only the planted plane is over 100 HU";
+  const double s2 = kernel_sum(splat) * kernel_sum(splat);
+  EXPECT_NEAR(report.max_raise_hu, splat.peak_hu * s2, 1e-3 * splat.peak_hu * s2);
+
+  const double z_new = expected_dilated_surface_mm(w, splat);
+  const double expected = w.surface_mm - z_new;
+  const DilatedSurface surface = extract_dilated_surface(w.volume, dilated, kIso);
+  EXPECT_EQ(surface.build.rejected_faces, 0u);
+  EXPECT_EQ(surface.displacement.unresolved, 0u);
+  const auto handle = find_vertex_property<float>(surface.mesh, vertex_property::kDisplacement);
+  ASSERT_TRUE(handle.has_value());
+  std::size_t checked = 0;
+  for (const auto vh : surface.mesh.vertices()) {
+    const auto& pt = surface.mesh.point(vh);
+    const double i = pt[0] / 0.7, j = pt[1] / 0.7;
+    if (i < 8 || i > 31 || j < 8 || j > 31) continue;  // the kernel is clipped near the faces
+    ++checked;
+    ASSERT_NEAR(pt[2], z_new, 1e-6) << "vertex at " << pt[0] << ", " << pt[1];
+    ASSERT_NEAR(surface.mesh.property(*handle, vh), expected, 1e-3)
+        << "peak " << splat.peak_hu << " HU, σ " << splat.sigma_vox << " voxels, surface at "
+        << w.surface_mm << " mm moved to " << z_new << " mm";
+  }
+  EXPECT_GT(checked, 400u);
+  EXPECT_NEAR(surface.displacement.max_mm, expected, 0.2);
+}
+
+TEST(Dilation, PlanarWallIsDisplacedAsTheGaussianPredicts) {
+  // A gentle splat: the surface moves inside the kernel's reach (0.91 mm).
+  GaussianSplatParams gentle;
+  gentle.peak_hu = 10.0;
+  expect_planar_displacement(gentle, false);
+  // The thesis's 450 HU: a plane of seeds saturates the 9-voxel box and the surface jumps
+  // to its edge, 4 voxels beyond the plane (2.23 mm here).
+  expect_planar_displacement(GaussianSplatParams{}, false);
+  // The masked mean keeps the planted plane at 200 HU (it is a layer of its own).
+  expect_planar_displacement(gentle, true);
+}
+
+TEST(Dilation, AnUndilatedSurfaceHasNoDisplacement) {
+  const PlanarWall w = planar_wall();
+  const DilatedSurface s = extract_dilated_surface(w.volume, w.volume, kIso);
+  EXPECT_GT(s.displacement.vertices, 1000u);
+  EXPECT_EQ(s.displacement.displaced, 0u);
+  EXPECT_LT(s.displacement.max_mm, 1e-3);
+}
+
+TEST(Dilation, DisplacementOfASphereGrownByAKnownRadius) {
+  // An air sphere whose wall is a linear ramp in the distance from the centre; adding a
+  // constant raise of 100 HU everywhere moves the −650 surface inwards by 100 / gradient.
+  VolumeGeometry g;
+  g.dims = {48, 48, 40};
+  g.spacing = {0.7, 0.7, 1.0};
+  Volume original(g, 0.0f), raised(g, 0.0f);
+  const glm::dvec3 c = glm::dvec3(g.dims - 1) * g.spacing * 0.5;
+  const double radius = 10.0, gradient = 80.0;
+  for (int k = 0; k < g.dims.z; ++k)
+    for (int j = 0; j < g.dims.y; ++j)
+      for (int i = 0; i < g.dims.x; ++i) {
+        const double d = glm::length(glm::dvec3(i, j, k) * g.spacing - c);
+        const double v = std::clamp(-650.0 + gradient * (d - radius), -1000.0, 100.0);
+        original.at(i, j, k) = static_cast<float>(v);
+        raised.at(i, j, k) = static_cast<float>(v + 100.0);
+      }
+  const DilatedSurface s = extract_dilated_surface(original, raised, kIso);
+  const auto handle = find_vertex_property<float>(s.mesh, vertex_property::kDisplacement);
+  ASSERT_TRUE(handle);
+  for (const auto vh : s.mesh.vertices()) {
+    // Trilinear interpolation of the ramp is exact only along the grid; allow 0.05 mm.
+    ASSERT_NEAR(s.mesh.property(*handle, vh), 100.0 / gradient, 0.05);
+  }
+  EXPECT_EQ(s.displacement.displaced, s.displacement.vertices);
+}
+
+TEST(Dilation, DilateLesionsIsTheSameOnOneThreadAndOnAll) {
+  VolumeGeometry g;
+  g.dims = {30, 30, 24};
+  g.spacing = {0.7, 0.7, 1.0};
+  Volume v(g, -1000.0f);
+  for (int k = 8; k < 24; ++k)
+    for (int j = 0; j < 30; ++j)
+      for (int i = 0; i < 30; ++i) {
+        Rng rng(7, 0, v.index(i, j, k));
+        v.at(i, j, k) = static_cast<float>(40.0 + 60.0 * rng.normal());
+      }
+  const WallMasks m = planar_masks(v);
+  DilationParams p;
+  p.filter_wall = false;
+  Volume one;
+  DilationReport r1, r2;
+  {
+    const ThreadLimit limit(1);
+    one = dilate_lesions(v, m, p, &r1);
+  }
+  const Volume all = dilate_lesions(v, m, p, &r2);
+  EXPECT_GT(r1.seed_voxels, 100u);
+  EXPECT_EQ(r1.seed_voxels, r2.seed_voxels);
+  for (std::size_t i = 0; i < v.size(); ++i) ASSERT_EQ(one.samples()[i], all.samples()[i]) << i;
+}
+
+TEST(Dilation, RejectsMismatchedInputs) {
+  const PlanarWall w = planar_wall();
+  const WallMasks m = planar_masks(w.volume);
+  VolumeGeometry g = w.volume.geometry();
+  g.dims.z = 31;
+  const Volume other(g, 0.0f);
+  EXPECT_THROW(dilate_lesions(other, m), InvalidInput);
+  DilationParams p;
+  p.threshold_hu = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_THROW(dilate_lesions(w.volume, m, p), InvalidInput);
+  EXPECT_THROW(extract_dilated_surface(w.volume, other, kIso), InvalidInput);
+  SurfaceMesh mesh;
+  EXPECT_THROW(compute_displacement(w.volume, mesh, std::numeric_limits<float>::quiet_NaN()),
+               InvalidInput);
+  DisplacementParams d;
+  d.max_distance_mm = -1.0;
+  EXPECT_THROW(compute_displacement(w.volume, mesh, kIso, d), InvalidInput);
+}
+
+}  // namespace
+}  // namespace colonray
