@@ -1,9 +1,14 @@
 #include "src/pipeline/pipeline.h"
 
+#include <algorithm>
 #include <filesystem>
 #include <iomanip>
 #include <sstream>
 
+#include "features/mesh_curvature.h"
+#include "features/shape_index.h"
+#include "render/attribute_tracer.h"
+#include "render/curvature_shader.h"
 #include "render/implicit_tracer.h"
 #include "render/integrator.h"
 #include "render/mesh_tracer.h"
@@ -60,6 +65,14 @@ std::string Pipeline::implicit_key() const {
                 " subdivisions=", o.isvr_subdivisions, " regula_falsi=", o.regula_falsi_iterations,
                 " tolerance=", key_number(o.tolerance_vox), " bricks=", o.brick_cells,
                 " skipping=", o.empty_space_skipping);
+}
+
+std::string Pipeline::curvature_key() const {
+  const CurvatureSpec& c = scene_.curvature;
+  if (c.method == CurvatureMethod::kMesh) {
+    return concat("curvature mesh rings=", c.mesh.rings, " degree=", c.mesh.fitting_degree);
+  }
+  return concat("curvature volume sigma=", key_number(c.volume.sigma_mm));
 }
 
 std::string Pipeline::mesh_key() const {
@@ -119,23 +132,110 @@ std::shared_ptr<const SurfaceMesh> Pipeline::surface_mesh() {
       &timings_);
 }
 
-std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path) {
+namespace {
+
+// The vertex properties each Attribute is read from, and which stage produces them.
+bool is_curvature_property(std::string_view name) {
+  for (const char* p : {vertex_property::kShapeIndex, vertex_property::kCurvedness, vertex_property::kK1,
+                        vertex_property::kK2, vertex_property::kK1Direction, vertex_property::kK2Direction}) {
+    if (name == p) return true;
+  }
+  return false;
+}
+
+std::string attribute_mask_key(std::uint32_t mask) { return concat("attributes=", mask); }
+
+}  // namespace
+
+std::shared_ptr<const SurfaceMesh> Pipeline::annotated_mesh(std::vector<std::string> properties) {
+  std::sort(properties.begin(), properties.end());
+  properties.erase(std::unique(properties.begin(), properties.end()), properties.end());
+  if (properties.empty()) return surface_mesh();
+  bool curvature = false;
+  std::string key = mesh_key() + " | annotate";
+  for (const std::string& p : properties) {
+    if (is_curvature_property(p)) {
+      curvature = true;
+    } else {
+      throw InvalidInput(concat("mesh attribute '", p, "' is not one colonray computes; expected shape_index, ",
+                                "curvedness, k1, k2, k1_direction or k2_direction"));
+    }
+    key += ' ';
+    key += p;
+  }
+  if (curvature) {
+    key += ' ';
+    key += curvature_key();
+  }
+  return cache_.get<SurfaceMesh>(
+      stage::kAnnotate, key,
+      [this, curvature, properties]() -> std::shared_ptr<const SurfaceMesh> {
+        auto mesh = std::make_shared<SurfaceMesh>(*surface_mesh());
+        if (curvature) {
+          const auto wants = [&](const char* name) {
+            return std::find(properties.begin(), properties.end(), name) != properties.end();
+          };
+          const bool directions = wants(vertex_property::kK1Direction) || wants(vertex_property::kK2Direction);
+          Progress progress("curvature", mesh->n_vertices());
+          if (scene_.curvature.method == CurvatureMethod::kMesh) {
+            MeshCurvatureOptions options = scene_.curvature.mesh;
+            options.write_principal_directions = directions;
+            compute_mesh_curvature(*mesh, options, &progress);
+          } else {
+            VolumetricCurvatureOptions options = scene_.curvature.volume;
+            options.write_principal_directions = directions;
+            compute_volumetric_curvature(*volume(), *mesh, options, &progress);
+          }
+        }
+        return mesh;
+      },
+      &timings_);
+}
+
+std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint32_t attribute_mask) {
   switch (path) {
-    case RenderPath::kMesh:
+    case RenderPath::kMesh: {
+      std::vector<std::string> properties;
+      const std::vector<AttributeBinding> bindings = default_attribute_bindings(attribute_mask);
+      for (const AttributeBinding& b : bindings) properties.push_back(b.property);
+      const bool curvature = attribute_mask & ((1u << static_cast<int>(Attribute::kShapeIndex)) |
+                                               (1u << static_cast<int>(Attribute::kCurvedness)));
       return cache_.get<SurfaceTracer>(
-          stage::kBvh, mesh_key() + " | embree",
-          [this]() -> std::shared_ptr<const SurfaceTracer> {
-            const std::shared_ptr<const SurfaceMesh> mesh = surface_mesh();
-            return std::make_shared<const MeshTracer>(*mesh);
+          stage::kBvh,
+          concat(mesh_key(), " | embree ", attribute_mask_key(attribute_mask), " ",
+                 curvature ? curvature_key() : std::string()),
+          [this, properties, bindings]() -> std::shared_ptr<const SurfaceTracer> {
+            const std::shared_ptr<const SurfaceMesh> mesh = annotated_mesh(properties);
+            MeshTracerOptions options;
+            options.attributes = bindings;
+            return std::make_shared<const MeshTracer>(*mesh, options);
           },
           &timings_);
-    case RenderPath::kImplicit:
-      return cache_.get<SurfaceTracer>(
+    }
+    case RenderPath::kImplicit: {
+      std::shared_ptr<const SurfaceTracer> caster = cache_.get<SurfaceTracer>(
           stage::kBricks, implicit_key(),
           [this]() -> std::shared_ptr<const SurfaceTracer> {
             return std::make_shared<const ImplicitTracer>(volume(), scene_.surface.iso, scene_.implicit);
           },
           &timings_);
+      if (attribute_mask == 0) return caster;
+      // Attributes are evaluated at each hit; the only per-hit attributes so far are
+      // the volumetric shape index and curvedness.
+      const std::uint32_t curvature_bits = (1u << static_cast<int>(Attribute::kShapeIndex)) |
+                                           (1u << static_cast<int>(Attribute::kCurvedness));
+      if (attribute_mask & ~curvature_bits) {
+        throw InvalidInput(concat(scene_.where("render.path").str(),
+                                  ": the implicit path cannot provide the attributes this shading needs"));
+      }
+      VolumetricCurvatureOptions options = scene_.curvature.volume;
+      auto curvature = std::make_shared<const VolumetricCurvature>(*volume(), options);
+      std::shared_ptr<const Volume> keep_volume = volume();
+      return std::make_shared<const AttributeEvaluatingTracer>(
+          caster, [curvature, keep_volume, attribute_mask](SurfaceHit& hit) {
+            set_volumetric_curvature_attributes(*curvature, attribute_mask, hit);
+          });
+    }
   }
   throw InternalError("unknown render path");
 }
@@ -145,15 +245,18 @@ std::unique_ptr<Camera> Pipeline::make_camera() const {
 }
 
 std::unique_ptr<Shader> Pipeline::make_shader() const {
+  if (scene_.shading.model == "curvature") {
+    return make_viewforum_curvature_shader(scene_.shading.curvature, scene_.shading.viewforum);
+  }
   return make_viewforum_shader(scene_.shading.viewforum);
 }
 
 Film Pipeline::render() { return render(scene_.render.path); }
 
 Film Pipeline::render(RenderPath path) {
-  const std::shared_ptr<const SurfaceTracer> surface_tracer = tracer(path);
-  const std::unique_ptr<Camera> camera = make_camera();
   const std::unique_ptr<Shader> shader = make_shader();
+  const std::shared_ptr<const SurfaceTracer> surface_tracer = tracer(path, shader->required_attributes());
+  const std::unique_ptr<Camera> camera = make_camera();
   Film film(camera->width(), camera->height());
   for (const std::string& aov : scene_.output.aovs) film.add_aov(aov);
   ShadingServices services;

@@ -36,6 +36,7 @@ inline constexpr std::string_view kMarchingCubes = "marching cubes";
 inline constexpr std::string_view kMeshBuild = "mesh build";
 inline constexpr std::string_view kBvh = "bvh build";
 inline constexpr std::string_view kBricks = "min/max bricks";
+inline constexpr std::string_view kAnnotate = "mesh attributes";
 inline constexpr std::string_view kRender = "trace + shade";
 }  // namespace stage
 
@@ -56,9 +57,17 @@ class Pipeline {
   // The OpenMesh surface (throws InternalError if marching cubes produced faces
   // OpenMesh refuses; they are counted in the message).
   std::shared_ptr<const SurfaceMesh> surface_mesh();
-  // The tracer of a ray path: an Embree BVH over the mesh for RenderPath::kMesh; the
-  // iso-surface caster with its min/max bricks (no mesh, no BVH) for kImplicit.
-  std::shared_ptr<const SurfaceTracer> tracer(RenderPath path);
+  // The surface mesh with the named vertex properties (meshing/surface_mesh.h names:
+  // shape_index, curvedness, k1, k2, k1_direction, k2_direction, ...) computed by the
+  // stages that produce them; the plain mesh when `properties` is empty. Throws
+  // InvalidInput naming an unknown property.
+  std::shared_ptr<const SurfaceMesh> annotated_mesh(std::vector<std::string> properties);
+
+  // The tracer of a ray path whose hits carry the attributes in `attribute_mask`
+  // (bits of Attribute, as Shader::required_attributes()): an Embree BVH over the
+  // (annotated) mesh for RenderPath::kMesh; the iso-surface caster with its min/max
+  // bricks (no mesh, no BVH) for kImplicit, with attributes evaluated at each hit.
+  std::shared_ptr<const SurfaceTracer> tracer(RenderPath path, std::uint32_t attribute_mask = 0);
 
   std::unique_ptr<Camera> make_camera() const;
   std::unique_ptr<Shader> make_shader() const;
@@ -73,6 +82,7 @@ class Pipeline {
   std::string volume_key() const;
   std::string mesh_key() const;
   std::string implicit_key() const;
+  std::string curvature_key() const;
 
   Scene scene_;
   StageCache& cache_;

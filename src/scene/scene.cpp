@@ -87,8 +87,41 @@ void read_camera(TableReader& t, PinholeCameraParams& c) {
   t.finish({"position", "look_at", "up", "fov", "width", "height"});
 }
 
+void read_curvature(TableReader& t, CurvatureSpec& c) {
+  c.method = t.string("method", "volume", {"volume", "mesh"}) == "mesh" ? CurvatureMethod::kMesh
+                                                                       : CurvatureMethod::kVolume;
+  c.volume.sigma_mm = t.number("sigma", c.volume.sigma_mm, Range{0.0, 100.0, true, false});
+  c.mesh.rings = t.integer("rings", c.mesh.rings, 1, 8);
+  c.mesh.fitting_degree = t.integer("degree", c.mesh.fitting_degree, 2, 4);
+  t.finish({"method", "sigma", "rings", "degree"});
+}
+
+void read_range(TableReader& t, std::string_view key, double& lo, double& hi) {
+  if (!t.has(key)) return;
+  const std::vector<double> v = t.number_list(key, {}, Range{});
+  if (v.size() != 2 || !(v[0] <= v[1])) t.fail(key, "expected [low, high] with low <= high");
+  lo = v[0];
+  hi = v[1];
+}
+
 void read_shading(TableReader& t, ShadingSpec& s) {
-  s.model = t.string("model", s.model, {"viewforum"});
+  s.model = t.string("model", s.model, {"viewforum", "curvature"});
+  CurvatureShaderParams& c = s.curvature;
+  const std::string coloring = t.string("coloring", "shape_index", {"shape_index", "curvedness", "polyp"});
+  c.coloring = coloring == "curvedness" ? CurvatureColoring::kCurvedness
+               : coloring == "polyp"    ? CurvatureColoring::kPolypHighlight
+                                        : CurvatureColoring::kShapeIndex;
+  c.curvedness_max = t.number("curvedness_max", c.curvedness_max, Range::positive());
+  read_range(t, "polyp_shape_index", c.highlight.si_min, c.highlight.si_max);
+  read_range(t, "polyp_curvedness", c.highlight.cv_min, c.highlight.cv_max);
+  c.highlight.color = t.color("polyp_color", c.highlight.color);
+  c.highlight.strength = static_cast<float>(t.number("polyp_strength", c.highlight.strength, Range::closed(0.0, 1.0)));
+  if (s.model != "curvature") {
+    for (const char* key : {"coloring", "curvedness_max", "polyp_shape_index", "polyp_curvedness", "polyp_color",
+                            "polyp_strength"}) {
+      if (t.has(key)) t.fail(key, "applies only to shading.model = \"curvature\"");
+    }
+  }
   ViewForumParams& v = s.viewforum;
   v.ambient_light = t.color("ambient_light", v.ambient_light);
   v.light_color = t.color("light_color", v.light_color);
@@ -100,7 +133,8 @@ void read_shading(TableReader& t, ShadingSpec& s) {
   v.shininess = t.number("shininess", v.shininess, Range{0.0, 10000.0, true, false});
   v.background = t.color("background", v.background);
   t.finish({"model", "ambient_light", "light_color", "light_intensity", "wall_color", "ka", "kd", "ks",
-            "shininess", "background"});
+            "shininess", "background", "coloring", "curvedness_max", "polyp_shape_index", "polyp_curvedness",
+            "polyp_color", "polyp_strength"});
 }
 
 void read_render(TableReader& t, RenderSpec& r) {
@@ -153,10 +187,11 @@ Scene build_scene(const toml::table& doc, const std::string& name, const fs::pat
     throw SceneError(concat(name, ": [camera] is required (camera.position and camera.look_at)"));
   }
   if (std::optional<TableReader> t = root.table("shading")) read_shading(*t, scene.shading);
+  if (std::optional<TableReader> t = root.table("curvature")) read_curvature(*t, scene.curvature);
   if (std::optional<TableReader> t = root.table("render")) read_render(*t, scene.render);
   if (std::optional<TableReader> t = root.table("implicit")) read_implicit(*t, scene.implicit);
   if (std::optional<TableReader> t = root.table("output")) read_output(*t, scene.output);
-  root.finish({"volume", "surface", "camera", "shading", "render", "implicit", "output"});
+  root.finish({"volume", "surface", "camera", "shading", "curvature", "render", "implicit", "output"});
   return scene;
 }
 

@@ -12,7 +12,10 @@
 #include <string_view>
 #include <vector>
 
+#include "features/mesh_curvature.h"
+#include "features/shape_index.h"
 #include "render/camera.h"
+#include "render/curvature_shader.h"
 #include "render/implicit_tracer.h"
 #include "render/phong_shader.h"
 #include "src/phantom/phantom.h"
@@ -54,10 +57,20 @@ struct RenderSpec {
   std::uint64_t seed = 1;  // per-pixel sampling seed
 };
 
+// [curvature]: how shape index and curvedness are estimated when a shading or an
+// export needs them.
+enum class CurvatureMethod { kVolume, kMesh };
+struct CurvatureSpec {
+  CurvatureMethod method = CurvatureMethod::kVolume;  // Yoshida's volumetric estimate, or CGAL jet fitting
+  VolumetricCurvatureOptions volume;                  // sigma (mm)
+  MeshCurvatureOptions mesh;                          // rings, degree
+};
+
 // [shading]
 struct ShadingSpec {
-  std::string model = "viewforum";
+  std::string model = "viewforum";  // "viewforum" | "curvature"
   ViewForumParams viewforum;
+  CurvatureShaderParams curvature;  // model = "curvature"
 };
 
 // [output]: files a render writes. Relative paths are relative to the current folder.
@@ -73,6 +86,7 @@ struct Scene {
   SurfaceSpec surface;
   PinholeCameraParams camera;
   ShadingSpec shading;
+  CurvatureSpec curvature;
   RenderSpec render;
   ImplicitSpec implicit;
   OutputSpec output;
