@@ -119,6 +119,22 @@ TEST(Cli, MeshExportsThePly) {
   EXPECT_EQ(magic, "ply");
 }
 
+TEST(Cli, MeshExportsAttributesToVtpAndRefusesUnknownOnes) {
+  TempDir dir;
+  std::ofstream(dir.path() / "s.toml") << kSmallScene;
+  Result r = run("mesh s.toml -o colon.vtp --attributes shape_index,curvedness", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::ifstream vtp(dir.path() / "colon.vtp");
+  const std::string text((std::istreambuf_iterator<char>(vtp)), std::istreambuf_iterator<char>());
+  EXPECT_TRUE(contains(text, "Name=\"shape_index\"")) << text.substr(0, 2000);
+  EXPECT_TRUE(contains(text, "Name=\"curvedness\""));
+  EXPECT_TRUE(contains(text, "Name=\"SPACE\""));  // field data read by 3D Slicer
+  r = run("mesh s.toml -o colon2.ply --attributes wall_colour", dir.path());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(contains(r.output, "wall_colour")) << r.output;
+  EXPECT_FALSE(fs::exists(dir.path() / "colon2.ply"));
+}
+
 TEST(Cli, PhantomWritesVolumeAndTruthThatInfoDescribes) {
   TempDir dir;
   Result r = run("phantom --size small --seed 9 -o ph.nii.gz --truth truth.json", dir.path());

@@ -75,9 +75,13 @@ int run_mesh(const MeshArgs& args, const CommonArgs& common) {
   Timings timings;
   StageCache cache;
   Pipeline pipeline(load(args.scene, args.sets, args.series), cache, timings);
-  const std::shared_ptr<const SurfaceMesh> mesh = pipeline.surface_mesh();
+  std::vector<std::string> wanted = args.attributes;
+  if (!args.quality.empty()) wanted.push_back(args.quality);
+  const std::shared_ptr<const SurfaceMesh> mesh = pipeline.annotated_mesh(wanted);
   MeshExportOptions options;
   options.ascii = args.ascii;
+  options.attributes = args.attributes;
+  options.quality_attribute = args.quality;
   {
     ScopedTiming t(timings, "write");
     write_mesh(*mesh, args.output, options);

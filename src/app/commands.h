@@ -24,8 +24,10 @@ int run_render(const RenderArgs& args, const CommonArgs& common);
 
 struct MeshArgs {
   std::string scene;
-  std::string output;                 // .ply
+  std::string output;                 // .ply, .vtp, .obj, .stl
   bool ascii = false;
+  std::vector<std::string> attributes;  // vertex attributes to compute and export
+  std::string quality;                // PLY: attribute duplicated as `quality`
   std::string series;
   std::vector<std::string> sets;
 };

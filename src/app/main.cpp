@@ -48,8 +48,12 @@ int main(int argc, char** argv) {
   app::MeshArgs mesh;
   CLI::App* mesh_cmd = cli.add_subcommand("mesh", "Export the surface a scene renders");
   mesh_cmd->add_option("scene", mesh.scene, "Scene file (TOML)")->required()->check(CLI::ExistingFile);
-  mesh_cmd->add_option("-o,--output", mesh.output, "Output mesh (.ply)")->required();
+  mesh_cmd->add_option("-o,--output", mesh.output, "Output mesh (.ply, .vtp, .obj, .stl)")->required();
   mesh_cmd->add_flag("--ascii", mesh.ascii, "Write ASCII PLY instead of binary");
+  mesh_cmd->add_option("--attributes", mesh.attributes, "Vertex attributes to export, comma-separated")
+      ->delimiter(',')
+      ->type_name("A,B,...");
+  mesh_cmd->add_option("--quality", mesh.quality, "PLY: attribute duplicated as `quality` (MeshLab)");
   mesh_cmd->add_option("--series", mesh.series, "DICOM series UID (overrides volume.series)");
   add_set_option(mesh_cmd, mesh.sets);
 
