@@ -36,3 +36,9 @@ add_dependencies(colonray_bench bench_curvature)
 add_executable(bench_centerline bench_centerline.cpp)
 target_link_libraries(bench_centerline PRIVATE colonray_features colonray_phantom benchmark::benchmark colonray_build_flags)
 add_dependencies(colonray_bench bench_centerline)
+
+# lesions: masks, masked filter, dilation, contrast clusters, re-extraction and candidates on
+# the full phantom with peak RSS; --table prints the evaluation table (lesion task, issue 8)
+add_executable(bench_lesions bench_lesions.cpp)
+target_link_libraries(bench_lesions PRIVATE colonray_features colonray_phantom benchmark::benchmark colonray_build_flags)
+add_dependencies(colonray_bench bench_lesions)

@@ -4,15 +4,16 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <fstream>
 #include <limits>
-#include <queue>
 #include <string>
 #include <utility>
 
 #include <nlohmann/json.hpp>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #include "features/distance_transform.h"
 #include "src/core/atomic_file.h"
@@ -59,112 +60,169 @@ void validate(const CenterlineOptions& o) {
   }
 }
 
-// The distance map over the mask's box with trilinear sampling in mask voxel units.
+// The distance map over the mask's box, held as a Volume on the box's voxel grid (unit
+// spacing: indices are mask voxel indices) for its trilinear sampling. Outside the box
+// that sampling repeats the border, which is the background margin (0).
 class DistanceField {
  public:
-  DistanceField(const LumenMask& mask, std::vector<float> d) : dims_(mask.dims), d_(std::move(d)) {}
-  float at(std::size_t i) const { return d_[i]; }
-  const std::vector<float>& values() const { return d_; }
-  // Trilinear at a continuous mask index; 0 outside the box (the margin is background).
-  double sample(const glm::dvec3& p) const {
-    const glm::dvec3 f = glm::floor(p);
-    const glm::ivec3 b(f);
-    const glm::dvec3 t = p - f;
-    double acc = 0.0;
-    for (int c = 0; c < 8; ++c) {
-      const glm::ivec3 v = b + glm::ivec3(c & 1, (c >> 1) & 1, (c >> 2) & 1);
-      if (v.x < 0 || v.y < 0 || v.z < 0 || v.x >= dims_.x || v.y >= dims_.y || v.z >= dims_.z) continue;
-      const double w = ((c & 1) ? t.x : 1.0 - t.x) * (((c >> 1) & 1) ? t.y : 1.0 - t.y) *
-                       (((c >> 2) & 1) ? t.z : 1.0 - t.z);
-      acc += w * d_[index(v)];
-    }
-    return acc;
-  }
-  std::size_t index(const glm::ivec3& v) const {
-    return static_cast<std::size_t>(v.x) +
-           static_cast<std::size_t>(dims_.x) *
-               (static_cast<std::size_t>(v.y) + static_cast<std::size_t>(dims_.y) *
-                                                    static_cast<std::size_t>(v.z));
-  }
+  DistanceField(const LumenMask& mask, std::vector<float> d) : map_(box_geometry(mask), std::move(d)) {}
+  float at(std::size_t i) const { return map_.samples()[i]; }
+  // Trilinear at a continuous mask index, mm.
+  double sample(const glm::dvec3& p) const { return map_.sample_trilinear(p); }
 
  private:
-  glm::ivec3 dims_;
-  std::vector<float> d_;
+  static VolumeGeometry box_geometry(const LumenMask& mask) {
+    VolumeGeometry g;
+    g.dims = mask.dims;
+    return g;
+  }
+  Volume map_;
 };
 
-// The 26 neighbour moves in the mask's box: linear offset and physical length.
-struct Moves {
+// The lumen voxels as graph nodes, numbered in storage order, with the 26 neighbour
+// moves of the mask's box (linear offset and physical length). Working on node indices
+// keeps Dijkstra's arrays as small as the lumen (2.3 M nodes against a 30 M voxel box
+// for the full phantom), which is what its random accesses are bound by. Dijkstra is
+// written out rather than taken from the Boost Graph Library: the graph is the implicit
+// voxel grid (BGL would want it as an explicit graph or an adaptor with property maps
+// over every node), and the queue is a radix heap, which BGL does not offer.
+struct LumenGraph {
+  std::vector<std::uint32_t> box;      // box index of each node
+  std::vector<std::uint32_t> node_of;  // node of each box voxel, kNone outside the lumen
+  std::vector<float> depth;            // D of each node, mm
   std::array<std::ptrdiff_t, 26> offset{};
   std::array<double, 26> length{};
 };
 
-Moves make_moves(const glm::ivec3& dims, const glm::dvec3& spacing) {
-  Moves m;
+LumenGraph make_graph(const LumenMask& mask, const DistanceField& field) {
+  LumenGraph g;
+  g.node_of.assign(mask.voxels.size(), kNone);
+  g.box.reserve(mask.lumen_voxels);
+  for (std::size_t i = 0; i < mask.voxels.size(); ++i) {
+    if (!mask.voxels[i]) continue;
+    g.node_of[i] = static_cast<std::uint32_t>(g.box.size());
+    g.box.push_back(static_cast<std::uint32_t>(i));
+    g.depth.push_back(field.at(i));
+  }
+  const std::ptrdiff_t sy = mask.dims.x,
+                       sz = static_cast<std::ptrdiff_t>(mask.dims.x) * static_cast<std::ptrdiff_t>(mask.dims.y);
   int n = 0;
-  const std::ptrdiff_t sx = 1, sy = dims.x,
-                       sz = static_cast<std::ptrdiff_t>(dims.x) * static_cast<std::ptrdiff_t>(dims.y);
   for (int dz = -1; dz <= 1; ++dz) {
     for (int dy = -1; dy <= 1; ++dy) {
       for (int dx = -1; dx <= 1; ++dx) {
         if (dx == 0 && dy == 0 && dz == 0) continue;
-        m.offset[static_cast<std::size_t>(n)] = dx * sx + dy * sy + dz * sz;
-        m.length[static_cast<std::size_t>(n)] =
-            glm::length(glm::dvec3(dx, dy, dz) * spacing);
+        g.offset[static_cast<std::size_t>(n)] = dx + dy * sy + dz * sz;
+        g.length[static_cast<std::size_t>(n)] = glm::length(glm::dvec3(dx, dy, dz) * mask.source.spacing);
         ++n;
       }
     }
   }
-  return m;
+  return g;
 }
 
-// Dijkstra over the lumen voxels of the box from `source`. With weights, a step costs
-// its length times the mean of the two voxels' weights; without, its length. Stops once
-// `target` is settled (kNone: run to exhaustion). Lumen voxels are never on the box's
-// one-voxel margin, so every neighbour index is inside the box. Ties pop the smaller
-// voxel index first, so the result is deterministic.
+// A monotone priority queue for Dijkstra (a radix heap, Ahuja, Mehlhorn, Orlin & Tarjan
+// 1990): keys are non-negative doubles, whose bit patterns order like the values, and
+// no key pushed is smaller than the last one popped. An entry sits in the bucket of the
+// highest bit in which its key differs from the last popped key, so a pop only
+// redistributes one bucket into lower ones: amortised O(64) bit work per entry against
+// a binary heap's O(log n) cache-missing sifts. std::priority_queue was 2-3 times slower
+// here. Equal keys pop in the reverse order of their pushes: deterministic, since the
+// pushes are.
+class RadixHeap {
+ public:
+  using Entry = std::pair<std::uint64_t, std::uint32_t>;  // key bits, node
+  static std::uint64_t key_of(double d) {
+    std::uint64_t k;
+    std::memcpy(&k, &d, sizeof k);
+    return k;
+  }
+  static double value_of(std::uint64_t k) {
+    double d;
+    std::memcpy(&d, &k, sizeof d);
+    return d;
+  }
+  bool empty() const { return size_ == 0; }
+  void push(double d, std::uint32_t node) {
+    const std::uint64_t k = key_of(d);
+    DCHECK(k >= last_, "radix heap: key below the last popped one");
+    buckets_[bucket(k)].push_back({k, node});
+    ++size_;
+  }
+  Entry pop() {
+    DCHECK(size_ > 0);
+    if (buckets_[0].empty()) {
+      std::size_t i = 1;
+      while (buckets_[i].empty()) ++i;
+      std::uint64_t smallest = buckets_[i].front().first;
+      for (const Entry& e : buckets_[i]) smallest = std::min(smallest, e.first);
+      last_ = smallest;
+      for (const Entry& e : buckets_[i]) buckets_[bucket(e.first)].push_back(e);
+      buckets_[i].clear();
+    }
+    const Entry e = buckets_[0].back();
+    buckets_[0].pop_back();
+    --size_;
+    return e;
+  }
+
+ private:
+  std::size_t bucket(std::uint64_t k) const {
+    return k == last_ ? 0 : 64 - static_cast<std::size_t>(__builtin_clzll(k ^ last_));
+  }
+  std::array<std::vector<Entry>, 65> buckets_;
+  std::uint64_t last_ = 0;
+  std::size_t size_ = 0;
+};
+
+// Dijkstra over the lumen graph from node `source`. With weights (per node), a step
+// costs its length times the mean of its two nodes' weights; without, its length. Stops
+// once `target` is settled (kNone: run to exhaustion). Lumen voxels are never on the
+// box's one-voxel margin, so every neighbour index is inside the box. Sequential, so the
+// order of pushes and pops, and with it the result, is the same on every run.
 struct ShortestPaths {
   std::vector<double> dist;
   std::vector<std::uint32_t> previous;
 };
 
-ShortestPaths dijkstra(const LumenMask& mask, const Moves& moves, const std::vector<double>* weight,
-                       std::uint32_t source, std::uint32_t target) {
+ShortestPaths dijkstra(const LumenGraph& g, const std::vector<double>* weight, std::uint32_t source,
+                       std::uint32_t target) {
+  const std::size_t n = g.box.size();
   ShortestPaths sp;
-  sp.dist.assign(mask.voxels.size(), kInf);
-  sp.previous.assign(mask.voxels.size(), kNone);
-  std::vector<std::uint8_t> settled(mask.voxels.size(), 0);
-  using Entry = std::pair<double, std::uint32_t>;
-  std::priority_queue<Entry, std::vector<Entry>, std::greater<>> heap;
+  sp.dist.assign(n, kInf);
+  sp.previous.assign(n, kNone);
+  std::vector<std::uint8_t> settled(n, 0);
+  RadixHeap heap;
   sp.dist[source] = 0.0;
-  heap.push({0.0, source});
+  heap.push(0.0, source);
   while (!heap.empty()) {
-    const auto [d, v] = heap.top();
-    heap.pop();
+    const auto [key, v] = heap.pop();
+    const double d = RadixHeap::value_of(key);
     if (settled[v]) continue;
     settled[v] = 1;
     if (v == target) break;
     const double wv = weight ? (*weight)[v] : 1.0;
-    for (std::size_t m = 0; m < moves.offset.size(); ++m) {
-      const std::uint32_t u = static_cast<std::uint32_t>(static_cast<std::ptrdiff_t>(v) + moves.offset[m]);
-      if (!mask.voxels[u] || settled[u]) continue;
-      const double step = weight ? moves.length[m] * 0.5 * (wv + (*weight)[u]) : moves.length[m];
+    const std::ptrdiff_t bv = static_cast<std::ptrdiff_t>(g.box[v]);
+    for (std::size_t m = 0; m < g.offset.size(); ++m) {
+      const std::uint32_t u = g.node_of[static_cast<std::size_t>(bv + g.offset[m])];
+      if (u == kNone || settled[u]) continue;
+      const double step = weight ? g.length[m] * 0.5 * (wv + (*weight)[u]) : g.length[m];
       const double nd = d + step;
       if (nd < sp.dist[u]) {
         sp.dist[u] = nd;
         sp.previous[u] = v;
-        heap.push({nd, u});
+        heap.push(nd, u);
       }
     }
   }
   return sp;
 }
 
-// The end of a sweep: of the reached voxels within `inset_mm` of the largest distance,
+// The end of a sweep: of the reached nodes within `inset_mm` of the largest distance,
 // the one deepest in the lumen (largest D; ties: smallest index). The farthest voxel
 // itself lies on the wall of the blind end, and off its axis (the far corner is a little
 // farther than the pole); the deepest voxel of the farthest few millimetres is on the
 // axis, `inset_mm` inside the pole.
-std::uint32_t far_end(const ShortestPaths& sp, const DistanceField& field, double inset_mm) {
+std::uint32_t far_end(const ShortestPaths& sp, const LumenGraph& g, double inset_mm) {
   double max_d = -1.0;
   for (double d : sp.dist) {
     if (d < kInf) max_d = std::max(max_d, d);
@@ -173,7 +231,7 @@ std::uint32_t far_end(const ShortestPaths& sp, const DistanceField& field, doubl
   std::uint32_t best = kNone;
   for (std::size_t i = 0; i < sp.dist.size(); ++i) {
     if (sp.dist[i] < kInf && sp.dist[i] >= max_d - inset_mm &&
-        (best == kNone || field.at(i) > field.at(best))) {
+        (best == kNone || g.depth[i] > g.depth[best])) {
       best = static_cast<std::uint32_t>(i);
     }
   }
@@ -331,12 +389,15 @@ std::vector<glm::dvec3> center_cross_sections(const std::vector<glm::dvec3>& pts
         const double a = 6.283185307179586 * k / rays;
         const glm::dvec3 dir = std::cos(a) * e1 + std::sin(a) * e2;
         double lo = 0.0, hi = -1.0;
-        // Sphere tracing: the wall is at least D − h_max/2 away from a lumen point whose
-        // distance to the nearest background voxel centre is D.
+        // Sphere tracing. The interpolated map overestimates the distance to the nearest
+        // background voxel centre by at most half a voxel diagonal, and the mask's
+        // boundary (nearest-voxel) lies within half a diagonal of those centres, so the
+        // boundary is at least D − √3·h_max away: a step never jumps a wall into lumen
+        // beyond it.
         while (lo < max_ray) {
           const glm::dvec3 q = p + lo * dir;
           const double d = field.sample(mask.mask_voxel_from_world(q));
-          const double step = std::max(d - 0.5 * h_max, 0.25 * h_min);
+          const double step = std::max(d - 1.7320508075688772 * h_max, 0.25 * h_min);
           if (!inside(q + step * dir)) {
             hi = lo + step;
             break;
@@ -413,61 +474,56 @@ Centerline extract_centerline(const LumenMask& mask, const CenterlineOptions& op
   // Step 2: distance to the wall.
   Stopwatch watch;
   const DistanceField field(mask, distance_to_background_mm(mask.voxels, mask.dims, spacing));
-  std::uint32_t deepest = kNone;
-  for (std::size_t i = 0; i < field.values().size(); ++i) {
-    if (mask.voxels[i] && (deepest == kNone || field.at(i) > field.at(deepest))) {
-      deepest = static_cast<std::uint32_t>(i);
-    }
+  const LumenGraph graph = make_graph(mask, field);
+  std::uint32_t deepest = kNone;  // node
+  for (std::size_t i = 0; i < graph.depth.size(); ++i) {
+    if (deepest == kNone || graph.depth[i] > graph.depth[deepest]) deepest = static_cast<std::uint32_t>(i);
   }
   CHECK(deepest != kNone, "no lumen voxel in a non-empty mask");
-  st.max_distance_mm = field.at(deepest);
+  st.max_distance_mm = graph.depth[deepest];
   if (timings) timings->add("distance transform", watch.seconds());
 
-  // Step 3: double sweep for the end points.
+  // Step 3, first sweep: end A.
   watch.restart();
-  const Moves moves = make_moves(mask.dims, spacing);
-  const std::uint32_t a = far_end(dijkstra(mask, moves, nullptr, deepest, kNone), field, options.end_inset_mm);
-  const ShortestPaths from_a = dijkstra(mask, moves, nullptr, a, kNone);
-  const std::uint32_t b = far_end(from_a, field, options.end_inset_mm);
-  st.geodesic_length_mm = from_a.dist[b];
-  st.end_a = mask.world_from_mask_voxel(glm::dvec3(voxel_of(mask, a)));
-  st.end_b = mask.world_from_mask_voxel(glm::dvec3(voxel_of(mask, b)));
-  if (timings) {
-    timings->add("centerline end points", watch.seconds(),
-                 concat("geodesic length ", st.geodesic_length_mm, " mm"));
-  }
+  const std::uint32_t a = far_end(dijkstra(graph, nullptr, deepest, kNone), graph, options.end_inset_mm);
+  if (timings) timings->add("centerline end points", watch.seconds());
 
-  // Step 4: the wall-penalised minimal path.
+  // Step 3, second sweep (end B), and step 4, the wall-penalised tree from A, side by
+  // side on two threads: B is the farthest node, so the tree would reach nearly every
+  // node before it anyway.
   watch.restart();
-  std::vector<double> weight(mask.voxels.size(), 0.0);
   const double dmax = st.max_distance_mm;
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, weight.size(), 1 << 15), [&](const auto& r) {
+  std::vector<double> weight(graph.depth.size());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, weight.size(), 1 << 14), [&](const auto& r) {
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
-      if (mask.voxels[i]) {
-        weight[i] = std::pow((options.wall_epsilon_mm + dmax) / (options.wall_epsilon_mm + field.at(i)),
-                             options.wall_power);
-      }
+      weight[i] = std::pow((options.wall_epsilon_mm + dmax) / (options.wall_epsilon_mm + graph.depth[i]),
+                           options.wall_power);
     }
   });
+  ShortestPaths from_a, tree;
+  tbb::parallel_invoke([&] { from_a = dijkstra(graph, nullptr, a, kNone); },
+                       [&] { tree = dijkstra(graph, &weight, a, kNone); });
+  const std::uint32_t b = far_end(from_a, graph, options.end_inset_mm);
+  st.geodesic_length_mm = from_a.dist[b];
+  st.end_a = mask.world_from_mask_voxel(glm::dvec3(voxel_of(mask, graph.box[a])));
+  st.end_b = mask.world_from_mask_voxel(glm::dvec3(voxel_of(mask, graph.box[b])));
   std::vector<glm::dvec3> raw;
-  if (a == b) {
-    raw.push_back(st.end_a);
-  } else {
-    const ShortestPaths path = dijkstra(mask, moves, &weight, a, b);
-    CHECK(path.previous[b] != kNone, "end point B not reached from A inside one component");
-    for (std::uint32_t v = b; v != kNone; v = path.previous[v]) {
-      raw.push_back(mask.world_from_mask_voxel(glm::dvec3(voxel_of(mask, v))));
-    }
-    std::reverse(raw.begin(), raw.end());
+  CHECK(b == a || tree.previous[b] != kNone, "end point B not reached from A inside one component");
+  for (std::uint32_t v = b; v != kNone; v = tree.previous[v]) {
+    raw.push_back(mask.world_from_mask_voxel(glm::dvec3(voxel_of(mask, graph.box[v]))));
   }
+  std::reverse(raw.begin(), raw.end());
   st.path_voxels = raw.size();
-  if (timings) timings->add("centerline path", watch.seconds(), concat(raw.size(), " voxels"));
+  if (timings) {
+    timings->add("centerline path", watch.seconds(),
+                 concat(raw.size(), " voxels, geodesic length ", st.geodesic_length_mm, " mm"));
+  }
 
   // Steps 5 and 6.
   watch.restart();
   Centerline out;
   if (raw.size() == 1) {
-    out.points.push_back({raw[0], field.at(a), 0.0});
+    out.points.push_back({raw[0], graph.depth[a], 0.0});
   } else {
     std::vector<glm::dvec3> path = resample(raw, kFineStepMm);
     path = smooth_inside(path, kFineStepMm, options, mask, field, st.clamped_points);

@@ -33,7 +33,7 @@
 //  6. resampling at a fixed arc-length step from A, with the radius at each point.
 // The result runs from A to B (A is the end found first, which for a tube is the end
 // farther from the deepest voxel). Deterministic: the same input gives the same path on
-// any number of threads (Dijkstra breaks ties by voxel index).
+// any number of threads (each Dijkstra runs sequentially).
 #pragma once
 
 #include <cstddef>

@@ -2,9 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <vector>
 
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 
@@ -77,23 +79,45 @@ double add_gaussians(Volume& volume, std::span<const std::size_t> seeds,
   const int k_end = std::min(d.z - 1, z_last + r) + 1;
   // Each task owns whole output slices and adds the seeds of slices k - r..k + r in seed
   // order, so every sample receives its contributions in the same order on any schedule.
+  // One slice buffer per thread, reused: only the rectangle in use is cleared and read.
+  tbb::enumerable_thread_specific<std::vector<float>> buffers([nxy] { return std::vector<float>(nxy); });
   return tbb::parallel_reduce(
       tbb::blocked_range<int>(k_begin, k_end, 1), 0.0,
       [&](const tbb::blocked_range<int>& range, double max_raise) {
-        std::vector<float> raise(nxy);
+        std::vector<float>& raise = buffers.local();
         for (int k = range.begin(); k != range.end(); ++k) {
           const std::size_t lo_index = static_cast<std::size_t>(std::max(0, k - r)) * nxy;
           const std::size_t hi_index = static_cast<std::size_t>(std::min(d.z - 1, k + r) + 1) * nxy;
           const auto lo = std::lower_bound(seeds.begin(), seeds.end(), lo_index);
           const auto hi = std::lower_bound(lo, seeds.end(), hi_index);
           if (lo == hi) continue;
-          std::fill(raise.begin(), raise.end(), 0.0f);
-          for (auto it = lo; it != hi; ++it) {
-            const std::size_t s = *it;
-            const int sz = static_cast<int>(s / nxy);
+          // Only the rectangle the seeds reach is cleared, raised and added.
+          auto decode = [&](std::size_t s, int& sx, int& sy, int& sz) {
+            sz = static_cast<int>(s / nxy);
             const std::size_t rem = s - static_cast<std::size_t>(sz) * nxy;
-            const int sy = static_cast<int>(rem / nx);
-            const int sx = static_cast<int>(rem - static_cast<std::size_t>(sy) * nx);
+            sy = static_cast<int>(rem / nx);
+            sx = static_cast<int>(rem - static_cast<std::size_t>(sy) * nx);
+          };
+          int bx0 = d.x, bx1 = -1, by0 = d.y, by1 = -1;
+          for (auto it = lo; it != hi; ++it) {
+            int sx, sy, sz;
+            decode(*it, sx, sy, sz);
+            bx0 = std::min(bx0, sx);
+            bx1 = std::max(bx1, sx);
+            by0 = std::min(by0, sy);
+            by1 = std::max(by1, sy);
+          }
+          bx0 = std::max(0, bx0 - r);
+          bx1 = std::min(d.x - 1, bx1 + r);
+          by0 = std::max(0, by0 - r);
+          by1 = std::min(d.y - 1, by1 + r);
+          for (int y = by0; y <= by1; ++y) {
+            std::fill(raise.begin() + static_cast<std::ptrdiff_t>(nx * static_cast<std::size_t>(y)) + bx0,
+                      raise.begin() + static_cast<std::ptrdiff_t>(nx * static_cast<std::size_t>(y)) + bx1 + 1, 0.0f);
+          }
+          for (auto it = lo; it != hi; ++it) {
+            int sx, sy, sz;
+            decode(*it, sx, sy, sz);
             const double wz = params.peak_hu * g[static_cast<std::size_t>(k - sz + r)];
             const int y0 = std::max(0, sy - r), y1 = std::min(d.y - 1, sy + r);
             const int x0 = std::max(0, sx - r), x1 = std::min(d.x - 1, sx + r);
@@ -106,10 +130,13 @@ double add_gaussians(Volume& volume, std::span<const std::size_t> seeds,
             }
           }
           float* slice = samples + static_cast<std::size_t>(k) * nxy;
-          for (std::size_t i = 0; i < nxy; ++i) {
-            if (raise[i] == 0.0f) continue;
-            slice[i] += raise[i];
-            max_raise = std::max(max_raise, static_cast<double>(std::abs(raise[i])));
+          for (int y = by0; y <= by1; ++y) {
+            const std::size_t row = nx * static_cast<std::size_t>(y);
+            for (int x = bx0; x <= bx1; ++x) {
+              const float add = raise[row + static_cast<std::size_t>(x)];
+              slice[row + static_cast<std::size_t>(x)] += add;
+              max_raise = std::max(max_raise, static_cast<double>(std::abs(add)));
+            }
           }
         }
         return max_raise;
@@ -129,33 +156,44 @@ Volume dilate_lesions(const Volume& volume, const WallMasks& masks, const Dilati
     throw InvalidInput(concat("dilation: threshold ", params.threshold_hu, " HU is not finite"));
   }
   validate_splat(params.splat);
-  Volume filtered;
-  if (params.filter_wall) filtered = masked_wall_filter(volume, masks, params.filter);
-  const float* tested = params.filter_wall ? filtered.samples().data() : volume.samples().data();
+  // Filtered values of the wall voxels in raster order (no copy of the volume).
+  std::vector<float> filtered;
+  if (params.filter_wall) filtered = masked_wall_filter_values(volume, masks, params.filter);
+  const float* samples = volume.samples().data();
 
-  // Seeds in ascending order: rows in parallel, concatenated in row order.
+  // Seeds in ascending order: wall voxels counted per row, prefix-summed (the index into
+  // `filtered`), then rows in chunks in parallel, concatenated in chunk order.
   const glm::ivec3 d = volume.dims();
   const std::size_t nx = static_cast<std::size_t>(d.x);
   const std::size_t rows = static_cast<std::size_t>(d.y) * static_cast<std::size_t>(d.z);
+  std::vector<std::size_t> offset(rows + 1, 0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rows, 64),
+                    [&](const tbb::blocked_range<std::size_t>& range) {
+                      for (std::size_t row = range.begin(); row != range.end(); ++row) {
+                        const std::uint8_t* line = masks.layer.data() + row * nx;
+                        offset[row + 1] = nx - static_cast<std::size_t>(std::count(line, line + nx, std::uint8_t{0}));
+                      }
+                    });
+  for (std::size_t row = 0; row < rows; ++row) offset[row + 1] += offset[row];
+  const std::size_t wall = offset[rows];
+  CHECK(!params.filter_wall || filtered.size() == wall);
   const std::size_t grain = 256;
   std::vector<std::vector<std::size_t>> parts((rows + grain - 1) / grain);
-  std::vector<std::size_t> wall_counts(parts.size(), 0);
   tbb::parallel_for(std::size_t{0}, parts.size(), [&](std::size_t c) {
     for (std::size_t row = c * grain; row < std::min(rows, (c + 1) * grain); ++row) {
+      if (offset[row + 1] == offset[row]) continue;
+      std::size_t k = offset[row];
       for (std::size_t i = row * nx; i < (row + 1) * nx; ++i) {
         if (masks.layer[i] == 0) continue;
-        ++wall_counts[c];
-        if (tested[i] > params.threshold_hu) parts[c].push_back(i);
+        const float value = params.filter_wall ? filtered[k] : samples[i];
+        ++k;
+        if (value > params.threshold_hu) parts[c].push_back(i);
       }
     }
   });
   std::vector<std::size_t> seeds;
-  std::size_t wall = 0;
-  for (std::size_t c = 0; c < parts.size(); ++c) {
-    seeds.insert(seeds.end(), parts[c].begin(), parts[c].end());
-    wall += wall_counts[c];
-  }
-  filtered = Volume();  // release before the copy below
+  for (const auto& part : parts) seeds.insert(seeds.end(), part.begin(), part.end());
+  filtered = std::vector<float>();
 
   Volume out = volume;
   const double max_raise = add_gaussians(out, seeds, params.splat);

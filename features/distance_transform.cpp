@@ -14,6 +14,11 @@ namespace colonray {
 
 namespace {
 
+// Hand-written rather than ITK's SignedMaurerDistanceMapImageFilter: ITK is linked only
+// into src/io (features stays free of it, DESIGN.md), and the separable transform is a
+// few dozen lines, exact, and parallel over lines with output independent of the
+// thread count.
+
 constexpr double kInf = std::numeric_limits<double>::infinity();
 // Lines gathered side by side for the y and z passes: 16 floats are one cache line, so
 // a strided pass reads whole lines instead of one float a line.
@@ -77,8 +82,20 @@ void transform_1d(const double* f, double* d, int n, double h, Envelope& env) {
   }
 }
 
-// One pass along `axis` (0, 1, 2) of the squared distance in `field` (in place).
-void pass(std::vector<double>& field, const glm::ivec3& dims, int axis, double h) {
+// A line whose samples are all 0 is all background (after any pass a sample is 0
+// exactly on a background voxel) and stays all 0: most lines of a lumen's bounding box
+// are like that, so they are skipped.
+bool all_zero(const double* line, int n) {
+  for (int q = 0; q < n; ++q) {
+    if (line[q] != 0.0) return false;
+  }
+  return true;
+}
+
+// One pass along `axis` (0, 1, 2) of the squared distance in `field` (in place). The
+// field is stored as float (mm², 7 significant digits); each line is transformed in
+// double.
+void pass(std::vector<float>& field, const glm::ivec3& dims, int axis, double h) {
   const std::size_t nx = static_cast<std::size_t>(dims.x);
   const std::size_t nxy = nx * static_cast<std::size_t>(dims.y);
   const int n = dims[axis];
@@ -86,9 +103,13 @@ void pass(std::vector<double>& field, const glm::ivec3& dims, int axis, double h
     const int rows = dims.y * dims.z;
     tbb::parallel_for(tbb::blocked_range<int>(0, rows), [&](const tbb::blocked_range<int>& r) {
       Envelope env(n);
+      std::vector<double> line(static_cast<std::size_t>(n));
       for (int row = r.begin(); row != r.end(); ++row) {
-        double* line = field.data() + static_cast<std::size_t>(row) * nx;
-        transform_1d(line, line, n, h, env);
+        float* base = field.data() + static_cast<std::size_t>(row) * nx;
+        std::copy(base, base + n, line.begin());
+        if (all_zero(line.data(), n)) continue;
+        transform_1d(line.data(), line.data(), n, h, env);
+        std::copy(line.begin(), line.end(), base);
       }
     });
     return;
@@ -101,25 +122,33 @@ void pass(std::vector<double>& field, const glm::ivec3& dims, int axis, double h
   tbb::parallel_for(tbb::blocked_range2d<int>(0, outer, 0, x_blocks),
                     [&](const tbb::blocked_range2d<int>& r) {
     Envelope env(n);
-    std::vector<double> gathered(static_cast<std::size_t>(n) * kBlock);
-    std::vector<double> line(static_cast<std::size_t>(n)), out(static_cast<std::size_t>(n));
+    std::vector<float> gathered(static_cast<std::size_t>(n) * kBlock);
+    std::vector<double> line(static_cast<std::size_t>(n));
     for (int o = r.rows().begin(); o != r.rows().end(); ++o) {
       for (int b = r.cols().begin(); b != r.cols().end(); ++b) {
         const int x0 = b * kBlock;
         const int width = std::min(kBlock, dims.x - x0);
-        double* base = field.data() + static_cast<std::size_t>(o) * outer_stride +
-                       static_cast<std::size_t>(x0);
+        float* base = field.data() + static_cast<std::size_t>(o) * outer_stride + static_cast<std::size_t>(x0);
         for (int q = 0; q < n; ++q) {
-          const double* src = base + static_cast<std::size_t>(q) * stride;
+          const float* src = base + static_cast<std::size_t>(q) * stride;
           std::copy(src, src + width, gathered.begin() + static_cast<std::ptrdiff_t>(q) * kBlock);
         }
+        bool changed = false;
         for (int w = 0; w < width; ++w) {
-          for (int q = 0; q < n; ++q) line[static_cast<std::size_t>(q)] = gathered[static_cast<std::size_t>(q) * kBlock + static_cast<std::size_t>(w)];
-          transform_1d(line.data(), out.data(), n, h, env);
-          for (int q = 0; q < n; ++q) gathered[static_cast<std::size_t>(q) * kBlock + static_cast<std::size_t>(w)] = out[static_cast<std::size_t>(q)];
+          for (int q = 0; q < n; ++q) {
+            line[static_cast<std::size_t>(q)] = gathered[static_cast<std::size_t>(q) * kBlock + static_cast<std::size_t>(w)];
+          }
+          if (all_zero(line.data(), n)) continue;
+          transform_1d(line.data(), line.data(), n, h, env);
+          for (int q = 0; q < n; ++q) {
+            gathered[static_cast<std::size_t>(q) * kBlock + static_cast<std::size_t>(w)] =
+                static_cast<float>(line[static_cast<std::size_t>(q)]);
+          }
+          changed = true;
         }
+        if (!changed) continue;
         for (int q = 0; q < n; ++q) {
-          double* dst = base + static_cast<std::size_t>(q) * stride;
+          float* dst = base + static_cast<std::size_t>(q) * stride;
           std::copy(gathered.begin() + static_cast<std::ptrdiff_t>(q) * kBlock,
                     gathered.begin() + static_cast<std::ptrdiff_t>(q) * kBlock + width, dst);
         }
@@ -153,21 +182,17 @@ std::vector<float> squared_distance_to_background_mm2(std::span<const std::uint8
                                                       const glm::ivec3& dims,
                                                       const glm::dvec3& spacing_mm) {
   validate(mask, dims, spacing_mm);
-  // Pass 0: background 0, foreground +inf. Passes 1-3: x, y, z. Doubles inside keep the
-  // parabola intersections exact enough for any realistic size; the result is stored as
-  // float (7 significant digits of mm²).
-  std::vector<double> field(mask.size());
+  // Pass 0: background 0, foreground +inf. Passes 1-3: x, y, z, each line in double
+  // (the parabola intersections), stored as float between passes.
+  std::vector<float> field(mask.size());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, mask.size(), 1 << 16),
                     [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t i = r.begin(); i != r.end(); ++i) field[i] = mask[i] ? kInf : 0.0;
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      field[i] = mask[i] ? std::numeric_limits<float>::infinity() : 0.0f;
+    }
   });
   for (int axis = 0; axis < 3; ++axis) pass(field, dims, axis, spacing_mm[axis]);
-  std::vector<float> out(field.size());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, field.size(), 1 << 16),
-                    [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t i = r.begin(); i != r.end(); ++i) out[i] = static_cast<float>(field[i]);
-  });
-  return out;
+  return field;
 }
 
 std::vector<float> distance_to_background_mm(std::span<const std::uint8_t> mask,

@@ -5,8 +5,8 @@
 // is never lumen. Of the remaining air components the lumen is the one that contains a
 // seed point when one is given, else the largest one (most voxels; ties go to the
 // component met first in storage order). Components are found by run-based
-// connected-component labelling (x-runs of air joined by union-find across rows), so a
-// component is the same set of voxels for any thread count and any volume size.
+// connected-component labelling (x-runs of air found in parallel, joined by union-find
+// across rows), and the result is the same for any thread count.
 //
 // Used by the centerline (features/centerline.h) and anything that needs "inside the
 // colon" as a set of voxels. Indices are voxel indices of the source volume; the mask

@@ -9,6 +9,8 @@
 // (features/wall_masks.h).
 #pragma once
 
+#include <vector>
+
 #include "features/wall_masks.h"
 #include "src/core/volume.h"
 
@@ -32,5 +34,11 @@ struct MaskedFilterParams {
 // for a grid of other dimensions.
 Volume masked_wall_filter(const Volume& volume, const WallMasks& masks,
                           const MaskedFilterParams& params = {});
+
+// The same filtered values for the wall voxels only, in raster order (the k-th value
+// belongs to the k-th voxel with masks.layer != 0), without copying the volume. Same
+// preconditions and exceptions.
+std::vector<float> masked_wall_filter_values(const Volume& volume, const WallMasks& masks,
+                                             const MaskedFilterParams& params = {});
 
 }  // namespace colonray

@@ -111,7 +111,9 @@ CameraPath::CameraPath(std::span<const glm::dvec3> polyline, const glm::dvec3& i
   }
   // Double reflection (Wang et al. 2008, algorithm 1): reflect the frame in the plane
   // bisecting x_i and x_{i+1}, then in the plane that takes the reflected tangent onto
-  // t_{i+1}. Exact for circular arcs to the fourth order in the step.
+  // t_{i+1}. With exact tangents its global error is of fourth order in the step (Wang
+  // et al. 2008); with the difference tangents here it is of second order (0.07° over
+  // 200 mm of a helix sampled every 0.5 mm, test_camera_path).
   frame_u_.resize(n);
   frame_u_[0] = perpendicular(initial_up, tangent_[0], initial_up);
   for (std::size_t i = 0; i + 1 < n; ++i) {

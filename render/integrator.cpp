@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
+#include <chrono>
 #include <limits>
 #include <span>
 #include <vector>
@@ -65,7 +67,7 @@ struct BlockScratch {
 
 void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shader& shader,
                   const ShadingServices& services, Film& film, const RenderSettings& settings,
-                  Progress* progress) {
+                  Progress* progress, RenderStats* stats) {
   const int width = camera.width();
   const int height = camera.height();
   if (film.width() != width || film.height() != height) {
@@ -83,6 +85,9 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
   const AovTargets aov(film);
   std::vector<glm::vec3>& color = film.color();
   const glm::vec3 background = shader.background();
+  using Clock = std::chrono::steady_clock;
+  std::atomic<long long> trace_ns{0}, shade_ns{0};
+  std::atomic<std::size_t> ray_count{0}, hit_count{0};
 
   auto render_tile = [&](int tile_index) {
     const int x0 = (tile_index % tiles_x) * tile;
@@ -90,6 +95,8 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
     const int x1 = std::min(x0 + tile, width);
     const int y1 = std::min(y0 + tile, height);
     BlockScratch scratch;
+    long long tile_trace_ns = 0, tile_shade_ns = 0;
+    std::size_t tile_rays = 0, tile_hits = 0;
     for (int by = y0; by < y1; by += kBlock) {
       for (int bx = x0; bx < x1; bx += kBlock) {
         // 1. Rays of the block's pixels inside the image, row by row.
@@ -109,8 +116,11 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
         }
         if (n == 0) continue;
         // 2. One batch for the block.
+        const Clock::time_point t0 = stats ? Clock::now() : Clock::time_point{};
         tracer.intersect(std::span<const Ray>(scratch.rays.data(), n),
                          std::span<SurfaceHit>(scratch.hits.data(), n));
+        const Clock::time_point t1 = stats ? Clock::now() : Clock::time_point{};
+        tile_rays += n;
         // 3. Shade and write.
         for (std::size_t k = 0; k < n; ++k) {
           const std::size_t pixel = scratch.pixels[k];
@@ -125,8 +135,19 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
                                    scratch.xy[k].y};
           color[pixel] = shader.shade(point, services);
           aov.write_hit(pixel, hit);
+          ++tile_hits;
+        }
+        if (stats) {
+          tile_trace_ns += std::chrono::duration_cast<std::chrono::nanoseconds>(t1 - t0).count();
+          tile_shade_ns += std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - t1).count();
         }
       }
+    }
+    if (stats) {
+      trace_ns += tile_trace_ns;
+      shade_ns += tile_shade_ns;
+      ray_count += tile_rays;
+      hit_count += tile_hits;
     }
     if (progress) {
       progress->advance(static_cast<std::size_t>(x1 - x0) * static_cast<std::size_t>(y1 - y0));
@@ -137,6 +158,12 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
                     [&](const tbb::blocked_range<int>& range) {
                       for (int t = range.begin(); t != range.end(); ++t) render_tile(t);
                     });
+  if (stats) {
+    stats->trace_seconds = static_cast<double>(trace_ns.load()) * 1e-9;
+    stats->shade_seconds = static_cast<double>(shade_ns.load()) * 1e-9;
+    stats->rays = ray_count.load();
+    stats->hits = hit_count.load();
+  }
 }
 
 }  // namespace colonray

@@ -7,6 +7,8 @@
 // threads.
 #pragma once
 
+#include <cstddef>
+
 #include "render/camera.h"
 #include "render/film.h"
 #include "render/shading.h"
@@ -15,6 +17,16 @@
 namespace colonray {
 
 class Progress;
+
+// Where a frame's time went, summed over worker threads (CPU seconds): tracing primary
+// rays (tracer.intersect) and shading hits (shader.shade, including any shadow or AO
+// rays the shader traces).
+struct RenderStats {
+  double trace_seconds = 0.0;
+  double shade_seconds = 0.0;
+  std::size_t rays = 0;  // primary rays traced
+  std::size_t hits = 0;
+};
 
 struct RenderSettings {
   // Tile side in pixels: a positive multiple of 4 (the block size). 16 keeps a tile's
@@ -30,11 +42,12 @@ struct RenderSettings {
 //   "position.x/y/z"   world hit position, mm; 0 on a miss.
 // Pixel (x, y) uses the ray through its centre (x + 0.5, y + 0.5); row 0 is the top.
 // `progress`, if given, advances by each tile's pixel count (create it with a total of
-// width × height). Throws InvalidInput if the film size differs from the camera's or
+// width × height). `stats`, if given, receives the time split (measured per 4 x 4
+// block, a few tens of nanoseconds each). Throws InvalidInput if the film size differs from the camera's or
 // settings.tile_size is not a positive multiple of 4; exceptions from the tracer or the
 // shader propagate.
 void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shader& shader,
                   const ShadingServices& services, Film& film, const RenderSettings& settings,
-                  Progress* progress = nullptr);
+                  Progress* progress = nullptr, RenderStats* stats = nullptr);
 
 }  // namespace colonray

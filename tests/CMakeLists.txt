@@ -64,3 +64,11 @@ colonray_add_test(test_centerline SOURCES test_centerline.cpp LIBS colonray_feat
 colonray_add_test(test_camera_path SOURCES test_camera_path.cpp LIBS colonray_render)
 colonray_add_test(test_unfolded_cube SOURCES test_unfolded_cube.cpp LIBS colonray_render)
 colonray_add_test(test_flattened_wall SOURCES test_flattened_wall.cpp LIBS colonray_render colonray_phantom)
+
+# lesions: wall masks, masked filter, flat-lesion dilation, contrast clusters, candidates and
+# evaluation (lesion task, issue 8)
+colonray_add_test(test_wall_masks SOURCES test_wall_masks.cpp LIBS colonray_features)
+colonray_add_test(test_masked_filter SOURCES test_masked_filter.cpp LIBS colonray_features)
+colonray_add_test(test_dilation SOURCES test_dilation.cpp LIBS colonray_features)
+colonray_add_test(test_contrast_clusters SOURCES test_contrast_clusters.cpp LIBS colonray_features)
+colonray_add_test(test_candidates SOURCES test_candidates.cpp LIBS colonray_features colonray_phantom)

@@ -138,9 +138,10 @@ TEST(CameraPath, HelixFrameTurnsAgainstTheTorsion) {
     // difference of the samples).
     worst = std::max(worst, angle_between(path.vertex_frame_u(i), expected));
   }
-  // Over 3 turns (about 200 mm, a total twist of τ·s = 2.7 rad) the frame stays within
-  // 0.2 degrees of the analytic one.
-  EXPECT_LT(worst * 180.0 / kPi, 0.2) << "helix a = " << a << ", b = " << b << ", step " << step;
+  // Over 3 turns (about 200 mm, a total twist τ·s of 7 rad) the frame stays within 0.1
+  // degrees of the analytic one (0.07 measured; second order in the step, from the
+  // difference tangents).
+  EXPECT_LT(worst * 180.0 / kPi, 0.1) << "helix a = " << a << ", b = " << b << ", step " << step;
   const FrameChecks f = check_frames(path, 0.25);
   EXPECT_LT(f.max_ortho, 1e-12);
   EXPECT_LT(f.max_unit, 1e-12);

@@ -358,6 +358,49 @@ void check_against_truth(const PhantomCase& c, double max_deviation_mm) {
   expect_regular_arc_length(c.centerline, 1.0, what);
 }
 
+TEST(CenterlinePhantom, LumenMaskIsTheColonAndNotTheAirAroundTheBody) {
+  PhantomParams params;
+  params.size = PhantomSize::kSmall;
+  const Phantom ph = make_phantom(params);
+  const LumenMask mask = extract_lumen_mask(ph.volume);
+  // The colon is the one air component inside the body.
+  ASSERT_EQ(mask.components.size(), 1u) << describe(params);
+  // Every truth centerline point is in it ...
+  for (const CenterlinePoint& c : ph.truth.centerline) {
+    const glm::ivec3 v(glm::round(ph.volume.geometry().voxel_from_world(c.position)));
+    EXPECT_TRUE(mask.contains_source_voxel(v)) << "truth point at arc length " << c.arc_length_mm;
+  }
+  // ... and so is no voxel at or above the threshold, nor the corner of the volume
+  // (outside air).
+  std::size_t counted = 0;
+  for (int k = 0; k < ph.volume.dims().z; ++k)
+    for (int j = 0; j < ph.volume.dims().y; ++j)
+      for (int i = 0; i < ph.volume.dims().x; ++i)
+        if (mask.contains_source_voxel({i, j, k})) {
+          ASSERT_LT(ph.volume.at(i, j, k), kIso) << "voxel " << i << " " << j << " " << k;
+          ++counted;
+        }
+  EXPECT_EQ(counted, mask.lumen_voxels);
+  EXPECT_LT(ph.volume.at(0, 0, 0), kIso) << "the corner is outside air";
+  EXPECT_FALSE(mask.contains_source_voxel({0, 0, 0}));
+  // A tube of the truth radii, less folds, lesions and fluid: the mask is a little
+  // smaller than the truth's plain tube (π r² per mm of arc length).
+  double tube_mm3 = 0.0;
+  for (std::size_t n = 1; n < ph.truth.centerline.size(); ++n) {
+    const CenterlinePoint &a = ph.truth.centerline[n - 1], &b = ph.truth.centerline[n];
+    const double r = 0.5 * (a.radius_mm + b.radius_mm);
+    tube_mm3 += kPi * r * r * (b.arc_length_mm - a.arc_length_mm);
+  }
+  const glm::dvec3 h = ph.volume.geometry().spacing;
+  const double mask_mm3 = static_cast<double>(mask.lumen_voxels) * h.x * h.y * h.z;
+  // The caps add two half balls of the end radii to the tube.
+  const double caps_mm3 = 2.0 / 3.0 * kPi *
+                          (std::pow(ph.truth.centerline.front().radius_mm, 3) +
+                           std::pow(ph.truth.centerline.back().radius_mm, 3));
+  EXPECT_GT(mask_mm3, 0.7 * (tube_mm3 + caps_mm3)) << describe(params);
+  EXPECT_LT(mask_mm3, 1.0 * (tube_mm3 + caps_mm3)) << describe(params);
+}
+
 TEST(CenterlinePhantom, SmallPhantomFollowsTheTruthCenterline) {
   check_against_truth(run_phantom(PhantomSize::kSmall, kPhantomDefaultSpacing), 2.0);
 }

@@ -153,6 +153,22 @@ TEST(MaskedFilter, MeanFilterReducesNoiseByTheWindowCount) {
   EXPECT_NEAR(sd, 20.0 / 5.0, 0.8);
 }
 
+TEST(MaskedFilter, WallValuesAreTheFilteredWallVoxelsInRasterOrder) {
+  const Volume v = planar_wall({26, 22, 18}, 6, 20.0, 9);
+  const WallMasks m = masks_for(v, 4);
+  MaskedFilterParams p;
+  p.kind = MaskedFilterKind::kGaussian;
+  const Volume full = masked_wall_filter(v, m, p);
+  const std::vector<float> values = masked_wall_filter_values(v, m, p);
+  ASSERT_EQ(values.size(), m.wall_voxels());
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    if (m.layer[i] == 0) continue;
+    ASSERT_EQ(values[k], full.samples()[i]) << "wall voxel " << k << " (voxel " << i << ")";
+    ++k;
+  }
+}
+
 TEST(MaskedFilter, SameResultOnOneThreadAndOnAll) {
   const Volume v = planar_wall({30, 30, 20}, 6, 20.0, 5);
   const WallMasks m = masks_for(v, 5);

@@ -117,10 +117,19 @@ TEST(WallMasks, LayerAreasOnACylinderMatchTheSupportFunctionPrediction) {
         << "after " << L << " layers (" << n26 << " of 26, " << n6 << " of 6), radius " << radius
         << " mm, spacing " << str(spacing);
   }
-  // The 26-steps are the thicker ones: about 4(a + b) / (4 sqrt(a² + b²)) = 1.39 times.
+  // The 26-steps are the thicker ones (their support function is the larger): the odd
+  // layers hold more voxels than the even ones in the predicted proportion.
+  double odd = 0.0, even = 0.0;
+  for (int L = 1; L <= 6; ++L) {
+    const int a26 = (L + 1) / 2, a6 = L / 2, b26 = L / 2, b6 = (L - 1) / 2;
+    const double step = predicted_layer_area(radius_digital, spacing.y, spacing.z, a26, a6) -
+                        predicted_layer_area(radius_digital, spacing.y, spacing.z, b26, b6);
+    (L % 2 == 1 ? odd : even) += step;
+  }
   const double ratio = static_cast<double>(m.layer_voxels[0] + m.layer_voxels[2] + m.layer_voxels[4]) /
                        static_cast<double>(m.layer_voxels[1] + m.layer_voxels[3] + m.layer_voxels[5]);
-  EXPECT_NEAR(ratio, (spacing.y + spacing.z) / std::hypot(spacing.y, spacing.z), 0.08);
+  EXPECT_GT(ratio, 1.2);
+  EXPECT_NEAR(ratio, odd / even, 0.05) << "measured " << ratio << ", predicted " << odd / even;
 }
 
 TEST(WallMasks, StartingWithSixConnectivityAlternatesTheOtherWay) {

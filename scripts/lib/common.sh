@@ -5,7 +5,7 @@
 COLONRAY_PACKAGES=(
   build-essential cmake ninja-build ccache pkg-config
   libembree-dev libopenmesh-dev libcgal-dev libeigen3-dev libglm-dev libtbb-dev
-  libopenimageio-dev openimageio-tools
+  libopenimageio-dev openimageio-tools fonts-dejavu-core
   libinsighttoolkit5-dev libgdcm-tools
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev

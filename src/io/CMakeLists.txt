@@ -1,5 +1,6 @@
 colonray_add_library(colonray_io SOURCES
   image_io.cpp
+  plot.cpp
   volume_io.cpp
   volume_headers.cpp
   volume_io_itk.cpp

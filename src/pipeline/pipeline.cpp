@@ -1,6 +1,7 @@
 #include "src/pipeline/pipeline.h"
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <iomanip>
 #include <sstream>
@@ -253,7 +254,7 @@ std::unique_ptr<Shader> Pipeline::make_shader() const {
 
 Film Pipeline::render() { return render(scene_.render.path); }
 
-Film Pipeline::render(RenderPath path) {
+Film Pipeline::render(RenderPath path, RenderStats* stats) {
   const std::unique_ptr<Shader> shader = make_shader();
   const std::shared_ptr<const SurfaceTracer> surface_tracer = tracer(path, shader->required_attributes());
   const std::unique_ptr<Camera> camera = make_camera();
@@ -266,7 +267,15 @@ Film Pipeline::render(RenderPath path) {
   ScopedTiming timing(timings_, std::string(stage::kRender));
   timing.note(concat(film.width(), " x ", film.height(), ", ", to_string(path), " path"));
   Progress progress("render", film.pixel_count());
-  render_frame(*camera, *surface_tracer, *shader, services, film, settings, &progress);
+  RenderStats local;
+  render_frame(*camera, *surface_tracer, *shader, services, film, settings, &progress, &local);
+  const double cpu = local.trace_seconds + local.shade_seconds;
+  if (cpu > 0.0) {
+    timing.note(concat(film.width(), " x ", film.height(), ", ", to_string(path), " path, trace ",
+                       static_cast<int>(std::lround(100.0 * local.trace_seconds / cpu)), " % / shade ",
+                       static_cast<int>(std::lround(100.0 * local.shade_seconds / cpu)), " %"));
+  }
+  if (stats) *stats = local;
   return film;
 }
 

@@ -13,6 +13,7 @@
 #include "meshing/surface_mesh.h"
 #include "render/camera.h"
 #include "render/film.h"
+#include "render/integrator.h"
 #include "render/shading.h"
 #include "render/tracer.h"
 #include "src/core/progress.h"
@@ -75,7 +76,8 @@ class Pipeline {
   // Renders the scene's camera with the scene's path and shading; the film holds the
   // AOV channels listed in [output] aovs.
   Film render();
-  Film render(RenderPath path);
+  // `stats`, if given, receives the trace/shade split of the frame.
+  Film render(RenderPath path, RenderStats* stats = nullptr);
 
  private:
   std::shared_ptr<const VolumeStage> volume_stage();
