@@ -40,8 +40,8 @@ TEST(Scene, MinimalSceneGetsDefaults) {
   EXPECT_EQ(s.volume.phantom->size, PhantomSize::kSmall);
   EXPECT_EQ(s.volume.phantom->seed, 3u);
   EXPECT_EQ(s.surface.iso, -650.0f);
-  EXPECT_EQ(s.camera.position, glm::dvec3(1, 2, 3));
-  EXPECT_DOUBLE_EQ(s.camera.fov_degrees, PinholeCameraParams{}.fov_degrees);
+  EXPECT_EQ(s.camera.pinhole.position, glm::dvec3(1, 2, 3));
+  EXPECT_DOUBLE_EQ(s.camera.pinhole.fov_degrees, PinholeCameraParams{}.fov_degrees);
   EXPECT_EQ(s.render.path, RenderPath::kMesh);
   EXPECT_EQ(s.shading.model, "viewforum");
   EXPECT_TRUE(s.output.aovs.empty());
@@ -99,7 +99,6 @@ TEST(Scene, ErrorsNameFileLineAndKey) {
 
 TEST(Scene, MissingRequiredPartsAreNamed) {
   EXPECT_NE(error_for("[camera]\nposition=[0,0,0]\nlook_at=[0,0,1]\n").find("[volume] is required"), std::string::npos);
-  EXPECT_NE(error_for("[volume.phantom]\n").find("[camera] is required"), std::string::npos);
   EXPECT_NE(error_for("[volume.phantom]\n[camera]\nposition=[0,0,0]\n").find("camera.look_at is required"),
             std::string::npos);
   EXPECT_NE(error_for("[volume]\npath=\"a\"\nphantom={}\n[camera]\nposition=[0,0,0]\nlook_at=[0,0,1]\n")
@@ -114,7 +113,7 @@ TEST(Scene, OverridesApplyInOrderAndNameThemselves) {
   const Scene s = parse_scene(kMinimal, "test.toml", ".",
                               {"camera.fov=45", "output.image=out/x.png", "camera.fov=30",
                                "volume.phantom.size=default", "output.aovs=[\"depth\",\"normal\"]"});
-  EXPECT_DOUBLE_EQ(s.camera.fov_degrees, 30.0);
+  EXPECT_DOUBLE_EQ(s.camera.pinhole.fov_degrees, 30.0);
   EXPECT_EQ(s.output.image, fs::path("out/x.png"));
   EXPECT_EQ(s.volume.phantom->size, PhantomSize::kDefault);
   EXPECT_EQ(s.output.aovs, (std::vector<std::string>{"depth", "normal"}));
@@ -150,8 +149,8 @@ TEST(Scene, DefaultSceneIsTheFileInScenes) {
   const Scene built_in = default_scene();
   const Scene file = load_scene(fs::path(source_dir) / "scenes/default.toml");
   EXPECT_EQ(built_in.name, "<built-in default scene>");
-  EXPECT_EQ(built_in.camera.position, file.camera.position);
-  EXPECT_EQ(built_in.camera.look_at, file.camera.look_at);
+  EXPECT_EQ(built_in.camera.pinhole.position, file.camera.pinhole.position);
+  EXPECT_EQ(built_in.camera.pinhole.look_at, file.camera.pinhole.look_at);
   EXPECT_EQ(built_in.volume.phantom->size, PhantomSize::kDefault);
   EXPECT_EQ(built_in.output.image, fs::path("out/default.png"));
 }

@@ -104,7 +104,7 @@ int run_phantom(const PhantomArgs& args, const CommonArgs& common) {
   Phantom phantom;
   {
     ScopedTiming t(timings, "phantom");
-    Progress progress("phantom", 100);
+    Progress progress("phantom", static_cast<std::size_t>(phantom_geometry(params).dims.z));
     phantom = make_phantom(params, &progress);
   }
   {

@@ -3,6 +3,7 @@
 // colonray exceptions for bad input, which main turns into a message and exit code.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -44,6 +45,24 @@ struct PhantomArgs {
   std::string position = "supine";
 };
 int run_phantom(const PhantomArgs& args, const CommonArgs& common);
+
+struct CenterlineArgs {
+  std::string input;                  // a scene (.toml) or a volume file / DICOM folder
+  std::string output;                 // centerline JSON
+  std::vector<std::string> sets;      // scene overrides (scene input only)
+};
+int run_centerline(const CenterlineArgs& args, const CommonArgs& common);
+
+struct FlythroughArgs {
+  std::string scene;
+  std::string output;                 // folder for frame_00000.png ... and flythrough.mp4
+  std::optional<int> frames;          // overrides flythrough.frames
+  std::optional<double> step_mm;      // overrides flythrough.step
+  std::string side_by_side;           // a second scene rendered beside each frame
+  bool no_video = false;              // skip the MP4 even when ffmpeg is present
+  std::vector<std::string> sets;      // overrides for both scenes
+};
+int run_flythrough(const FlythroughArgs& args, const CommonArgs& common);
 
 struct InfoArgs {
   std::string path;

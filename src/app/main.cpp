@@ -76,6 +76,26 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"supine", "prone"}))
       ->capture_default_str();
 
+  app::CenterlineArgs centerline;
+  CLI::App* centerline_cmd = cli.add_subcommand("centerline", "Extract the lumen centerline to JSON (world mm, with radius)");
+  centerline_cmd->add_option("input", centerline.input, "Scene (.toml), volume file or DICOM folder")->required();
+  centerline_cmd->add_option("-o,--output", centerline.output, "Centerline JSON")->required();
+  add_set_option(centerline_cmd, centerline.sets);
+
+  app::FlythroughArgs fly;
+  CLI::App* fly_cmd = cli.add_subcommand("flythrough", "Render frames along the centerline (and an MP4 when ffmpeg is present)");
+  fly_cmd->add_option("scene", fly.scene, "Scene file (TOML)")->required()->check(CLI::ExistingFile);
+  fly_cmd->add_option("-o,--output", fly.output, "Output folder")->required();
+  CLI::Option* frames_opt = fly_cmd->add_option("--frames", fly.frames, "Number of frames (overrides flythrough.frames)")
+                                ->check(CLI::Range(1, 100000));
+  fly_cmd->add_option("--step", fly.step_mm, "Arc length between frames, mm (overrides flythrough.step)")
+      ->check(CLI::PositiveNumber)
+      ->excludes(frames_opt);
+  fly_cmd->add_option("--side-by-side", fly.side_by_side, "Second scene rendered beside each frame")
+      ->check(CLI::ExistingFile);
+  fly_cmd->add_flag("--no-video", fly.no_video, "Do not assemble an MP4");
+  add_set_option(fly_cmd, fly.sets);
+
   app::InfoArgs info;
   CLI::App* info_cmd = cli.add_subcommand("info", "Describe a volume file or DICOM folder");
   info_cmd->add_option("path", info.path, "Volume file or DICOM folder")->required();
@@ -93,6 +113,8 @@ int main(int argc, char** argv) {
     if (*mesh_cmd) return app::run_mesh(mesh, common);
     if (*phantom_cmd) return app::run_phantom(phantom, common);
     if (*info_cmd) return app::run_info(info, common);
+    if (*centerline_cmd) return app::run_centerline(centerline, common);
+    if (*fly_cmd) return app::run_flythrough(fly, common);
   } catch (const InvalidInput& e) {
     std::cerr << "colonray: error: " << e.what() << '\n';
     return kExitBadInput;

@@ -2,9 +2,12 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <iomanip>
 #include <sstream>
+
+#include "src/core/errors.h"
 
 namespace colonray {
 
@@ -73,8 +76,28 @@ double Timings::total_seconds() const {
   return total;
 }
 
-void Timings::print(std::ostream& out, const std::string& title) const {
+std::vector<Timings::Entry> Timings::merged() const {
   const std::vector<Entry> all = entries();
+  std::vector<Entry> out;
+  std::vector<int> runs;
+  for (const Entry& e : all) {
+    auto it = std::find_if(out.begin(), out.end(), [&](const Entry& o) { return o.stage == e.stage; });
+    if (it == out.end()) {
+      out.push_back(e);
+      runs.push_back(1);
+    } else {
+      it->seconds += e.seconds;
+      ++runs[static_cast<std::size_t>(it - out.begin())];
+    }
+  }
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    if (runs[i] > 1) out[i].note = concat(runs[i], " runs");
+  }
+  return out;
+}
+
+void Timings::print(std::ostream& out, const std::string& title, bool merge) const {
+  const std::vector<Entry> all = merge ? merged() : entries();
   std::size_t width = 5;
   for (const Entry& e : all) width = std::max(width, e.stage.size());
   out << title << ":\n";

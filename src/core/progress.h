@@ -70,8 +70,12 @@ class Timings {
   void add(std::string stage, double seconds, std::string note = {});
   std::vector<Entry> entries() const;
   double total_seconds() const;
-  // "timing summary" block: one line a stage, then the total.
-  void print(std::ostream& out, const std::string& title = "timing") const;
+  // Entries with the same stage name merged in order of first appearance: seconds
+  // summed, the note saying how many runs ("120 runs") when there was more than one.
+  std::vector<Entry> merged() const;
+  // "timing summary" block: one line a stage, then the total; with `merge`, repeated
+  // stages (the frames of a fly-through) are summed into one line.
+  void print(std::ostream& out, const std::string& title = "timing", bool merge = false) const;
 
  private:
   mutable std::mutex mutex_;

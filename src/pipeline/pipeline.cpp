@@ -10,7 +10,9 @@
 #include "features/shape_index.h"
 #include "render/attribute_tracer.h"
 #include "render/curvature_shader.h"
+#include "render/flattened_wall_camera.h"
 #include "render/implicit_tracer.h"
+#include "render/unfolded_cube_camera.h"
 #include "render/integrator.h"
 #include "render/mesh_tracer.h"
 #include "render/phong_shader.h"
@@ -86,7 +88,8 @@ std::shared_ptr<const VolumeStage> Pipeline::volume_stage() {
       [this]() -> std::shared_ptr<const VolumeStage> {
         auto result = std::make_shared<VolumeStage>();
         if (scene_.volume.phantom) {
-          Progress progress("phantom", 100);
+          Progress progress("phantom", static_cast<std::size_t>(phantom_geometry(*scene_.volume.phantom).dims.z),
+                            progress_lines_ && stderr_is_terminal());
           auto phantom = std::make_shared<const Phantom>(make_phantom(*scene_.volume.phantom, &progress));
           result->volume = std::shared_ptr<const Volume>(phantom, &phantom->volume);
           result->truth = std::shared_ptr<const PhantomTruth>(phantom, &phantom->truth);
@@ -113,7 +116,7 @@ std::shared_ptr<const IsoSurface> Pipeline::iso_surface() {
         const std::shared_ptr<const Volume> v = volume();
         MarchingCubesOptions options;
         options.iso = scene_.surface.iso;
-        Progress progress("marching cubes", marching_cubes_work_units(v->geometry()));
+        Progress progress("marching cubes", marching_cubes_work_units(v->geometry()), progress_lines_ && stderr_is_terminal());
         return std::make_shared<const IsoSurface>(marching_cubes(*v, options, &progress));
       },
       &timings_);
@@ -177,7 +180,7 @@ std::shared_ptr<const SurfaceMesh> Pipeline::annotated_mesh(std::vector<std::str
             return std::find(properties.begin(), properties.end(), name) != properties.end();
           };
           const bool directions = wants(vertex_property::kK1Direction) || wants(vertex_property::kK2Direction);
-          Progress progress("curvature", mesh->n_vertices());
+          Progress progress("curvature", mesh->n_vertices(), progress_lines_ && stderr_is_terminal());
           if (scene_.curvature.method == CurvatureMethod::kMesh) {
             MeshCurvatureOptions options = scene_.curvature.mesh;
             options.write_principal_directions = directions;
@@ -241,8 +244,56 @@ std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint
   throw InternalError("unknown render path");
 }
 
-std::unique_ptr<Camera> Pipeline::make_camera() const {
-  return std::make_unique<PinholeCamera>(scene_.camera);
+std::string Pipeline::centerline_key() const {
+  if (!scene_.centerline.path.empty()) {
+    std::error_code ec;
+    const auto mtime = std::filesystem::last_write_time(scene_.centerline.path, ec).time_since_epoch().count();
+    return concat("centerline file ", std::filesystem::absolute(scene_.centerline.path, ec).string(), " mtime=", mtime);
+  }
+  const CenterlineOptions& o = scene_.centerline.options;
+  return concat(volume_key(), " | centerline threshold=", key_number(o.lumen.threshold_hu), " seed=",
+                o.lumen.seed_world ? key_vec3(*o.lumen.seed_world) : std::string("none"),
+                " connectivity=", static_cast<int>(o.lumen.connectivity), " inset=", key_number(o.end_inset_mm),
+                " power=", key_number(o.wall_power), " smoothing=", key_number(o.smoothing_sigma_mm),
+                " centering=", o.centering_iterations, " step=", key_number(o.step_mm));
+}
+
+std::shared_ptr<const Centerline> Pipeline::centerline() {
+  return cache_.get<Centerline>(
+      stage::kCenterline, centerline_key(),
+      [this]() -> std::shared_ptr<const Centerline> {
+        if (!scene_.centerline.path.empty()) {
+          return std::make_shared<const Centerline>(read_centerline_json(scene_.centerline.path));
+        }
+        return std::make_shared<const Centerline>(extract_centerline(*volume(), scene_.centerline.options));
+      },
+      &timings_);
+}
+
+CameraPath Pipeline::camera_path() {
+  const std::shared_ptr<const Centerline> c = centerline();
+  const std::vector<glm::dvec3> points = c->positions();
+  return CameraPath(points, scene_.camera.pinhole.up, scene_.flythrough.path);
+}
+
+std::unique_ptr<Camera> Pipeline::make_camera() {
+  const CameraSpec& c = scene_.camera;
+  if (c.type == CameraType::kFlattenedWall) {
+    return std::make_unique<FlattenedWallCamera>(camera_path(), c.flattened);
+  }
+  if (!c.has_pose) {
+    throw SceneError(concat(scene_.where("camera").str(), ": camera.position and camera.look_at are required for a ",
+                            to_string(c.type), " camera"));
+  }
+  if (c.type == CameraType::kUnfoldedCube) {
+    UnfoldedCubeCameraParams cube;
+    cube.position = c.pinhole.position;
+    cube.look_at = c.pinhole.look_at;
+    cube.up = c.pinhole.up;
+    cube.face_size = c.face_size;
+    return std::make_unique<UnfoldedCubeCamera>(cube);
+  }
+  return std::make_unique<PinholeCamera>(c.pinhole);
 }
 
 std::unique_ptr<Shader> Pipeline::make_shader() const {
@@ -255,10 +306,14 @@ std::unique_ptr<Shader> Pipeline::make_shader() const {
 Film Pipeline::render() { return render(scene_.render.path); }
 
 Film Pipeline::render(RenderPath path, RenderStats* stats) {
+  const std::unique_ptr<Camera> camera = make_camera();
+  return render(*camera, path, stats);
+}
+
+Film Pipeline::render(const Camera& camera, RenderPath path, RenderStats* stats) {
   const std::unique_ptr<Shader> shader = make_shader();
   const std::shared_ptr<const SurfaceTracer> surface_tracer = tracer(path, shader->required_attributes());
-  const std::unique_ptr<Camera> camera = make_camera();
-  Film film(camera->width(), camera->height());
+  Film film(camera.width(), camera.height());
   for (const std::string& aov : scene_.output.aovs) film.add_aov(aov);
   ShadingServices services;
   services.tracer = surface_tracer.get();
@@ -266,9 +321,9 @@ Film Pipeline::render(RenderPath path, RenderStats* stats) {
   RenderSettings settings;
   ScopedTiming timing(timings_, std::string(stage::kRender));
   timing.note(concat(film.width(), " x ", film.height(), ", ", to_string(path), " path"));
-  Progress progress("render", film.pixel_count());
+  Progress progress("render", film.pixel_count(), progress_lines_ && stderr_is_terminal());
   RenderStats local;
-  render_frame(*camera, *surface_tracer, *shader, services, film, settings, &progress, &local);
+  render_frame(camera, *surface_tracer, *shader, services, film, settings, &progress, &local);
   const double cpu = local.trace_seconds + local.shade_seconds;
   if (cpu > 0.0) {
     timing.note(concat(film.width(), " x ", film.height(), ", ", to_string(path), " path, trace ",

@@ -11,7 +11,9 @@
 
 #include "meshing/marching_cubes.h"
 #include "meshing/surface_mesh.h"
+#include "features/centerline.h"
 #include "render/camera.h"
+#include "render/camera_path.h"
 #include "render/film.h"
 #include "render/integrator.h"
 #include "render/shading.h"
@@ -38,6 +40,7 @@ inline constexpr std::string_view kMeshBuild = "mesh build";
 inline constexpr std::string_view kBvh = "bvh build";
 inline constexpr std::string_view kBricks = "min/max bricks";
 inline constexpr std::string_view kAnnotate = "mesh attributes";
+inline constexpr std::string_view kCenterline = "centerline";
 inline constexpr std::string_view kRender = "trace + shade";
 }  // namespace stage
 
@@ -48,6 +51,9 @@ class Pipeline {
   Pipeline(Scene scene, StageCache& cache, Timings& timings);
 
   const Scene& scene() const { return scene_; }
+  // Whether stages draw progress lines (on by default; a fly-through turns them off and
+  // draws its own).
+  void set_progress_lines(bool on) { progress_lines_ = on; }
 
   // The HU volume: the phantom of [volume.phantom] or the file of [volume.path].
   std::shared_ptr<const Volume> volume();
@@ -70,7 +76,16 @@ class Pipeline {
   // bricks (no mesh, no BVH) for kImplicit, with attributes evaluated at each hit.
   std::shared_ptr<const SurfaceTracer> tracer(RenderPath path, std::uint32_t attribute_mask = 0);
 
-  std::unique_ptr<Camera> make_camera() const;
+  // The lumen centerline: read from [centerline] path, or extracted from the volume.
+  std::shared_ptr<const Centerline> centerline();
+  // A camera path along the centerline, up seeded by [camera] up, look-ahead from
+  // [flythrough].
+  CameraPath camera_path();
+
+  // The scene's camera ([camera] type): a pinhole or an unfolded cube at [camera]
+  // position/look_at (SceneError if the scene gives none), or the flattened wall along
+  // the centerline.
+  std::unique_ptr<Camera> make_camera();
   std::unique_ptr<Shader> make_shader() const;
 
   // Renders the scene's camera with the scene's path and shading; the film holds the
@@ -78,6 +93,8 @@ class Pipeline {
   Film render();
   // `stats`, if given, receives the trace/shade split of the frame.
   Film render(RenderPath path, RenderStats* stats = nullptr);
+  // The same through another camera (a fly-through frame).
+  Film render(const Camera& camera, RenderPath path, RenderStats* stats = nullptr);
 
  private:
   std::shared_ptr<const VolumeStage> volume_stage();
@@ -85,8 +102,10 @@ class Pipeline {
   std::string mesh_key() const;
   std::string implicit_key() const;
   std::string curvature_key() const;
+  std::string centerline_key() const;
 
   Scene scene_;
+  bool progress_lines_ = true;
   StageCache& cache_;
   Timings& timings_;
 };

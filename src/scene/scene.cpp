@@ -17,6 +17,15 @@ std::string SourceLocation::str() const {
   return concat(file, ":", line, ":", column);
 }
 
+std::string_view to_string(CameraType type) {
+  switch (type) {
+    case CameraType::kPinhole: return "pinhole";
+    case CameraType::kUnfoldedCube: return "unfolded_cube";
+    case CameraType::kFlattenedWall: return "flattened_wall";
+  }
+  return "?";
+}
+
 std::string_view to_string(RenderPath path) {
   switch (path) {
     case RenderPath::kMesh: return "mesh";
@@ -70,21 +79,65 @@ void read_volume(TableReader& t, const fs::path& directory, VolumeSpec& out) {
   t.finish({"path", "phantom", "series", "resample_uneven_slices", "replace_non_finite"});
 }
 
-void read_camera(TableReader& t, PinholeCameraParams& c) {
-  t.require("position");
-  t.require("look_at");
+void read_camera(TableReader& t, CameraSpec& spec) {
+  const std::string type = t.string("type", "pinhole", {"pinhole", "unfolded_cube", "flattened_wall"});
+  spec.type = type == "unfolded_cube"    ? CameraType::kUnfoldedCube
+              : type == "flattened_wall" ? CameraType::kFlattenedWall
+                                         : CameraType::kPinhole;
+  PinholeCameraParams& c = spec.pinhole;
+  if (t.has("position") != t.has("look_at")) t.require(t.has("position") ? "look_at" : "position");
+  spec.has_pose = t.has("position");
   c.position = t.vec3("position", c.position);
   c.look_at = t.vec3("look_at", c.look_at);
   c.up = t.vec3("up", c.up);
   c.fov_degrees = t.number("fov", c.fov_degrees, Range::open(0.0, 180.0));
   c.width = t.integer("width", c.width, 1, 16384);
   c.height = t.integer("height", c.height, 1, 16384);
-  if (c.position == c.look_at) t.fail("look_at", "must differ from camera.position");
-  const glm::dvec3 forward = glm::normalize(c.look_at - c.position);
-  if (glm::length(c.up) == 0.0 || glm::length(glm::cross(forward, glm::normalize(c.up))) < 1e-6) {
+  if (spec.has_pose && c.position == c.look_at) t.fail("look_at", "must differ from camera.position");
+  if (glm::length(c.up) == 0.0) t.fail("up", "must not be zero");
+  if (spec.has_pose && glm::length(glm::cross(glm::normalize(c.look_at - c.position), glm::normalize(c.up))) < 1e-6) {
     t.fail("up", "must not be zero or parallel to the viewing direction (look_at - position)");
   }
-  t.finish({"position", "look_at", "up", "fov", "width", "height"});
+  spec.face_size = t.integer("face_size", spec.face_size, 1, 4096);
+  FlattenedWallCameraParams& f = spec.flattened;
+  f.columns = t.integer("columns", f.columns, 1, 16384);
+  f.row_step_mm = t.number("row_step", f.row_step_mm, Range::positive());
+  f.s_begin_mm = t.number("arc_begin", f.s_begin_mm, Range::non_negative());
+  if (t.has("arc_end")) f.s_end_mm = t.number("arc_end", 0.0, Range::non_negative());
+  f.angle_offset_deg = t.number("angle_offset", f.angle_offset_deg, Range::closed(-360.0, 360.0));
+  t.finish({"type", "position", "look_at", "up", "fov", "width", "height", "face_size", "columns", "row_step",
+            "arc_begin", "arc_end", "angle_offset"});
+}
+
+void read_centerline(TableReader& t, const fs::path& directory, CenterlineSpec& c) {
+  if (t.has("path")) {
+    const std::string p = t.string("path", "");
+    if (p.empty()) t.fail("path", "expected a JSON file name, got an empty string");
+    c.path = fs::path(p).is_absolute() ? fs::path(p) : directory / p;
+  }
+  CenterlineOptions& o = c.options;
+  o.lumen.threshold_hu = static_cast<float>(t.number("threshold", o.lumen.threshold_hu, Range::closed(-1e5, 1e5)));
+  if (t.has("seed")) o.lumen.seed_world = t.vec3("seed", glm::dvec3(0.0));
+  const int connectivity = t.integer("connectivity", 6, 6, 26);
+  if (connectivity != 6 && connectivity != 26) t.fail("connectivity", "expected 6 or 26");
+  o.lumen.connectivity = connectivity == 26 ? VoxelConnectivity::k26 : VoxelConnectivity::k6;
+  o.end_inset_mm = t.number("end_inset", o.end_inset_mm, Range::non_negative());
+  o.wall_power = t.number("wall_power", o.wall_power, Range::closed(0.0, 16.0));
+  o.smoothing_sigma_mm = t.number("smoothing", o.smoothing_sigma_mm, Range::closed(0.0, 200.0));
+  o.centering_iterations = t.integer("centering_iterations", o.centering_iterations, 0, 10);
+  o.step_mm = t.number("step", o.step_mm, Range{0.0, 100.0, true, false});
+  t.finish({"path", "threshold", "seed", "connectivity", "end_inset", "wall_power", "smoothing",
+            "centering_iterations", "step"});
+}
+
+void read_flythrough(TableReader& t, FlythroughSpec& f) {
+  if (t.has("frames") && t.has("step")) t.fail("step", "give flythrough.frames or flythrough.step, not both");
+  if (t.has("frames")) f.frames = t.integer("frames", 1, 1, 100000);
+  f.step_mm = t.number("step", f.step_mm, Range{0.0, 1000.0, true, false});
+  f.path.look_ahead_mm = t.number("look_ahead", f.path.look_ahead_mm, Range{0.0, 1000.0, true, false});
+  f.path.max_look_angle_deg = t.number("max_look_angle", f.path.max_look_angle_deg, Range{0.0, 90.0, true, false});
+  f.fps = t.number("fps", f.fps, Range{0.0, 240.0, true, false});
+  t.finish({"frames", "step", "look_ahead", "max_look_angle", "fps"});
 }
 
 void read_curvature(TableReader& t, CurvatureSpec& c) {
@@ -181,17 +234,17 @@ Scene build_scene(const toml::table& doc, const std::string& name, const fs::pat
     scene.surface.iso = static_cast<float>(t->number("iso", scene.surface.iso, Range::closed(-1e6, 1e6)));
     t->finish({"iso"});
   }
-  if (std::optional<TableReader> t = root.table("camera")) {
-    read_camera(*t, scene.camera);
-  } else {
-    throw SceneError(concat(name, ": [camera] is required (camera.position and camera.look_at)"));
-  }
+  if (std::optional<TableReader> t = root.table("camera")) read_camera(*t, scene.camera);
   if (std::optional<TableReader> t = root.table("shading")) read_shading(*t, scene.shading);
   if (std::optional<TableReader> t = root.table("curvature")) read_curvature(*t, scene.curvature);
   if (std::optional<TableReader> t = root.table("render")) read_render(*t, scene.render);
+  scene.centerline.options.lumen.threshold_hu = scene.surface.iso;
+  if (std::optional<TableReader> t = root.table("centerline")) read_centerline(*t, directory, scene.centerline);
+  if (std::optional<TableReader> t = root.table("flythrough")) read_flythrough(*t, scene.flythrough);
   if (std::optional<TableReader> t = root.table("implicit")) read_implicit(*t, scene.implicit);
   if (std::optional<TableReader> t = root.table("output")) read_output(*t, scene.output);
-  root.finish({"volume", "surface", "camera", "shading", "curvature", "render", "implicit", "output"});
+  root.finish({"volume", "surface", "camera", "shading", "curvature", "render", "implicit", "centerline",
+               "flythrough", "output"});
   return scene;
 }
 

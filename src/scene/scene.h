@@ -14,7 +14,10 @@
 
 #include "features/mesh_curvature.h"
 #include "features/shape_index.h"
+#include "features/centerline.h"
 #include "render/camera.h"
+#include "render/camera_path.h"
+#include "render/flattened_wall_camera.h"
 #include "render/curvature_shader.h"
 #include "render/implicit_tracer.h"
 #include "render/phong_shader.h"
@@ -46,6 +49,34 @@ struct SurfaceSpec {
 
 enum class RenderPath { kMesh, kImplicit };
 std::string_view to_string(RenderPath path);
+
+// [camera]
+enum class CameraType { kPinhole, kUnfoldedCube, kFlattenedWall };
+std::string_view to_string(CameraType type);
+struct CameraSpec {
+  CameraType type = CameraType::kPinhole;
+  // position, look_at, up, fov, width, height. A fly-through sets position and look_at
+  // from the centerline at every frame; otherwise pinhole and unfolded_cube need them.
+  PinholeCameraParams pinhole;
+  bool has_pose = false;  // position and look_at were given
+  int face_size = 256;    // unfolded_cube: pixels per cube face (image 4F x 3F)
+  FlattenedWallCameraParams flattened;  // flattened_wall: columns, row step, arc range
+};
+
+// [centerline]: the lumen centerline (features/centerline.h), extracted from the volume
+// or read from a JSON file written by `colonray centerline`.
+struct CenterlineSpec {
+  std::filesystem::path path;  // resolved against the scene's folder; empty: extract
+  CenterlineOptions options;   // threshold defaults to [surface] iso
+};
+
+// [flythrough]: camera stations along the centerline for `colonray flythrough`.
+struct FlythroughSpec {
+  std::optional<int> frames;      // a frame count, or
+  double step_mm = 2.0;           // the arc-length step between frames
+  CameraPathOptions path;         // look_ahead_mm, max_look_angle_deg
+  double fps = 25.0;              // of the MP4
+};
 
 // [implicit]: the reference caster's root finding (render/implicit_tracer.h).
 using ImplicitSpec = ImplicitOptions;
@@ -84,11 +115,13 @@ struct Scene {
   std::filesystem::path directory;  // relative volume paths resolve against this
   VolumeSpec volume;
   SurfaceSpec surface;
-  PinholeCameraParams camera;
+  CameraSpec camera;
   ShadingSpec shading;
   CurvatureSpec curvature;
   RenderSpec render;
   ImplicitSpec implicit;
+  CenterlineSpec centerline;
+  FlythroughSpec flythrough;
   OutputSpec output;
   // "section.key" -> where its value was set; keys left at their default are absent.
   std::map<std::string, SourceLocation> locations;
