@@ -77,6 +77,8 @@ class CurvatureShader final : public Shader {
   // kShapeIndex mode: Attribute::kShapeIndex; kCurvedness: Attribute::kCurvedness; the
   // highlight: both.
   std::uint32_t required_attributes() const override;
+  // Shape index (cup ... cap) or curvedness (mm⁻¹) ticks under the mode's colour map.
+  std::optional<ShaderLegend> legend() const override;
 
   // The wall colour (linear RGB) this shader gives a hit with these attributes.
   glm::vec3 surface_color(const AttributeSet& attributes) const;

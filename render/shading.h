@@ -7,9 +7,13 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
 
 #include <glm/glm.hpp>
 
+#include "render/colormap.h"
 #include "render/ray.h"
 
 namespace colonray {
@@ -33,6 +37,13 @@ struct ShadingServices {
   std::uint64_t seed = 0;                 // seeds per-pixel sampling
 };
 
+// The colour map a shader paints the wall with, for a legend image (`[output] legend`).
+struct ShaderLegend {
+  Colormap map;
+  std::vector<LegendTick> ticks;
+  std::string title;  // what the colours mean, with the unit, e.g. "curvedness (1/mm)"
+};
+
 class Shader {
  public:
   virtual ~Shader() = default;
@@ -43,6 +54,8 @@ class Shader {
   // Bit mask of Attribute values (1u << Attribute) the shader reads from hits, so the
   // pipeline computes only those.
   virtual std::uint32_t required_attributes() const { return 0; }
+  // The colour map of the wall colour, when the shader colours the wall by a value.
+  virtual std::optional<ShaderLegend> legend() const { return std::nullopt; }
 };
 
 }  // namespace colonray

@@ -27,7 +27,7 @@ colonray_add_test(test_volume_io SOURCES test_volume_io.cpp LIBS colonray_io)
 colonray_add_test(test_image_io SOURCES test_image_io.cpp LIBS colonray_io)
 colonray_add_test(test_scene SOURCES test_scene.cpp LIBS colonray_scene)
 colonray_add_test(test_pipeline SOURCES test_pipeline.cpp LIBS colonray_pipeline)
-colonray_add_test(test_cli SOURCES test_cli.cpp LIBS colonray_io)
+colonray_add_test(test_cli SOURCES test_cli.cpp LIBS colonray_io nlohmann_json::nlohmann_json)
 colonray_add_test(test_image_metrics SOURCES test_image_metrics.cpp LIBS colonray_render)
 add_dependencies(test_cli colonray)
 

@@ -1,13 +1,17 @@
 // End-to-end tests of the colonray executable: exit codes, messages, files written.
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
 
 #include "src/io/image_io.h"
 #include "tests/temp_dir.h"
@@ -167,6 +171,120 @@ TEST(Cli, BuiltInDefaultSceneRenders) {
   const Image png = read_image(dir.path() / "out/default.png");
   // The camera looks at the colon wall: the centre pixel is lit wall, not background.
   EXPECT_GT(png.at(32, 32, 0), 0.2f);
+}
+
+// The small phantom along its centerline; no pose needed (the fly-through supplies it).
+constexpr const char* kFlyScene = R"(
+[volume.phantom]
+size = "small"
+seed = 4
+
+[camera]
+fov = 90
+width = 24
+height = 16
+)";
+
+TEST(Cli, CenterlineWritesPointsWithRadiiInsideTheLumen) {
+  TempDir dir;
+  std::ofstream(dir.path() / "s.toml") << kFlyScene;
+  const Result r = run("centerline s.toml -o cl/path.json", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::ifstream in(dir.path() / "cl/path.json");
+  const nlohmann::json json = nlohmann::json::parse(in);
+  const nlohmann::json& points = json.at("points");
+  ASSERT_GT(points.size(), 20u) << "the small phantom's colon is tens of mm long at 1 mm steps";
+  std::vector<double> radii;
+  for (const nlohmann::json& p : points) {
+    EXPECT_EQ(p.at("position").size(), 3u);
+    radii.push_back(p.at("radius").get<double>());
+    EXPECT_GT(radii.back(), 0.0);  // strictly inside the lumen, also near the blind ends
+  }
+  // The radius is the clearance to the nearest wall, folds and polyps included, so it
+  // lies below the tube radius of the truth but not far below it (folds rise 3-8 mm).
+  ASSERT_EQ(run("-q phantom --size small --seed 4 -o v.nii.gz --truth t.json", dir.path()).exit_code, 0);
+  std::ifstream truth_in(dir.path() / "t.json");
+  const nlohmann::json truth = nlohmann::json::parse(truth_in);
+  std::vector<double> truth_radii;
+  for (const nlohmann::json& p : truth.at("centerline")) {
+    truth_radii.push_back(p.at("radius").get<double>());
+  }
+  const auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+    return v[v.size() / 2];
+  };
+  EXPECT_LT(median(radii), median(truth_radii));
+  EXPECT_GT(median(radii), median(truth_radii) - 8.0);
+}
+
+TEST(Cli, FlythroughWritesNumberedFramesAndSideBySideDoublesTheWidth) {
+  TempDir dir;
+  std::ofstream(dir.path() / "s.toml") << kFlyScene;
+  Result r = run("flythrough s.toml -o f --frames 3 --no-video", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(contains(r.output, "wrote 3 frames to f")) << r.output;
+  // Mesh and BVH are built once for the whole fly-through, not per frame.
+  EXPECT_TRUE(contains(r.output, "1 run, 2 reused")) << r.output;
+  for (int i = 0; i < 3; ++i) {
+    const Image frame = read_image(dir.path() / ("f/frame_0000" + std::to_string(i) + ".png"));
+    EXPECT_EQ(frame.width, 24);
+    EXPECT_EQ(frame.height, 16);
+  }
+  EXPECT_FALSE(fs::exists(dir.path() / "f/frame_00003.png"));
+  r = run("flythrough s.toml -o g --frames 2 --no-video --side-by-side s.toml", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const Image pair = read_image(dir.path() / "g/frame_00000.png");
+  EXPECT_EQ(pair.width, 48);
+  // Both halves render the same scene: identical pixels.
+  for (int y = 0; y < pair.height; ++y) {
+    for (int x = 0; x < 24; ++x) EXPECT_EQ(pair.at(x, y, 1), pair.at(x + 24, y, 1));
+  }
+}
+
+TEST(Cli, FlythroughRefusesTheFlattenedWallNamingTheKey) {
+  TempDir dir;
+  std::ofstream(dir.path() / "s.toml") << kFlyScene;
+  const Result r = run("flythrough s.toml -o f --frames 2 --no-video --set camera.type='flattened_wall'", dir.path());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(contains(r.output, "camera.type")) << r.output;
+  EXPECT_FALSE(fs::exists(dir.path() / "f/frame_00000.png"));
+}
+
+TEST(Cli, FlattenedWallAndUnfoldedCubeRender) {
+  TempDir dir;
+  std::ofstream(dir.path() / "s.toml") << kFlyScene;
+  Result r = run("render s.toml -o wall.png --set camera.type='flattened_wall' --set camera.columns=90", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const Image wall = read_image(dir.path() / "wall.png");
+  EXPECT_EQ(wall.width, 90);
+  EXPECT_GT(wall.height, 20) << "one row per mm of the small phantom's centerline";
+  r = run("render s.toml -o cube.png --set camera.type='unfolded_cube' --set camera.face_size=8 "
+          "--set camera.position=[0,0,-25] --set camera.look_at=[0,0,20]",
+          dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const Image cube = read_image(dir.path() / "cube.png");
+  EXPECT_EQ(cube.width, 32);
+  EXPECT_EQ(cube.height, 24);
+}
+
+TEST(Cli, LegendIsWrittenForCurvatureAndRefusedForViewForumBeforeRendering) {
+  TempDir dir;
+  std::ofstream(dir.path() / "s.toml") << kSmallScene;
+  Result r = run("render s.toml -o c.png --set output.aovs=[] --set shading.model='curvature' "
+                 "--set shading.coloring='curvedness' --set output.legend='c_legend.png'",
+                 dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(contains(r.output, "legend: curvedness (1/mm)")) << r.output;
+  const Image legend = read_image(dir.path() / "c_legend.png");
+  EXPECT_GT(legend.width, 512);
+  // The left end of the bar is the map's lightest colour (flat wall), the right end dark.
+  const int bar_y = 34 + 16;
+  EXPECT_GT(legend.at(26, bar_y, 0), legend.at(legend.width - 27, bar_y, 0));
+  r = run("render s.toml -o v.png --set output.legend='v_legend.png'", dir.path());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(contains(r.output, "output.legend")) << r.output;
+  EXPECT_FALSE(fs::exists(dir.path() / "v.png")) << "refused before rendering";
+  EXPECT_FALSE(fs::exists(dir.path() / "v_legend.png"));
 }
 
 }  // namespace

@@ -155,5 +155,18 @@ TEST(Scene, DefaultSceneIsTheFileInScenes) {
   EXPECT_EQ(built_in.output.image, fs::path("out/default.png"));
 }
 
+// Every scene shipped in scenes/ parses (unknown keys, wrong types and ranges are errors).
+TEST(Scene, EveryShippedSceneParses) {
+  const fs::path dir = fs::path(COLONRAY_SOURCE_DIR) / "scenes";
+  int count = 0;
+  for (const fs::directory_entry& entry : fs::directory_iterator(dir)) {
+    if (entry.path().extension() != ".toml") continue;
+    SCOPED_TRACE(entry.path().string());
+    EXPECT_NO_THROW(load_scene(entry.path()));
+    ++count;
+  }
+  EXPECT_GE(count, 4);
+}
+
 }  // namespace
 }  // namespace colonray

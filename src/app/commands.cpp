@@ -4,11 +4,13 @@
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <optional>
 
 #include "meshing/mesh_export.h"
 #include "src/core/atomic_file.h"
 #include "src/core/errors.h"
 #include "src/io/image_io.h"
+#include "src/io/plot.h"
 #include "src/io/dicom_series.h"
 #include "src/io/volume_io.h"
 #include "src/phantom/phantom.h"
@@ -56,6 +58,15 @@ int run_render(const RenderArgs& args, const CommonArgs& common) {
   }
   StageCache cache;
   Pipeline pipeline(std::move(scene), cache, timings);
+  // Checked before rendering, so a scene asking for a legend it cannot have writes nothing.
+  std::optional<ShaderLegend> legend;
+  if (!pipeline.scene().output.legend.empty()) {
+    legend = pipeline.make_shader()->legend();
+    if (!legend) {
+      throw SceneError(concat(pipeline.scene().where("output.legend").str(), ": output.legend: shading.model = \"",
+                              pipeline.scene().shading.model, "\" colours the wall by no value; there is no legend"));
+    }
+  }
   const Film film = pipeline.render();
   const fs::path image = pipeline.scene().output.image;
   {
@@ -67,6 +78,11 @@ int run_render(const RenderArgs& args, const CommonArgs& common) {
   if (!film.channels().empty()) std::cout << " and " << aov_path_for(image).string();
   std::cout << " (" << film.width() << " x " << film.height() << ", "
             << to_string(pipeline.scene().render.path) << " path)\n";
+  if (legend) {
+    const fs::path& legend_path = pipeline.scene().output.legend;
+    write_legend(legend_path, make_legend(legend->map, legend->ticks), legend->title);
+    std::cout << "wrote " << legend_path.string() << " (legend: " << legend->title << ")\n";
+  }
   print_timings(timings, common);
   return 0;
 }

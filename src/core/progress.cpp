@@ -79,19 +79,24 @@ double Timings::total_seconds() const {
 std::vector<Timings::Entry> Timings::merged() const {
   const std::vector<Entry> all = entries();
   std::vector<Entry> out;
-  std::vector<int> runs;
+  std::vector<int> computed;  // entries not noted "reused"
+  std::vector<int> reused;
   for (const Entry& e : all) {
     auto it = std::find_if(out.begin(), out.end(), [&](const Entry& o) { return o.stage == e.stage; });
+    std::size_t i = static_cast<std::size_t>(it - out.begin());
     if (it == out.end()) {
       out.push_back(e);
-      runs.push_back(1);
+      computed.push_back(0);
+      reused.push_back(0);
     } else {
       it->seconds += e.seconds;
-      ++runs[static_cast<std::size_t>(it - out.begin())];
     }
+    ++(e.note == "reused" ? reused : computed)[i];
   }
   for (std::size_t i = 0; i < out.size(); ++i) {
-    if (runs[i] > 1) out[i].note = concat(runs[i], " runs");
+    if (computed[i] + reused[i] <= 1) continue;
+    out[i].note = reused[i] == 0 ? concat(computed[i], " runs")
+                                 : concat(computed[i], computed[i] == 1 ? " run, " : " runs, ", reused[i], " reused");
   }
   return out;
 }

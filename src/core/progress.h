@@ -71,7 +71,8 @@ class Timings {
   std::vector<Entry> entries() const;
   double total_seconds() const;
   // Entries with the same stage name merged in order of first appearance: seconds
-  // summed, the note saying how many runs ("120 runs") when there was more than one.
+  // summed, the note saying how many runs there were when more than one ("120 runs";
+  // "1 run, 7 reused" when some entries are noted "reused" by the stage cache).
   std::vector<Entry> merged() const;
   // "timing summary" block: one line a stage, then the total; with `merge`, repeated
   // stages (the frames of a fly-through) are summed into one line.

@@ -11,6 +11,7 @@
 
 #include "src/core/atomic_file.h"
 #include "src/core/errors.h"
+#include "render/film.h"
 
 namespace colonray {
 
@@ -138,6 +139,39 @@ void write_plot(const fs::path& path, const PlotSpec& spec) {
   AtomicOutput out(path);
   if (!buf.write(out.temp_path().string(), OIIO::TypeDesc::UINT8)) {
     throw IoError(concat(path.string(), ": cannot write the plot: ", buf.geterror()));
+  }
+  out.commit();
+}
+
+void write_legend(const fs::path& path, const LegendImage& legend, const std::string& title) {
+  if (legend.width <= 0 || legend.height <= 0 ||
+      legend.linear_rgb.size() != static_cast<std::size_t>(legend.width) * static_cast<std::size_t>(legend.height)) {
+    throw InvalidInput(concat(path.string(), ": the legend has no pixels"));
+  }
+  const int margin = 24, title_rows = 34, label_rows = 26;
+  const int w = legend.width + 2 * margin;
+  const int h = title_rows + legend.height + label_rows + 6;
+  OIIO::ImageBuf buf(OIIO::ImageSpec(w, h, 3, OIIO::TypeDesc::FLOAT));
+  const float white[3] = {1.0f, 1.0f, 1.0f};
+  IBA::fill(buf, white);
+  // The bar is linear RGB like the render; encode it as the film does so the legend
+  // shows the colours of the PNG render.
+  for (int y = 0; y < legend.height; ++y) {
+    for (int x = 0; x < legend.width; ++x) {
+      const glm::vec3 c = legend.linear_rgb[static_cast<std::size_t>(y) * static_cast<std::size_t>(legend.width) +
+                                            static_cast<std::size_t>(x)];
+      const float encoded[3] = {linear_to_srgb(c.r), linear_to_srgb(c.g), linear_to_srgb(c.b)};
+      buf.setpixel(margin + x, title_rows + y, encoded);
+    }
+  }
+  text(buf, w / 2, title_rows / 2, title, 16, IBA::TextAlignX::Center, IBA::TextAlignY::Center, path);
+  for (const LegendTick& tick : legend.ticks) {
+    text(buf, margin + tick.x, title_rows + legend.height + label_rows / 2 + 2, tick.label, 13,
+         IBA::TextAlignX::Center, IBA::TextAlignY::Center, path);
+  }
+  AtomicOutput out(path);
+  if (!buf.write(out.temp_path().string(), OIIO::TypeDesc::UINT8)) {
+    throw IoError(concat(path.string(), ": cannot write the legend: ", buf.geterror()));
   }
   out.commit();
 }

@@ -9,6 +9,8 @@
 
 #include <glm/glm.hpp>
 
+#include "render/colormap.h"
+
 namespace colonray {
 
 struct PlotSeries {
@@ -34,6 +36,10 @@ struct PlotSpec {
 // finite point (or a non-positive one on a log axis), IoError if the file cannot be
 // written or the font is missing.
 void write_plot(const std::filesystem::path& path, const PlotSpec& spec);
+
+// A legend as a PNG: the colour bar and tick marks of `legend` (make_legend) with the tick
+// labels set under them and `title` above, on white. Throws IoError as write_plot.
+void write_legend(const std::filesystem::path& path, const LegendImage& legend, const std::string& title);
 
 // "Nice" axis ticks covering [lo, hi]: 1, 2 or 5 times a power of ten.
 std::vector<double> nice_ticks(double lo, double hi, int target_count = 6);

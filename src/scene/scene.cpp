@@ -216,7 +216,12 @@ void read_output(TableReader& t, OutputSpec& o) {
   if (image.empty()) t.fail("image", "expected a file name, got an empty string");
   o.image = image;
   o.aovs = t.string_list("aovs", o.aovs, {"depth", "normal", "position"});
-  t.finish({"image", "aovs"});
+  if (t.has("legend")) {
+    const std::string legend = t.string("legend", "");
+    if (legend.empty()) t.fail("legend", "expected a file name, got an empty string");
+    o.legend = legend;
+  }
+  t.finish({"image", "aovs", "legend"});
 }
 
 Scene build_scene(const toml::table& doc, const std::string& name, const fs::path& directory,

@@ -108,6 +108,7 @@ struct ShadingSpec {
 struct OutputSpec {
   std::filesystem::path image = "out/render.png";
   std::vector<std::string> aovs;  // any of "depth", "normal", "position"
+  std::filesystem::path legend;   // colour-map legend PNG of the shading; empty: none
 };
 
 struct Scene {
