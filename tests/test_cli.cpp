@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -265,6 +266,19 @@ TEST(Cli, FlattenedWallAndUnfoldedCubeRender) {
   const Image cube = read_image(dir.path() / "cube.png");
   EXPECT_EQ(cube.width, 32);
   EXPECT_EQ(cube.height, 24);
+  // Both cameras work on the implicit path too, and see the same wall.
+  r = run("render s.toml -o wall_implicit.png --path implicit --set camera.type='flattened_wall' "
+          "--set camera.columns=90",
+          dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const Image wall_implicit = read_image(dir.path() / "wall_implicit.png");
+  ASSERT_EQ(wall_implicit.width, wall.width);
+  ASSERT_EQ(wall_implicit.height, wall.height);
+  double difference = 0.0;
+  for (int y = 0; y < wall.height; ++y) {
+    for (int x = 0; x < wall.width; ++x) difference += std::abs(wall.at(x, y, 1) - wall_implicit.at(x, y, 1));
+  }
+  EXPECT_LT(difference / (wall.width * wall.height), 0.03) << "mean |green difference| of the two paths";
 }
 
 TEST(Cli, LegendIsWrittenForCurvatureAndRefusedForViewForumBeforeRendering) {
