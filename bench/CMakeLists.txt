@@ -2,12 +2,12 @@ add_custom_target(colonray_bench)
 
 # render: primary-ray throughput (bare Embree vs render_frame) and BVH build (render task)
 add_executable(bench_render bench_render.cpp)
-target_link_libraries(bench_render PRIVATE colonray_render benchmark::benchmark colonray_build_flags)
+target_link_libraries(bench_render PRIVATE colonray_render colonray_pipeline benchmark::benchmark colonray_build_flags)
 add_dependencies(colonray_bench bench_render)
 
 # meshing: marching cubes and the OpenMesh build; flying_edges_vtk.py compares with VTK (marching cubes task)
 add_executable(bench_marching_cubes bench_marching_cubes.cpp)
-target_link_libraries(bench_marching_cubes PRIVATE colonray_meshing benchmark::benchmark TBB::tbb colonray_build_flags)
+target_link_libraries(bench_marching_cubes PRIVATE colonray_meshing colonray_phantom benchmark::benchmark TBB::tbb colonray_build_flags)
 target_include_directories(bench_marching_cubes PRIVATE ${PROJECT_SOURCE_DIR})
 add_dependencies(colonray_bench bench_marching_cubes)
 
@@ -29,7 +29,7 @@ add_dependencies(colonray_bench bench_implicit)
 
 # features: volumetric and mesh shape index / curvedness, vertices per second (curvature task, issue 7)
 add_executable(bench_curvature bench_curvature.cpp)
-target_link_libraries(bench_curvature PRIVATE colonray_features benchmark::benchmark TBB::tbb colonray_build_flags)
+target_link_libraries(bench_curvature PRIVATE colonray_features colonray_phantom benchmark::benchmark TBB::tbb colonray_build_flags)
 add_dependencies(colonray_bench bench_curvature)
 
 # navigation: centerline extraction on the default and full phantoms (navigation task, issue 5)

@@ -3,10 +3,8 @@
 // mesh estimate (features/mesh_curvature.h, CGAL jet fitting on the 3-ring), on 1 and 2
 // threads.
 //
-// The surface is a synthetic colon-like stand-in: a wandering air tube of radius about
-// 20 mm with haustral folds every 25 mm and a dozen sessile polyps of 3–6 mm radius, in
-// soft tissue, 0.7 × 0.7 × 1.0 mm voxels, a 0.6 mm partial-volume edge and 20 HU noise.
-// make_colon_like_volume() is the one function to replace with the full phantom.
+// The surface is the marching-cubes surface (−650 HU) of the built-in `full` phantom
+// (512 × 512 × 450 at 0.7 × 0.7 × 1.0 mm, seed 1): folds, polyps, flat lesions, noise.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -21,70 +19,20 @@
 #include "features/shape_index.h"
 #include "meshing/marching_cubes.h"
 #include "meshing/surface_mesh.h"
-#include "src/core/random.h"
 #include "src/core/volume.h"
+#include "src/phantom/phantom.h"
 
 namespace colonray {
 namespace {
 
-struct Polyp {
-  double z;      // mm along the tube
-  double angle;  // around the tube
-  double radius;
-};
-
-// The tube's centre in the slice at height z (mm).
-glm::dvec2 centre_at(double z) {
-  return {56.0 + 12.0 * std::sin(2.0 * std::numbers::pi * z / 150.0),
-          56.0 + 8.0 * std::cos(2.0 * std::numbers::pi * z / 110.0)};
-}
-
-double tube_radius(double z) {
-  const double fold = std::pow(std::max(0.0, std::cos(2.0 * std::numbers::pi * z / 25.0)), 8.0);
-  return 20.0 * (1.0 - 0.22 * fold);
-}
-
-Volume make_colon_like_volume() {
-  VolumeGeometry g;
-  g.dims = {160, 160, 300};
-  g.spacing = {0.7, 0.7, 1.0};
-  Volume volume(g, 0.0f);
-  std::vector<Polyp> polyps;
-  Rng rng(7);
-  for (int i = 0; i < 12; ++i)
-    polyps.push_back({20.0 + 22.0 * i, rng.uniform(0.0, 6.283), rng.uniform(3.0, 6.0)});
-  const std::size_t slice = static_cast<std::size_t>(g.dims.x) * static_cast<std::size_t>(g.dims.y);
-  tbb::parallel_for(0, g.dims.z, [&](int k) {
-    const double z = k * g.spacing.z;
-    const glm::dvec2 c = centre_at(z);
-    const double r = tube_radius(z);
-    for (int j = 0; j < g.dims.y; ++j) {
-      for (int i = 0; i < g.dims.x; ++i) {
-        const glm::dvec2 p(i * g.spacing.x, j * g.spacing.y);
-        // Signed distance, positive in tissue: the tube wall (approximately: in-slice
-        // distance to the centre), united with the polyps (balls centred on the wall).
-        double d = glm::length(p - c) - r;
-        for (const Polyp& polyp : polyps) {
-          if (std::abs(z - polyp.z) > polyp.radius + 3.0) continue;
-          const glm::dvec2 pc = centre_at(polyp.z);
-          const double pr = tube_radius(polyp.z);
-          const glm::dvec3 centre(pc.x + pr * std::cos(polyp.angle),
-                                  pc.y + pr * std::sin(polyp.angle), polyp.z);
-          d = std::max(d, polyp.radius - glm::length(glm::dvec3(p, z) - centre));
-        }
-        Rng noise(11, static_cast<std::uint64_t>(k), static_cast<std::uint64_t>(i + j * g.dims.x));
-        const double hu = -1000.0 + 1040.0 * 0.5 * std::erfc(-d / (0.6 * std::numbers::sqrt2));
-        volume.samples()[slice * static_cast<std::size_t>(k) +
-                         static_cast<std::size_t>(i + j * g.dims.x)] =
-            static_cast<float>(hu + 20.0 * noise.normal());
-      }
-    }
-  });
-  return volume;
-}
-
 const Volume& bench_volume() {
-  static const Volume volume = make_colon_like_volume();
+  // The `full` phantom (512 x 512 x 450 at 0.7 x 0.7 x 1.0 mm), seed 1.
+  static const Volume volume = [] {
+    PhantomParams params;
+    params.size = PhantomSize::kFull;
+    params.seed = 1;
+    return make_phantom(params).volume;
+  }();
   return volume;
 }
 

@@ -7,8 +7,7 @@
 //                                              (dims, spacing, origin, iso) for
 //                                              bench/flying_edges_vtk.py, and exit
 //
-// The volume is a synthetic stand-in for a CT colonography scan until the phantom
-// lands: make_colon_like_volume() is the one function to replace.
+// The volume is the built-in `full` phantom (seed 1), generated once per run (about 10 s).
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -28,116 +27,21 @@
 #include "meshing/surface_mesh.h"
 #include "src/core/random.h"
 #include "src/core/volume.h"
+#include "src/phantom/phantom.h"
 
 namespace colonray {
 namespace {
 
 constexpr float kIso = -650.0f;
 
-struct ColonLikeParams {
-  glm::ivec3 dims{512, 512, 450};
-  glm::dvec3 spacing{0.7, 0.7, 1.0};
-  std::uint64_t seed = 1;
-};
-
-// A point on a smooth closed-form path through the body, s in [0, 1]: up the right
-// side, across, down the left side and a sigmoid-like loop (world mm, origin at the
-// volume corner).
-glm::dvec3 colon_path(double s, const glm::dvec3& extent) {
-  const double pi = 3.14159265358979;
-  const double x = 0.5 * extent.x + 0.33 * extent.x * std::cos(pi * (1.0 - s) * 1.6);
-  const double y = 0.5 * extent.y + 0.22 * extent.y * std::sin(pi * s * 3.0);
-  const double z =
-      0.5 * extent.z + 0.38 * extent.z * std::sin(pi * s * 1.6 + 0.3) * std::cos(pi * s * 0.7);
-  return {x, y, z};
-}
-
-// A curved air tube (radius about 20 mm, haustral folds every 25 mm) inside a soft-tissue
-// body of elliptical section surrounded by air, with a partial-volume edge of about
-// 0.6 mm and Gaussian noise of 20 HU. Values in HU, the colon wall at -650.
-Volume make_colon_like_volume(const ColonLikeParams& params) {
-  VolumeGeometry g;
-  g.dims = params.dims;
-  g.spacing = params.spacing;
-  Volume volume(g, 0.0f);
-  const glm::dvec3 extent = glm::dvec3(g.dims - 1) * g.spacing;
-
-  // The centreline sampled every millimetre, with the arc length at each sample.
-  std::vector<glm::dvec3> path{colon_path(0.0, extent)};
-  std::vector<double> arc{0.0};
-  double length = 0.0;
-  glm::dvec3 previous = path.back();
-  for (int n = 1; n <= 20000; ++n) {
-    const glm::dvec3 p = colon_path(n / 20000.0, extent);
-    length += glm::length(p - previous);
-    previous = p;
-    if (length - arc.back() >= 1.0) {
-      path.push_back(p);
-      arc.push_back(length);
-    }
-  }
-  auto radius_at = [](double s_mm) {
-    const double fold =
-        std::pow(std::max(0.0, std::cos(2.0 * 3.14159265358979 * s_mm / 25.0)), 8.0);
-    return 20.0 * (1.0 - 0.22 * fold);
-  };
-  const double reach = 20.0 + 4.0;  // beyond this, the tube no longer changes a sample
-
-  const std::size_t slice = static_cast<std::size_t>(g.dims.x) * static_cast<std::size_t>(g.dims.y);
-  tbb::parallel_for(0, g.dims.z, [&](int k) {
-    const double z = k * g.spacing.z;
-    // Nearest centreline sample of every voxel of the slice within reach, as
-    // (distance^2, index); the body and the noise for the rest.
-    std::vector<double> best_d2(slice, reach * reach);
-    std::vector<int> best_n(slice, -1);
-    for (std::size_t n = 0; n < path.size(); ++n) {
-      const glm::dvec3& c = path[n];
-      const double dz = z - c.z;
-      if (std::abs(dz) >= reach) continue;
-      const double r = std::sqrt(reach * reach - dz * dz);
-      const int i0 = std::max(0, static_cast<int>(std::floor((c.x - r) / g.spacing.x)));
-      const int i1 = std::min(g.dims.x - 1, static_cast<int>(std::ceil((c.x + r) / g.spacing.x)));
-      const int j0 = std::max(0, static_cast<int>(std::floor((c.y - r) / g.spacing.y)));
-      const int j1 = std::min(g.dims.y - 1, static_cast<int>(std::ceil((c.y + r) / g.spacing.y)));
-      for (int j = j0; j <= j1; ++j) {
-        const double dy = j * g.spacing.y - c.y;
-        for (int i = i0; i <= i1; ++i) {
-          const double dx = i * g.spacing.x - c.x;
-          const double d2 = dx * dx + dy * dy + dz * dz;
-          const std::size_t at =
-              static_cast<std::size_t>(i) + static_cast<std::size_t>(j) * g.dims.x;
-          if (d2 < best_d2[at]) {
-            best_d2[at] = d2;
-            best_n[at] = static_cast<int>(n);
-          }
-        }
-      }
-    }
-    float* out = volume.samples().data() + slice * static_cast<std::size_t>(k);
-    for (int j = 0; j < g.dims.y; ++j) {
-      for (int i = 0; i < g.dims.x; ++i) {
-        const std::size_t at = static_cast<std::size_t>(i) + static_cast<std::size_t>(j) * g.dims.x;
-        // Body: an ellipse filling most of the slice; air outside it.
-        const double bx = (i * g.spacing.x - 0.5 * extent.x) / (0.47 * extent.x);
-        const double by = (j * g.spacing.y - 0.5 * extent.y) / (0.40 * extent.y);
-        const double body_mm =
-            (1.0 - std::sqrt(bx * bx + by * by)) * 0.42 * extent.x;  // ~ mm inside
-        double hu = -1000.0 + 1040.0 / (1.0 + std::exp(-body_mm / 0.6));
-        if (best_n[at] >= 0) {
-          const double wall_mm =
-              radius_at(arc[static_cast<std::size_t>(best_n[at])]) - std::sqrt(best_d2[at]);
-          hu += (-1000.0 - hu) / (1.0 + std::exp(-wall_mm / 0.6));  // air inside the tube
-        }
-        Rng rng(params.seed, static_cast<std::uint64_t>(k), at);
-        out[at] = static_cast<float>(hu + 20.0 * rng.normal());
-      }
-    }
-  });
-  return volume;
-}
-
 const Volume& bench_volume() {
-  static const Volume volume = make_colon_like_volume(ColonLikeParams{});
+  // The `full` phantom (512 x 512 x 450 at 0.7 x 0.7 x 1.0 mm, a clinical scan's size).
+  static const Volume volume = [] {
+    PhantomParams params;
+    params.size = PhantomSize::kFull;
+    params.seed = 1;
+    return make_phantom(params).volume;
+  }();
   return volume;
 }
 

@@ -1,6 +1,7 @@
 // Primary-ray throughput of the mesh path and BVH build times.
 //
-// One 1024 x 1024 frame from inside a colon-like closed tube of about 1 M triangles:
+// One 1024 x 1024 frame of the default scene (the `default` phantom's marching-cubes
+// surface, about 1.3 M triangles, from the default camera inside the colon):
 //   BM_BareEmbree   the camera's rays, precomputed in the local frame, traced as 4 x 4
 //                   rtcIntersect16 packets over the same 16 x 16 tiles in parallel; no
 //                   camera, hit record, shading or film;
@@ -10,8 +11,7 @@
 // The summary after the table gives Mrays/s for both paths and the overhead of
 // shading + camera + film on top of the bare trace (goal: under 25 %).
 //
-// The mesh comes from make_bench_mesh(): replace it with the phantom's mesh when the
-// phantom pipeline lands. Run: bench_render [--benchmark_filter=...]
+// Run: bench_render [--benchmark_filter=...]
 // [--benchmark_repetitions=5] (the summary uses the fastest repetition).
 #include <benchmark/benchmark.h>
 
@@ -40,11 +40,12 @@
 #include "render/mesh_tracer.h"
 #include "render/phong_shader.h"
 #include "src/core/progress.h"
+#include "src/pipeline/pipeline.h"
+#include "src/scene/scene.h"
 
 namespace colonray {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr int kImageSize = 1024;
 constexpr int kTile = 16;
 
@@ -55,91 +56,24 @@ struct BenchMesh {
   glm::dvec3 camera_position{0.0};
   glm::dvec3 camera_look_at{0.0, 0.0, 1.0};
   glm::dvec3 camera_up{0.0, -1.0, 0.0};
+  double fov_degrees = 60.0;
 };
 
-// A colon-like closed tube: a gently S-shaped centreline 300 mm long, radius 22 mm
-// narrowed by haustral folds every 25 mm and three taeniae, closed by flat caps,
-// lumen inside. 1000 segments around x 500 rings: 1.0 M wall triangles. Vertex normals
-// from the faces (into the lumen, as the winding). The camera sits 40 mm in, looking
-// down the lumen.
+// The built-in default scene's surface and camera: the `default` phantom (256 x 256 x
+// 200 at 0.7 x 0.7 x 1.0 mm) through the pipeline's marching cubes and OpenMesh build,
+// seen from the default camera inside the colon (looking at the hero flat lesion
+// between two folds).
 BenchMesh make_bench_mesh() {
-  constexpr int kAround = 1000;
-  constexpr int kAlong = 500;
-  constexpr double kLength = 300.0;
-  constexpr double kRadius = 22.0;
-  const glm::dvec3 offset(-120.0, 80.0, 950.0);  // a scanner-like position far from 0
-  auto centre = [&](double s) {
-    return offset + glm::dvec3(12.0 * std::sin(2.0 * kPi * s / 220.0), 8.0 * std::sin(2.0 * kPi * s / 140.0), s);
-  };
-  auto tangent = [&](double s) { return glm::normalize(centre(s + 0.01) - centre(s - 0.01)); };
-  auto radius = [&](double s, double a) {
-    const double fold = std::pow(std::max(0.0, std::cos(2.0 * kPi * s / 25.0)), 12.0);
-    return kRadius * (1.0 - 0.3 * fold * (0.8 + 0.2 * std::cos(3.0 * a))) *
-           (1.0 + 0.04 * std::cos(3.0 * a + 0.5));
-  };
-  auto ring_point = [&](int i, double s) {
-    const double a = 2.0 * kPi * i / kAround;
-    const glm::dvec3 t = tangent(s);
-    const glm::dvec3 u = glm::normalize(glm::cross(t, glm::dvec3(0.0, 1.0, 0.0)));
-    const glm::dvec3 v = glm::cross(t, u);
-    return centre(s) + radius(s, a) * (std::cos(a) * u + std::sin(a) * v);
-  };
-
-  BenchMesh out;
-  SurfaceMesh& mesh = out.mesh;
-  const std::size_t nv = static_cast<std::size_t>(kAround) * (kAlong + 1) + 2 * (kAround + 1);
-  const std::size_t nf = 2 * static_cast<std::size_t>(kAround) * kAlong + 2 * kAround;
-  mesh.reserve(nv, nf * 3 / 2, nf);
-  for (int j = 0; j <= kAlong; ++j) {
-    const double s = kLength * j / kAlong;
-    for (int i = 0; i < kAround; ++i) {
-      const glm::dvec3 p = ring_point(i, s);
-      mesh.add_vertex(SurfaceMesh::Point(p.x, p.y, p.z));
-    }
-  }
-  auto vh = [&](int i, int j) { return mesh.vertex_handle(j * kAround + (i % kAround)); };
-  // Which way (u, v, t) winds decides the lumen side; pick the order whose face normal
-  // points towards the centreline.
-  const glm::dvec3 p00 = ring_point(0, 0.0), p10 = ring_point(1, 0.0), p11 = ring_point(1, kLength / kAlong);
-  const bool outward = glm::dot(glm::cross(p10 - p00, p11 - p00), p00 - centre(0.0)) > 0.0;
-  for (int j = 0; j < kAlong; ++j) {
-    for (int i = 0; i < kAround; ++i) {
-      if (outward) {
-        mesh.add_face(vh(i, j), vh(i + 1, j + 1), vh(i + 1, j));
-        mesh.add_face(vh(i, j), vh(i, j + 1), vh(i + 1, j + 1));
-      } else {
-        mesh.add_face(vh(i, j), vh(i + 1, j), vh(i + 1, j + 1));
-        mesh.add_face(vh(i, j), vh(i + 1, j + 1), vh(i, j + 1));
-      }
-    }
-  }
-  for (int cap = 0; cap < 2; ++cap) {
-    const double s = cap == 0 ? 0.0 : kLength;
-    const glm::dvec3 c = centre(s);
-    const auto first = mesh.add_vertex(SurfaceMesh::Point(c.x, c.y, c.z));
-    std::vector<SurfaceMesh::VertexHandle> rim;
-    for (int i = 0; i < kAround; ++i) {
-      const glm::dvec3 p = ring_point(i, s);
-      rim.push_back(mesh.add_vertex(SurfaceMesh::Point(p.x, p.y, p.z)));
-    }
-    const glm::dvec3 into = cap == 0 ? tangent(s) : -tangent(s);
-    const bool ccw = glm::dot(glm::cross(ring_point(0, s) - c, ring_point(1, s) - c), into) > 0.0;
-    for (int i = 0; i < kAround; ++i) {
-      const auto a = rim[static_cast<std::size_t>(i)];
-      const auto b = rim[static_cast<std::size_t>((i + 1) % kAround)];
-      if (ccw) {
-        mesh.add_face(first, a, b);
-      } else {
-        mesh.add_face(first, b, a);
-      }
-    }
-  }
-  mesh.request_face_normals();
-  mesh.update_normals();
-  mesh.release_face_normals();
-  out.camera_position = centre(40.0) + glm::dvec3(2.0, -1.5, 0.0);
-  out.camera_look_at = centre(90.0);
-  out.camera_up = {0.0, -1.0, 0.0};
+  StageCache cache;
+  Timings timings;
+  Pipeline pipeline(default_scene(), cache, timings);
+  pipeline.set_progress_lines(false);
+  BenchMesh out{*pipeline.surface_mesh()};
+  const PinholeCameraParams& camera = pipeline.scene().camera.pinhole;
+  out.camera_position = camera.position;
+  out.camera_look_at = camera.look_at;
+  out.camera_up = camera.up;
+  out.fov_degrees = camera.fov_degrees;
   return out;
 }
 
@@ -162,7 +96,7 @@ struct BenchScene {
     p.position = source.camera_position;
     p.look_at = source.camera_look_at;
     p.up = source.camera_up;
-    p.fov_degrees = 90.0;
+    p.fov_degrees = source.fov_degrees;
     p.width = kImageSize;
     p.height = kImageSize;
     camera = std::make_unique<PinholeCamera>(p);
@@ -299,6 +233,40 @@ BENCHMARK(BM_RenderFrame)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
+// The tracer alone: the camera's rays (precomputed, world frame) through
+// MeshTracer::intersect in the same 4 x 4 blocks, filling the hit records (double
+// position, normals) but not shading. Splits render_frame's overhead into the hit
+// records and the camera + shading + film. Args: threads.
+void BM_TracerIntersect(benchmark::State& state) {
+  const BenchScene& s = bench_scene();
+  const int threads = static_cast<int>(state.range(0));
+  const int tiles_x = kImageSize / kTile;
+  std::vector<Ray> rays(static_cast<std::size_t>(kImageSize) * kImageSize);
+  for (int t = 0; t < tiles_x * tiles_x; ++t) {
+    for (int b = 0; b < (kTile / 4) * (kTile / 4); ++b) {
+      for (int k = 0; k < 16; ++k) {
+        const int x = (t % tiles_x) * kTile + (b % (kTile / 4)) * 4 + k % 4;
+        const int y = (t / tiles_x) * kTile + (b / (kTile / 4)) * 4 + k / 4;
+        s.camera->generate_ray(x + 0.5, y + 0.5, rays[(static_cast<std::size_t>(t) * 16 + b) * 16 + k]);
+      }
+    }
+  }
+  std::vector<SurfaceHit> hits(rays.size());
+  tbb::task_arena arena(threads);
+  for (auto _ : state) {
+    arena.execute([&] {
+      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rays.size() / 16), [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t p = r.begin(); p != r.end(); ++p) {
+          s.tracer->intersect(std::span<const Ray>(rays.data() + p * 16, 16), std::span<SurfaceHit>(hits.data() + p * 16, 16));
+        }
+      });
+    });
+    benchmark::DoNotOptimize(hits.data());
+  }
+  state.counters["Mrays/s"] = benchmark::Counter(kRaysPerFrame * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_TracerIntersect)->ArgNames({"threads"})->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 // Args: quality (0 LOW, 1 MEDIUM, 2 HIGH), robust (0/1). Build on all threads.
 void BM_BvhBuild(benchmark::State& state) {
   const BenchScene& s = bench_scene();
@@ -360,9 +328,15 @@ void print_summary(const SummaryReporter& r) {
                 what, kRaysPerFrame * 1e-6 / bare, kRaysPerFrame * 1e-6 / full,
                 100.0 * (full / bare - 1.0));
   };
+  const double tracer1 = r.seconds("BM_TracerIntersect/threads:1/real_time");
+  const double tracer2 = r.seconds("BM_TracerIntersect/threads:2/real_time");
   line("1 thread", bare1, full1);
   line("2 threads", bare2, full2);
   line("2 thr+AOV", bare2, aov2);
+  if (tracer1 > 0.0 && tracer2 > 0.0 && bare1 > 0.0 && bare2 > 0.0) {
+    std::printf("  hit records (MeshTracer::intersect vs bare): %+5.1f %% (1 thread), %+5.1f %% (2 threads)\n",
+                100.0 * (tracer1 / bare1 - 1.0), 100.0 * (tracer2 / bare2 - 1.0));
+  }
   const double plain = r.seconds("BM_BareEmbree/threads:2/robust:0/quality:1/real_time");
   if (plain > 0.0 && bare2 > 0.0) {
     std::printf("  ROBUST costs %+5.1f %% in trace time (MEDIUM, 2 threads)\n", 100.0 * (bare2 / plain - 1.0));
