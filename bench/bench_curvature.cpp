@@ -17,23 +17,16 @@
 
 #include "features/mesh_curvature.h"
 #include "features/shape_index.h"
+#include "bench/full_phantom.h"
 #include "meshing/marching_cubes.h"
 #include "meshing/surface_mesh.h"
 #include "src/core/volume.h"
-#include "src/phantom/phantom.h"
 
 namespace colonray {
 namespace {
 
 const Volume& bench_volume() {
-  // The `full` phantom (512 x 512 x 450 at 0.7 x 0.7 x 1.0 mm), seed 1.
-  static const Volume volume = [] {
-    PhantomParams params;
-    params.size = PhantomSize::kFull;
-    params.seed = 1;
-    return make_phantom(params).volume;
-  }();
-  return volume;
+  return full_phantom_volume();
 }
 
 SurfaceMesh& bench_mesh() {

@@ -23,11 +23,11 @@
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 
+#include "bench/full_phantom.h"
 #include "meshing/marching_cubes.h"
 #include "meshing/surface_mesh.h"
 #include "src/core/random.h"
 #include "src/core/volume.h"
-#include "src/phantom/phantom.h"
 
 namespace colonray {
 namespace {
@@ -35,14 +35,7 @@ namespace {
 constexpr float kIso = -650.0f;
 
 const Volume& bench_volume() {
-  // The `full` phantom (512 x 512 x 450 at 0.7 x 0.7 x 1.0 mm, a clinical scan's size).
-  static const Volume volume = [] {
-    PhantomParams params;
-    params.size = PhantomSize::kFull;
-    params.seed = 1;
-    return make_phantom(params).volume;
-  }();
-  return volume;
+  return full_phantom_volume();
 }
 
 void BM_MarchingCubes(benchmark::State& state) {

@@ -168,30 +168,9 @@ CurvatureReport compute_mesh_curvature(SurfaceMesh& mesh, const MeshCurvatureOpt
   }
   const std::size_t n = mesh.n_vertices();
   // Properties are created before the parallel pass (adding one is not thread-safe).
-  const std::string& sfx = options.property_suffix;
-  auto name = [&](const char* base) { return std::string(base) + sfx; };
-  const auto si = ensure_vertex_property<float>(mesh, name(vertex_property::kShapeIndex).c_str());
-  const auto cv = ensure_vertex_property<float>(mesh, name(vertex_property::kCurvedness).c_str());
-  OpenMesh::VPropHandleT<float> k1, k2;
-  OpenMesh::VPropHandleT<OpenMesh::Vec3f> d1, d2;
-  if (options.write_principal_curvatures) {
-    k1 = ensure_vertex_property<float>(mesh, name(vertex_property::kK1).c_str());
-    k2 = ensure_vertex_property<float>(mesh, name(vertex_property::kK2).c_str());
-  }
-  if (options.write_principal_directions) {
-    d1 = ensure_vertex_property<OpenMesh::Vec3f>(mesh, name(vertex_property::kK1Direction).c_str());
-    d2 = ensure_vertex_property<OpenMesh::Vec3f>(mesh, name(vertex_property::kK2Direction).c_str());
-  }
-  std::vector<float>& si_data = mesh.property(si).data_vector();
-  std::vector<float>& cv_data = mesh.property(cv).data_vector();
-  std::vector<float>* k1_data = k1.is_valid() ? &mesh.property(k1).data_vector() : nullptr;
-  std::vector<float>* k2_data = k2.is_valid() ? &mesh.property(k2).data_vector() : nullptr;
-  std::vector<OpenMesh::Vec3f>* d1_data =
-      d1.is_valid() ? &mesh.property(d1).data_vector() : nullptr;
-  std::vector<OpenMesh::Vec3f>* d2_data =
-      d2.is_valid() ? &mesh.property(d2).data_vector() : nullptr;
-  CHECK(si_data.size() == n && cv_data.size() == n, "property size ", si_data.size(), " for ", n,
-        " vertices");
+  const CurvatureOutputs out = curvature_outputs(mesh, options.property_suffix, options.write_principal_curvatures,
+                                                 options.write_principal_directions);
+  CHECK(out.shape_index->size() == n, "property size ", out.shape_index->size(), " for ", n, " vertices");
 
   std::vector<std::uint8_t> undefined(n, 0);
   const SurfaceMesh& cmesh = mesh;
@@ -203,18 +182,8 @@ CurvatureReport compute_mesh_curvature(SurfaceMesh& mesh, const MeshCurvatureOpt
         for (std::size_t i = range.begin(); i != range.end(); ++i) {
           const VertexCurvature c = fit_vertex(cmesh, static_cast<int>(i), options, s);
           undefined[i] = c.defined ? 0 : 1;
-          si_data[i] = static_cast<float>(shape_index(c.k1, c.k2));
-          cv_data[i] = static_cast<float>(curvedness(c.k1, c.k2));
-          if (k1_data) {
-            (*k1_data)[i] = static_cast<float>(c.k1);
-            (*k2_data)[i] = static_cast<float>(c.k2);
-          }
-          if (d1_data) {
-            (*d1_data)[i] = OpenMesh::Vec3f(static_cast<float>(c.d1.x), static_cast<float>(c.d1.y),
-                                            static_cast<float>(c.d1.z));
-            (*d2_data)[i] = OpenMesh::Vec3f(static_cast<float>(c.d2.x), static_cast<float>(c.d2.y),
-                                            static_cast<float>(c.d2.z));
-          }
+          out.write(i, shape_index(c.k1, c.k2), curvedness(c.k1, c.k2), c.k1, c.k2);
+          out.write_directions(i, c.d1, c.d2);
         }
         if (progress) progress->advance(range.size());
       });

@@ -288,6 +288,44 @@ CurvatureSample volumetric_curvature(const Volume& volume, const glm::dvec3& wor
   return VolumetricCurvature(volume, options).at(world);
 }
 
+CurvatureOutputs curvature_outputs(SurfaceMesh& mesh, const std::string& suffix, bool principal_curvatures,
+                                   bool principal_directions) {
+  auto name = [&](const char* base) { return std::string(base) + suffix; };
+  auto floats = [&](const char* base) {
+    return &mesh.property(ensure_vertex_property<float>(mesh, name(base).c_str())).data_vector();
+  };
+  auto vectors = [&](const char* base) {
+    return &mesh.property(ensure_vertex_property<OpenMesh::Vec3f>(mesh, name(base).c_str())).data_vector();
+  };
+  CurvatureOutputs out;
+  out.shape_index = floats(vertex_property::kShapeIndex);
+  out.curvedness = floats(vertex_property::kCurvedness);
+  if (principal_curvatures) {
+    out.k1 = floats(vertex_property::kK1);
+    out.k2 = floats(vertex_property::kK2);
+  }
+  if (principal_directions) {
+    out.k1_direction = vectors(vertex_property::kK1Direction);
+    out.k2_direction = vectors(vertex_property::kK2Direction);
+  }
+  return out;
+}
+
+void CurvatureOutputs::write(std::size_t i, double si, double cv, double kappa1, double kappa2) const {
+  (*shape_index)[i] = static_cast<float>(si);
+  (*curvedness)[i] = static_cast<float>(cv);
+  if (k1) {
+    (*k1)[i] = static_cast<float>(kappa1);
+    (*k2)[i] = static_cast<float>(kappa2);
+  }
+}
+
+void CurvatureOutputs::write_directions(std::size_t i, const glm::dvec3& d1, const glm::dvec3& d2) const {
+  if (!k1_direction) return;
+  (*k1_direction)[i] = OpenMesh::Vec3f(static_cast<float>(d1.x), static_cast<float>(d1.y), static_cast<float>(d1.z));
+  (*k2_direction)[i] = OpenMesh::Vec3f(static_cast<float>(d2.x), static_cast<float>(d2.y), static_cast<float>(d2.z));
+}
+
 CurvatureReport compute_volumetric_curvature(const Volume& volume, SurfaceMesh& mesh,
                                              const VolumetricCurvatureOptions& options,
                                              Progress* progress) {
@@ -302,30 +340,9 @@ CurvatureReport compute_volumetric_curvature(const Volume& volume, SurfaceMesh& 
   }
   // Properties are created before the parallel pass (adding one is not thread-safe);
   // the pass then writes disjoint elements of their arrays.
-  const std::string& sfx = options.property_suffix;
-  auto name = [&](const char* base) { return std::string(base) + sfx; };
-  const auto si = ensure_vertex_property<float>(mesh, name(vertex_property::kShapeIndex).c_str());
-  const auto cv = ensure_vertex_property<float>(mesh, name(vertex_property::kCurvedness).c_str());
-  OpenMesh::VPropHandleT<float> k1, k2;
-  OpenMesh::VPropHandleT<OpenMesh::Vec3f> d1, d2;
-  if (options.write_principal_curvatures) {
-    k1 = ensure_vertex_property<float>(mesh, name(vertex_property::kK1).c_str());
-    k2 = ensure_vertex_property<float>(mesh, name(vertex_property::kK2).c_str());
-  }
-  if (options.write_principal_directions) {
-    d1 = ensure_vertex_property<OpenMesh::Vec3f>(mesh, name(vertex_property::kK1Direction).c_str());
-    d2 = ensure_vertex_property<OpenMesh::Vec3f>(mesh, name(vertex_property::kK2Direction).c_str());
-  }
-  std::vector<float>& si_data = mesh.property(si).data_vector();
-  std::vector<float>& cv_data = mesh.property(cv).data_vector();
-  std::vector<float>* k1_data = k1.is_valid() ? &mesh.property(k1).data_vector() : nullptr;
-  std::vector<float>* k2_data = k2.is_valid() ? &mesh.property(k2).data_vector() : nullptr;
-  std::vector<OpenMesh::Vec3f>* d1_data =
-      d1.is_valid() ? &mesh.property(d1).data_vector() : nullptr;
-  std::vector<OpenMesh::Vec3f>* d2_data =
-      d2.is_valid() ? &mesh.property(d2).data_vector() : nullptr;
-  CHECK(si_data.size() == n && cv_data.size() == n, "property size ", si_data.size(), " for ", n,
-        " vertices");
+  const CurvatureOutputs out = curvature_outputs(mesh, options.property_suffix, options.write_principal_curvatures,
+                                                 options.write_principal_directions);
+  CHECK(out.shape_index->size() == n, "property size ", out.shape_index->size(), " for ", n, " vertices");
 
   std::vector<std::uint8_t> undefined(n, 0);
   const SurfaceMesh& cmesh = mesh;
@@ -337,13 +354,8 @@ CurvatureReport compute_volumetric_curvature(const Volume& volume, SurfaceMesh& 
           const auto& p = cmesh.point(vh);
           const CurvatureSample s = evaluator.at(glm::dvec3(p[0], p[1], p[2]));
           undefined[i] = s.defined ? 0 : 1;
-          si_data[i] = static_cast<float>(s.shape_index);
-          cv_data[i] = static_cast<float>(s.curvedness);
-          if (k1_data) {
-            (*k1_data)[i] = static_cast<float>(s.k1);
-            (*k2_data)[i] = static_cast<float>(s.k2);
-          }
-          if (d1_data) {
+          out.write(i, s.shape_index, s.curvedness, s.k1, s.k2);
+          if (out.k1_direction) {
             const auto& nv = cmesh.normal(vh);
             glm::dvec3 n_vertex(nv[0], nv[1], nv[2]);
             const double len = glm::length(n_vertex);
@@ -358,10 +370,7 @@ CurvatureReport compute_volumetric_curvature(const Volume& volume, SurfaceMesh& 
               a = s.k1_direction;
               b = s.k2_direction;
             }
-            (*d1_data)[i] = OpenMesh::Vec3f(static_cast<float>(a.x), static_cast<float>(a.y),
-                                            static_cast<float>(a.z));
-            (*d2_data)[i] = OpenMesh::Vec3f(static_cast<float>(b.x), static_cast<float>(b.y),
-                                            static_cast<float>(b.z));
+            out.write_directions(i, a, b);
           }
         }
         if (progress) progress->advance(range.size());

@@ -45,6 +45,7 @@
 
 #include <cstddef>
 #include <string>
+#include <vector>
 
 #include <glm/glm.hpp>
 
@@ -143,6 +144,31 @@ struct CurvatureReport {
   // never hidden: the caller reports them.
   std::size_t undefined = 0;
 };
+
+// The vertex property arrays a curvature pass writes (the volumetric and the mesh
+// estimate write the same ones). Made before the parallel pass, because adding an
+// OpenMesh property is not thread-safe; the pass then writes disjoint elements. k1/k2 and
+// the directions are null unless asked for.
+struct CurvatureOutputs {
+  std::vector<float>* shape_index = nullptr;
+  std::vector<float>* curvedness = nullptr;
+  std::vector<float>* k1 = nullptr;
+  std::vector<float>* k2 = nullptr;
+  std::vector<OpenMesh::Vec3f>* k1_direction = nullptr;
+  std::vector<OpenMesh::Vec3f>* k2_direction = nullptr;
+
+  // Shape index, curvedness and (where kept) the principal curvatures of vertex i.
+  void write(std::size_t i, double si, double cv, double kappa1, double kappa2) const;
+  // The principal directions of vertex i, where kept.
+  void write_directions(std::size_t i, const glm::dvec3& d1, const glm::dvec3& d2) const;
+};
+
+// Creates (ensure_vertex_property: persistent) the float properties shape_index and
+// curvedness, k1 and k2 if `principal_curvatures`, the Vec3f properties k1_direction and
+// k2_direction if `principal_directions` (names from meshing/surface_mesh.h plus
+// `suffix`), sized for every vertex.
+CurvatureOutputs curvature_outputs(SurfaceMesh& mesh, const std::string& suffix, bool principal_curvatures,
+                                   bool principal_directions);
 
 // Evaluates the volumetric curvature at every vertex of `mesh` (world LPS mm, the volume's
 // frame) and writes the float vertex properties shape_index and curvedness, k1 and k2 if
