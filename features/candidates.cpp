@@ -627,8 +627,8 @@ nlohmann::json candidates_to_json(const std::vector<Candidate>& candidates) {
     list.push_back({{"kind", std::string(candidate_kind_name(c.kind))},
                     {"cluster", c.cluster},
                     {"center", vec_json(c.center)},
-                    {"voxels", c.voxels},
-                    {"volume_mm3", c.volume_mm3},
+                    {"size_voxels", c.voxels},
+                    {"size_mm3", c.volume_mm3},
                     {"peak_hu", c.peak_hu},
                     {"score", c.score},
                     {"features",
@@ -666,9 +666,9 @@ std::vector<Candidate> candidates_from_json(const nlohmann::json& root) {
       c.cluster = id.get<int>();
     }
     c.center = e.vec3("center");
-    c.voxels = static_cast<std::size_t>(e.count("voxels"));
-    c.volume_mm3 = e.number("volume_mm3");
-    if (c.volume_mm3 < 0.0) Reader::fail(e.key_path("volume_mm3"), "expected a value >= 0");
+    c.voxels = static_cast<std::size_t>(e.count("size_voxels"));
+    c.volume_mm3 = e.number("size_mm3");
+    if (c.volume_mm3 < 0.0) Reader::fail(e.key_path("size_mm3"), "expected a value >= 0");
     c.peak_hu = e.number("peak_hu");
     c.score = e.number("score");
     if (c.score < 0.0 || c.score > 1.0) Reader::fail(e.key_path("score"), "expected a value in [0, 1]");

@@ -149,7 +149,7 @@ std::vector<Candidate> candidates_from_clusters(const Volume& volume, const Wall
 std::vector<Candidate> find_candidates(const Volume& volume, const CandidateParams& params = {},
                                        CandidateReport* report = nullptr);
 
-// {"candidates": [{"kind", "cluster", "center": [x, y, z], "voxels", "volume_mm3", "peak_hu",
+// {"candidates": [{"kind", "cluster", "center": [x, y, z], "size_voxels", "size_mm3", "peak_hu",
 // "score", "features": {...}}, ...]}; unknown heights are null. See docs/lesions.md.
 nlohmann::json candidates_to_json(const std::vector<Candidate>& candidates);
 // The inverse; "features" and "cluster" are optional. Throws InvalidInput naming the key

@@ -190,16 +190,52 @@ Volume dilate_clusters(const Volume& volume, const ContrastClusters& clusters,
   return out;
 }
 
-std::size_t assign_contrast_properties(SurfaceMesh& mesh, const ContrastClusters& clusters,
-                                       double radius_mm) {
+struct ContrastLookup::Impl {
+  Impl(const ContrastClusters& clusters, double radius) : hash(clusters, radius), r2(radius * radius) {}
+  VoxelHash hash;
+  double r2;
+};
+
+ContrastLookup::ContrastLookup(const ContrastClusters& clusters, double radius_mm) {
   if (!std::isfinite(radius_mm) || radius_mm <= 0.0) {
     throw InvalidInput(
         concat("contrast colouring: radius ", radius_mm, " mm; expected a positive, finite value"));
   }
+  impl_ = std::make_unique<const Impl>(clusters, radius_mm);
+}
+
+ContrastLookup::~ContrastLookup() = default;
+ContrastLookup::ContrastLookup(ContrastLookup&&) noexcept = default;
+
+ContrastLookup::Label ContrastLookup::at(const glm::dvec3& p) const {
+  const VoxelHash& hash = impl_->hash;
+  Label best;
+  if (hash.empty()) return best;
+  double best_d2 = std::numeric_limits<double>::infinity();
+  const glm::ivec3 c = hash.cell_of(p);
+  for (int dz = -1; dz <= 1; ++dz)
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) {
+        const auto [b, e] = hash.cell(c + glm::ivec3(dx, dy, dz));
+        for (const auto* it = b; it != e; ++it) {
+          const glm::dvec3 dv = it->position - p;
+          const double d2 = glm::dot(dv, dv);
+          if (d2 > impl_->r2) continue;
+          if (best.id == 0 || d2 < best_d2 || (d2 == best_d2 && it->cluster < best.id)) {
+            best_d2 = d2;
+            best.id = it->cluster;
+            best.peak_hu = it->peak_hu;
+          }
+        }
+      }
+  return best;
+}
+
+std::size_t assign_contrast_properties(SurfaceMesh& mesh, const ContrastClusters& clusters,
+                                       double radius_mm) {
+  const ContrastLookup lookup(clusters, radius_mm);
   const auto id_handle = ensure_vertex_property<int>(mesh, vertex_property::kContrast);
   const auto peak_handle = ensure_vertex_property<float>(mesh, vertex_property::kContrastPeak);
-  const VoxelHash hash(clusters, radius_mm);
-  const double r2 = radius_mm * radius_mm;
   const std::size_t nv = mesh.n_vertices();
   return tbb::parallel_reduce(
       tbb::blocked_range<std::size_t>(0, nv, 2048), std::size_t{0},
@@ -207,31 +243,10 @@ std::size_t assign_contrast_properties(SurfaceMesh& mesh, const ContrastClusters
         for (std::size_t vi = range.begin(); vi != range.end(); ++vi) {
           const SurfaceMesh::VertexHandle vh(static_cast<int>(vi));
           const SurfaceMesh::Point& pp = mesh.point(vh);
-          const glm::dvec3 p(pp[0], pp[1], pp[2]);
-          int best_id = 0;
-          float best_peak = 0.0f;
-          double best_d2 = std::numeric_limits<double>::infinity();
-          if (!hash.empty()) {
-            const glm::ivec3 c = hash.cell_of(p);
-            for (int dz = -1; dz <= 1; ++dz)
-              for (int dy = -1; dy <= 1; ++dy)
-                for (int dx = -1; dx <= 1; ++dx) {
-                  const auto [b, e] = hash.cell(c + glm::ivec3(dx, dy, dz));
-                  for (const auto* it = b; it != e; ++it) {
-                    const glm::dvec3 dv = it->position - p;
-                    const double d2 = glm::dot(dv, dv);
-                    if (d2 > r2) continue;
-                    if (best_id == 0 || d2 < best_d2 || (d2 == best_d2 && it->cluster < best_id)) {
-                      best_d2 = d2;
-                      best_id = it->cluster;
-                      best_peak = it->peak_hu;
-                    }
-                  }
-                }
-          }
-          mesh.property(id_handle, vh) = best_id;
-          mesh.property(peak_handle, vh) = best_id != 0 ? best_peak : 0.0f;
-          if (best_id != 0) ++labelled;
+          const ContrastLookup::Label label = lookup.at(glm::dvec3(pp[0], pp[1], pp[2]));
+          mesh.property(id_handle, vh) = label.id;
+          mesh.property(peak_handle, vh) = label.id != 0 ? label.peak_hu : 0.0f;
+          if (label.id != 0) ++labelled;
         }
         return labelled;
       },

@@ -12,6 +12,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include <glm/glm.hpp>
@@ -75,5 +76,24 @@ Volume dilate_clusters(const Volume& volume, const ContrastClusters& clusters,
 // deterministic (ties go to the smaller id).
 std::size_t assign_contrast_properties(SurfaceMesh& mesh, const ContrastClusters& clusters,
                                        double radius_mm = 5.0);
+
+// The same labelling for any world point (the implicit ray path labels hits with it): the
+// cluster with the voxel nearest to the point within radius_mm, ties to the smaller id.
+// Throws InvalidInput if radius_mm is not positive and finite. at() is thread-safe.
+class ContrastLookup {
+ public:
+  struct Label {
+    int id = 0;            // 0: no kept cluster voxel within the radius
+    float peak_hu = 0.0f;  // the cluster's peak, 0 where none
+  };
+  ContrastLookup(const ContrastClusters& clusters, double radius_mm);
+  ~ContrastLookup();
+  ContrastLookup(ContrastLookup&&) noexcept;
+  Label at(const glm::dvec3& world) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<const Impl> impl_;
+};
 
 }  // namespace colonray

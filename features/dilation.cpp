@@ -144,6 +144,60 @@ double add_gaussians(Volume& volume, std::span<const std::size_t> seeds,
       [](double a, double b) { return std::max(a, b); });
 }
 
+std::vector<std::size_t> dilation_seeds(const Volume& volume, const WallMasks& masks,
+                                        std::span<const float> filtered_wall_values, float threshold_hu,
+                                        std::size_t* wall_voxels) {
+  if (masks.geometry.dims != volume.dims() || masks.layer.size() != volume.size()) {
+    throw InvalidInput(concat("dilation: wall masks of ", masks.geometry.dims.x, " x ",
+                              masks.geometry.dims.y, " x ", masks.geometry.dims.z,
+                              " voxels given for a volume of ", volume.dims().x, " x ",
+                              volume.dims().y, " x ", volume.dims().z));
+  }
+  if (!std::isfinite(threshold_hu)) {
+    throw InvalidInput(concat("dilation: threshold ", threshold_hu, " HU is not finite"));
+  }
+  const bool filtered = !filtered_wall_values.empty();
+  const float* samples = volume.samples().data();
+
+  // Seeds in ascending order: wall voxels counted per row, prefix-summed (the index into
+  // the filtered values), then rows in chunks in parallel, concatenated in chunk order.
+  const glm::ivec3 d = volume.dims();
+  const std::size_t nx = static_cast<std::size_t>(d.x);
+  const std::size_t rows = static_cast<std::size_t>(d.y) * static_cast<std::size_t>(d.z);
+  std::vector<std::size_t> offset(rows + 1, 0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rows, 64),
+                    [&](const tbb::blocked_range<std::size_t>& range) {
+                      for (std::size_t row = range.begin(); row != range.end(); ++row) {
+                        const std::uint8_t* line = masks.layer.data() + row * nx;
+                        offset[row + 1] = nx - static_cast<std::size_t>(std::count(line, line + nx, std::uint8_t{0}));
+                      }
+                    });
+  for (std::size_t row = 0; row < rows; ++row) offset[row + 1] += offset[row];
+  const std::size_t wall = offset[rows];
+  if (filtered && filtered_wall_values.size() != wall) {
+    throw InvalidInput(concat("dilation: ", filtered_wall_values.size(), " filtered values given for ", wall,
+                              " wall voxels"));
+  }
+  const std::size_t grain = 256;
+  std::vector<std::vector<std::size_t>> parts((rows + grain - 1) / grain);
+  tbb::parallel_for(std::size_t{0}, parts.size(), [&](std::size_t c) {
+    for (std::size_t row = c * grain; row < std::min(rows, (c + 1) * grain); ++row) {
+      if (offset[row + 1] == offset[row]) continue;
+      std::size_t k = offset[row];
+      for (std::size_t i = row * nx; i < (row + 1) * nx; ++i) {
+        if (masks.layer[i] == 0) continue;
+        const float value = filtered ? filtered_wall_values[k] : samples[i];
+        ++k;
+        if (value > threshold_hu) parts[c].push_back(i);
+      }
+    }
+  });
+  std::vector<std::size_t> seeds;
+  for (const auto& part : parts) seeds.insert(seeds.end(), part.begin(), part.end());
+  if (wall_voxels) *wall_voxels = wall;
+  return seeds;
+}
+
 Volume dilate_lesions(const Volume& volume, const WallMasks& masks, const DilationParams& params,
                       DilationReport* report) {
   if (masks.geometry.dims != volume.dims() || masks.layer.size() != volume.size()) {
@@ -159,40 +213,8 @@ Volume dilate_lesions(const Volume& volume, const WallMasks& masks, const Dilati
   // Filtered values of the wall voxels in raster order (no copy of the volume).
   std::vector<float> filtered;
   if (params.filter_wall) filtered = masked_wall_filter_values(volume, masks, params.filter);
-  const float* samples = volume.samples().data();
-
-  // Seeds in ascending order: wall voxels counted per row, prefix-summed (the index into
-  // `filtered`), then rows in chunks in parallel, concatenated in chunk order.
-  const glm::ivec3 d = volume.dims();
-  const std::size_t nx = static_cast<std::size_t>(d.x);
-  const std::size_t rows = static_cast<std::size_t>(d.y) * static_cast<std::size_t>(d.z);
-  std::vector<std::size_t> offset(rows + 1, 0);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rows, 64),
-                    [&](const tbb::blocked_range<std::size_t>& range) {
-                      for (std::size_t row = range.begin(); row != range.end(); ++row) {
-                        const std::uint8_t* line = masks.layer.data() + row * nx;
-                        offset[row + 1] = nx - static_cast<std::size_t>(std::count(line, line + nx, std::uint8_t{0}));
-                      }
-                    });
-  for (std::size_t row = 0; row < rows; ++row) offset[row + 1] += offset[row];
-  const std::size_t wall = offset[rows];
-  CHECK(!params.filter_wall || filtered.size() == wall);
-  const std::size_t grain = 256;
-  std::vector<std::vector<std::size_t>> parts((rows + grain - 1) / grain);
-  tbb::parallel_for(std::size_t{0}, parts.size(), [&](std::size_t c) {
-    for (std::size_t row = c * grain; row < std::min(rows, (c + 1) * grain); ++row) {
-      if (offset[row + 1] == offset[row]) continue;
-      std::size_t k = offset[row];
-      for (std::size_t i = row * nx; i < (row + 1) * nx; ++i) {
-        if (masks.layer[i] == 0) continue;
-        const float value = params.filter_wall ? filtered[k] : samples[i];
-        ++k;
-        if (value > params.threshold_hu) parts[c].push_back(i);
-      }
-    }
-  });
-  std::vector<std::size_t> seeds;
-  for (const auto& part : parts) seeds.insert(seeds.end(), part.begin(), part.end());
+  std::size_t wall = 0;
+  const std::vector<std::size_t> seeds = dilation_seeds(volume, masks, filtered, params.threshold_hu, &wall);
   filtered = std::vector<float>();
 
   Volume out = volume;
@@ -203,6 +225,43 @@ Volume dilate_lesions(const Volume& volume, const WallMasks& masks, const Dilati
     report->max_raise_hu = max_raise;
   }
   return out;
+}
+
+double displacement_at(const Volume& original, const glm::dvec3& point, const glm::dvec3& normal, float iso,
+                       const DisplacementParams& params, bool* unresolved) {
+  const VolumeGeometry& geo = original.geometry();
+  const double step = params.step_mm > 0.0 ? params.step_mm : 0.25 * geo.min_spacing();
+  const double max_t = params.max_distance_mm;
+  const glm::dmat3 voxel_from_world_linear = glm::inverse(geo.linear_world_from_voxel());
+  if (unresolved) *unresolved = false;
+  const double len = glm::length(normal);
+  if (!(len > 0.0) || !std::isfinite(len)) return 0.0;
+  const glm::dvec3 n = normal / len;
+  // Index-space start and direction of the probe p - t n.
+  const glm::dvec3 p0 = voxel_from_world_linear * (point - geo.origin);
+  const glm::dvec3 dir = voxel_from_world_linear * (-n);
+  auto g = [&](double t) { return static_cast<double>(original.sample_trilinear(p0 + t * dir)) - iso; };
+  if (g(0.0) >= 0.0) return 0.0;
+  double t_lo = 0.0, t_hi = -1.0;
+  for (double t = step;; t += step) {
+    const double tt = std::min(t, max_t);
+    if (g(tt) >= 0.0) {
+      t_hi = tt;
+      break;
+    }
+    t_lo = tt;
+    if (tt >= max_t) break;
+  }
+  if (t_hi < 0.0) {
+    if (unresolved) *unresolved = true;
+    return max_t;
+  }
+  // Bisection on the bracket [t_lo, t_hi] with g(t_lo) < 0 <= g(t_hi).
+  while (t_hi - t_lo > 1e-4) {
+    const double mid = 0.5 * (t_lo + t_hi);
+    (g(mid) >= 0.0 ? t_hi : t_lo) = mid;
+  }
+  return 0.5 * (t_lo + t_hi);
 }
 
 DisplacementReport compute_displacement(const Volume& original, SurfaceMesh& dilated_surface,
@@ -218,10 +277,6 @@ DisplacementReport compute_displacement(const Volume& original, SurfaceMesh& dil
     throw InvalidInput(
         concat("displacement: step_mm ", params.step_mm, "; expected a finite value >= 0"));
   }
-  const VolumeGeometry& geo = original.geometry();
-  const double step = params.step_mm > 0.0 ? params.step_mm : 0.25 * geo.min_spacing();
-  const double max_t = params.max_distance_mm;
-  const glm::dmat3 voxel_from_world_linear = glm::inverse(geo.linear_world_from_voxel());
   const auto handle =
       ensure_vertex_property<float>(dilated_surface, vertex_property::kDisplacement);
   const std::size_t nv = dilated_surface.n_vertices();
@@ -237,40 +292,10 @@ DisplacementReport compute_displacement(const Volume& original, SurfaceMesh& dil
           const SurfaceMesh::VertexHandle vh(static_cast<int>(v));
           const SurfaceMesh::Point& pp = dilated_surface.point(vh);
           const SurfaceMesh::Normal& nn = dilated_surface.normal(vh);
-          glm::dvec3 n(nn[0], nn[1], nn[2]);
-          const double len = glm::length(n);
-          n = len > 0.0 ? n / len : glm::dvec3(0.0);
-          // Index-space start and direction of the probe p - t n.
-          const glm::dvec3 p0 = voxel_from_world_linear * (glm::dvec3(pp[0], pp[1], pp[2]) - geo.origin);
-          const glm::dvec3 dir = voxel_from_world_linear * (-n);
-          auto g = [&](double t) {
-            return static_cast<double>(original.sample_trilinear(p0 + t * dir)) - iso;
-          };
-          double t_hit = 0.0;
-          double g0 = g(0.0);
-          if (g0 < 0.0 && len > 0.0) {
-            double t_lo = 0.0, t_hi = -1.0;
-            for (double t = step;; t += step) {
-              const double tt = std::min(t, max_t);
-              if (g(tt) >= 0.0) {
-                t_hi = tt;
-                break;
-              }
-              t_lo = tt;
-              if (tt >= max_t) break;
-            }
-            if (t_hi < 0.0) {
-              t_hit = max_t;
-              ++a.unresolved;
-            } else {
-              // Bisection on the bracket [t_lo, t_hi] with g(t_lo) < 0 <= g(t_hi).
-              while (t_hi - t_lo > 1e-4) {
-                const double mid = 0.5 * (t_lo + t_hi);
-                (g(mid) >= 0.0 ? t_hi : t_lo) = mid;
-              }
-              t_hit = 0.5 * (t_lo + t_hi);
-            }
-          }
+          bool unresolved = false;
+          const double t_hit = displacement_at(original, glm::dvec3(pp[0], pp[1], pp[2]),
+                                               glm::dvec3(nn[0], nn[1], nn[2]), iso, params, &unresolved);
+          if (unresolved) ++a.unresolved;
           dilated_surface.property(handle, vh) = static_cast<float>(t_hit);
           if (t_hit > 0.01) {
             ++a.displaced;

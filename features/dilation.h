@@ -19,6 +19,7 @@
 
 #include <cstddef>
 #include <span>
+#include <vector>
 
 #include "features/masked_filter.h"
 #include "features/wall_masks.h"
@@ -56,6 +57,16 @@ struct DilationParams {
   GaussianSplatParams splat{};
 };
 
+// The seeds of dilate_lesions: wall voxels (masks.layer != 0), ascending, whose value is
+// strictly above threshold_hu — the filtered value when `filtered_wall_values` is given
+// (masked_wall_filter_values order: the k-th value for the k-th wall voxel in raster
+// order), else the volume's own sample. `wall_voxels` (may be null) receives the number
+// of wall voxels tested. Throws InvalidInput for masks of other dimensions, a filtered
+// list of the wrong length or a non-finite threshold. Parallel; deterministic.
+std::vector<std::size_t> dilation_seeds(const Volume& volume, const WallMasks& masks,
+                                        std::span<const float> filtered_wall_values, float threshold_hu,
+                                        std::size_t* wall_voxels = nullptr);
+
 struct DilationReport {
   std::size_t wall_voxels = 0;  // voxels tested against the threshold
   std::size_t seed_voxels = 0;  // voxels over it, each the centre of one Gaussian
@@ -92,6 +103,14 @@ struct DisplacementReport {
 // difference of the two volumes because it is a length the user can read off (mm) and does
 // not saturate. Throws InvalidInput if iso is not finite, max_distance_mm or step_mm is
 // negative or not finite. Runs in parallel over vertices; deterministic.
+// The displacement of one point p with normal n (world mm; n need not be unit, a zero or
+// non-finite n gives 0), as compute_displacement computes it per vertex: the implicit ray
+// path evaluates it at each hit. `unresolved` (may be null) is set when no original
+// surface lies within max_distance_mm (the result is then max_distance_mm). The
+// parameters are not checked here (compute_displacement checks them).
+double displacement_at(const Volume& original, const glm::dvec3& point, const glm::dvec3& normal, float iso,
+                       const DisplacementParams& params, bool* unresolved = nullptr);
+
 DisplacementReport compute_displacement(const Volume& original, SurfaceMesh& dilated_surface,
                                         float iso, const DisplacementParams& params = {});
 

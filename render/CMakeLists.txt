@@ -18,5 +18,7 @@ colonray_add_library(colonray_render SOURCES
   # curvature colour maps and shader (curvature task, issue 7)
   colormap.cpp
   curvature_shader.cpp
+  # lesion colouring: dilation and contrast (lesion task, issue 8)
+  lesion_shader.cpp
 )
 target_link_libraries(colonray_render PUBLIC colonray_meshing colonray_features embree)

@@ -328,9 +328,9 @@ TEST(CandidatesJson, RejectsMalformedInputNamingTheKey) {
   expect_rejected(edit("kind", missing), "candidates[1].kind");
   expect_rejected(edit("center", nlohmann::json::array({1.0, 2.0})), "candidates[1].center");
   expect_rejected(edit("center", nlohmann::json::array({1.0, "a", 2.0})), "candidates[1].center");
-  expect_rejected(edit("voxels", -4), "candidates[1].voxels");
-  expect_rejected(edit("voxels", 4.5), "candidates[1].voxels");
-  expect_rejected(edit("volume_mm3", -1.0), "candidates[1].volume_mm3");
+  expect_rejected(edit("size_voxels", -4), "candidates[1].size_voxels");
+  expect_rejected(edit("size_voxels", 4.5), "candidates[1].size_voxels");
+  expect_rejected(edit("size_mm3", -1.0), "candidates[1].size_mm3");
   expect_rejected(edit("peak_hu", "high"), "candidates[1].peak_hu");
   expect_rejected(edit("score", 1.5), "candidates[1].score");
   expect_rejected(edit("score", missing), "candidates[1].score");

@@ -70,4 +70,21 @@ struct InfoArgs {
 };
 int run_info(const InfoArgs& args, const CommonArgs& common);
 
+struct CandidatesArgs {
+  std::string input;                  // a scene (.toml) or a volume file / DICOM folder
+  std::string output;                 // candidates JSON
+  std::string kind = "all";           // contrast-cluster | contrast-elevated | all
+  std::vector<std::string> sets;      // scene overrides ([lesions] ...)
+};
+int run_candidates(const CandidatesArgs& args, const CommonArgs& common);
+
+struct EvaluateArgs {
+  std::string candidates;             // candidates JSON (colonray candidates)
+  std::string truth;                  // truth JSON (colonray phantom --truth, or hand-made)
+  double match_radius_mm = 10.0;
+  std::string kind = "all";           // evaluate only this candidate kind
+  std::string json;                   // optional evaluation JSON
+};
+int run_evaluate(const EvaluateArgs& args, const CommonArgs& common);
+
 }  // namespace colonray::app

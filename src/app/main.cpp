@@ -101,6 +101,21 @@ int main(int argc, char** argv) {
   info_cmd->add_option("path", info.path, "Volume file or DICOM folder")->required();
   info_cmd->add_option("--series", info.series, "DICOM series UID to describe");
 
+  app::CandidatesArgs candidates;
+  CLI::App* candidates_cmd = cli.add_subcommand("candidates", "Find flat-lesion candidates (contrast clusters, with elevation) to JSON");
+  candidates_cmd->add_option("input", candidates.input, "Scene (.toml), volume file or DICOM folder")->required();
+  candidates_cmd->add_option("-o,--output", candidates.output, "Candidates JSON")->required();
+  candidates_cmd->add_option("--kind", candidates.kind, "contrast-cluster | contrast-elevated | all")->capture_default_str();
+  add_set_option(candidates_cmd, candidates.sets);
+
+  app::EvaluateArgs evaluate;
+  CLI::App* evaluate_cmd = cli.add_subcommand("evaluate", "Sensitivity and false positives of candidates against ground truth");
+  evaluate_cmd->add_option("candidates", evaluate.candidates, "Candidates JSON")->required();
+  evaluate_cmd->add_option("truth", evaluate.truth, "Truth JSON (colonray phantom --truth)")->required();
+  evaluate_cmd->add_option("--match-radius", evaluate.match_radius_mm, "Match radius, mm")->capture_default_str();
+  evaluate_cmd->add_option("--kind", evaluate.kind, "contrast-cluster | contrast-elevated | all")->capture_default_str();
+  evaluate_cmd->add_option("--json", evaluate.json, "Also write the evaluation as JSON");
+
   try {
     cli.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -115,6 +130,8 @@ int main(int argc, char** argv) {
     if (*info_cmd) return app::run_info(info, common);
     if (*centerline_cmd) return app::run_centerline(centerline, common);
     if (*fly_cmd) return app::run_flythrough(fly, common);
+    if (*candidates_cmd) return app::run_candidates(candidates, common);
+    if (*evaluate_cmd) return app::run_evaluate(evaluate, common);
   } catch (const InvalidInput& e) {
     std::cerr << "colonray: error: " << e.what() << '\n';
     return kExitBadInput;

@@ -10,6 +10,9 @@
 #include "features/shape_index.h"
 #include "render/attribute_tracer.h"
 #include "render/curvature_shader.h"
+#include "render/lesion_shader.h"
+#include "features/dilation.h"
+#include "features/masked_filter.h"
 #include "render/flattened_wall_camera.h"
 #include "render/implicit_tracer.h"
 #include "render/unfolded_cube_camera.h"
@@ -64,7 +67,7 @@ std::string Pipeline::volume_key() const {
 
 std::string Pipeline::implicit_key() const {
   const ImplicitOptions& o = scene_.implicit;
-  return concat(volume_key(), " | implicit iso=", key_number(scene_.surface.iso), " mode=", root_mode_name(o.mode),
+  return concat(surface_volume_key(), " | implicit iso=", key_number(scene_.surface.iso), " mode=", root_mode_name(o.mode),
                 " subdivisions=", o.isvr_subdivisions, " regula_falsi=", o.regula_falsi_iterations,
                 " tolerance=", key_number(o.tolerance_vox), " bricks=", o.brick_cells,
                 " skipping=", o.empty_space_skipping);
@@ -79,7 +82,125 @@ std::string Pipeline::curvature_key() const {
 }
 
 std::string Pipeline::mesh_key() const {
-  return concat(volume_key(), " | marching cubes iso=", key_number(scene_.surface.iso));
+  return concat(surface_volume_key(), " | marching cubes iso=", key_number(scene_.surface.iso));
+}
+
+std::string Pipeline::wall_masks_key() const {
+  const WallMaskParams& m = scene_.lesions.masks;
+  return concat(volume_key(), " | wall masks threshold=", key_number(m.lumen_threshold_hu), " layers=", m.layers,
+                " border_air=", m.exclude_border_air, " first=", connectivity_name(m.first_connectivity));
+}
+
+std::string Pipeline::wall_filter_key() const {
+  const DilationParams& d = scene_.lesions.dilation;
+  if (!d.filter_wall) return concat(wall_masks_key(), " | wall filter none");
+  return concat(wall_masks_key(), " | wall filter kind=", d.filter.kind == MaskedFilterKind::kGaussian ? "gaussian" : "mean",
+                " size=", d.filter.size_vox, " sigma=", key_number(d.filter.sigma_vox));
+}
+
+std::string Pipeline::clusters_key() const {
+  const ContrastClusterParams& c = scene_.lesions.clusters;
+  return concat(wall_masks_key(), " | clusters threshold=", key_number(c.threshold_hu), " layers=", c.wall_layers,
+                " min=", c.min_voxels, " max=", c.max_voxels, " keep_large=", c.keep_large,
+                " connectivity=", connectivity_name(c.connectivity));
+}
+
+std::string Pipeline::surface_volume_key() const {
+  const GaussianSplatParams& g = scene_.lesions.dilation.splat;
+  const std::string splat = concat(" gaussian size=", g.size_vox, " sigma=", key_number(g.sigma_vox),
+                                   " peak=", key_number(g.peak_hu));
+  switch (scene_.surface.source) {
+    case SurfaceSource::kOriginal: return volume_key();
+    case SurfaceSource::kDilatedLesions:
+      return concat(wall_filter_key(), " | dilated lesions threshold=", key_number(scene_.lesions.dilation.threshold_hu),
+                    splat);
+    case SurfaceSource::kDilatedClusters: return concat(clusters_key(), " | dilated clusters", splat);
+  }
+  throw InternalError("unknown surface source");
+}
+
+std::string Pipeline::lesion_attributes_key(const std::vector<std::string>& properties) const {
+  std::string key;
+  for (const std::string& p : properties) {
+    if (p == vertex_property::kDisplacement) {
+      key += concat(" displacement max=", key_number(scene_.lesions.displacement.max_distance_mm),
+                    " step=", key_number(scene_.lesions.displacement.step_mm));
+    } else if (p == vertex_property::kContrast || p == vertex_property::kContrastPeak) {
+      key += concat(" ", p, " radius=", key_number(scene_.lesions.contrast_radius_mm), " [", clusters_key(), "]");
+    }
+  }
+  return key;
+}
+
+std::shared_ptr<const WallMasks> Pipeline::wall_masks() {
+  return cache_.get<WallMasks>(
+      stage::kWallMasks, wall_masks_key(),
+      [this]() -> std::shared_ptr<const WallMasks> {
+        const std::shared_ptr<const Volume> v = volume();
+        return std::make_shared<const WallMasks>(layered_wall_masks(*v, scene_.lesions.masks));
+      },
+      &timings_);
+}
+
+std::shared_ptr<const std::vector<float>> Pipeline::wall_filter() {
+  return cache_.get<std::vector<float>>(
+      stage::kWallFilter, wall_filter_key(),
+      [this]() -> std::shared_ptr<const std::vector<float>> {
+        const DilationParams& d = scene_.lesions.dilation;
+        if (!d.filter_wall) return std::make_shared<const std::vector<float>>();
+        const std::shared_ptr<const WallMasks> masks = wall_masks();
+        return std::make_shared<const std::vector<float>>(masked_wall_filter_values(*volume(), *masks, d.filter));
+      },
+      &timings_);
+}
+
+std::shared_ptr<const ContrastClusters> Pipeline::contrast_clusters() {
+  return cache_.get<ContrastClusters>(
+      stage::kContrastClusters, clusters_key(),
+      [this]() -> std::shared_ptr<const ContrastClusters> {
+        const std::shared_ptr<const WallMasks> masks = wall_masks();
+        return std::make_shared<const ContrastClusters>(
+            find_contrast_clusters(*volume(), *masks, scene_.lesions.clusters));
+      },
+      &timings_);
+}
+
+std::shared_ptr<const Volume> Pipeline::surface_volume() {
+  if (scene_.surface.source == SurfaceSource::kOriginal) return volume();
+  return cache_.get<Volume>(
+      stage::kDilatedVolume, surface_volume_key(),
+      [this]() -> std::shared_ptr<const Volume> {
+        const std::shared_ptr<const Volume> v = volume();
+        const GaussianSplatParams& splat = scene_.lesions.dilation.splat;
+        std::vector<std::size_t> seeds;
+        if (scene_.surface.source == SurfaceSource::kDilatedLesions) {
+          const std::shared_ptr<const std::vector<float>> filtered = wall_filter();
+          const std::shared_ptr<const WallMasks> masks = wall_masks();
+          seeds = dilation_seeds(*v, *masks, *filtered, scene_.lesions.dilation.threshold_hu);
+        } else {
+          const std::shared_ptr<const ContrastClusters> clusters = contrast_clusters();
+          for (const ContrastCluster& c : clusters->clusters) seeds.insert(seeds.end(), c.voxels.begin(), c.voxels.end());
+          std::sort(seeds.begin(), seeds.end());
+        }
+        auto out = std::make_shared<Volume>(*v);
+        add_gaussians(*out, seeds, splat);
+        return out;
+      },
+      &timings_);
+}
+
+std::shared_ptr<const std::vector<Candidate>> Pipeline::candidates() {
+  return cache_.get<std::vector<Candidate>>(
+      stage::kCandidates,
+      concat(clusters_key(), " | candidates gravity=", key_vec3(scene_.lesions.gravity),
+             " min_score=", key_number(scene_.lesions.min_score), " iso=", key_number(scene_.surface.iso)),
+      [this]() -> std::shared_ptr<const std::vector<Candidate>> {
+        const std::shared_ptr<const ContrastClusters> clusters = contrast_clusters();
+        const std::shared_ptr<const WallMasks> masks = wall_masks();
+        return std::make_shared<const std::vector<Candidate>>(candidates_from_clusters(
+            *volume(), *masks, *clusters, scene_.lesions.candidate_params(scene_.surface.iso)));
+      },
+      &timings_);
 }
 
 std::shared_ptr<const VolumeStage> Pipeline::volume_stage() {
@@ -111,9 +232,9 @@ std::shared_ptr<const PhantomTruth> Pipeline::phantom_truth() { return volume_st
 
 std::shared_ptr<const IsoSurface> Pipeline::iso_surface() {
   return cache_.get<IsoSurface>(
-      stage::kMarchingCubes, mesh_key(),
+      scene_.surface.source == SurfaceSource::kOriginal ? stage::kMarchingCubes : stage::kDilatedSurface, mesh_key(),
       [this]() -> std::shared_ptr<const IsoSurface> {
-        const std::shared_ptr<const Volume> v = volume();
+        const std::shared_ptr<const Volume> v = surface_volume();
         MarchingCubesOptions options;
         options.iso = scene_.surface.iso;
         Progress progress("marching cubes", marching_cubes_work_units(v->geometry()), progress_lines_ && stderr_is_terminal());
@@ -139,6 +260,11 @@ std::shared_ptr<const SurfaceMesh> Pipeline::surface_mesh() {
 namespace {
 
 // The vertex properties each Attribute is read from, and which stage produces them.
+bool is_lesion_property(std::string_view name) {
+  return name == vertex_property::kDisplacement || name == vertex_property::kContrast ||
+         name == vertex_property::kContrastPeak;
+}
+
 bool is_curvature_property(std::string_view name) {
   for (const char* p : {vertex_property::kShapeIndex, vertex_property::kCurvedness, vertex_property::kK1,
                         vertex_property::kK2, vertex_property::kK1Direction, vertex_property::kK2Direction}) {
@@ -160,9 +286,10 @@ std::shared_ptr<const SurfaceMesh> Pipeline::annotated_mesh(std::vector<std::str
   for (const std::string& p : properties) {
     if (is_curvature_property(p)) {
       curvature = true;
-    } else {
+    } else if (!is_lesion_property(p)) {
       throw InvalidInput(concat("mesh attribute '", p, "' is not one colonray computes; expected shape_index, ",
-                                "curvedness, k1, k2, k1_direction or k2_direction"));
+                                "curvedness, k1, k2, k1_direction, k2_direction, displacement, contrast or ",
+                                "contrast_peak_hu"));
     }
     key += ' ';
     key += p;
@@ -171,6 +298,7 @@ std::shared_ptr<const SurfaceMesh> Pipeline::annotated_mesh(std::vector<std::str
     key += ' ';
     key += curvature_key();
   }
+  key += lesion_attributes_key(properties);
   return cache_.get<SurfaceMesh>(
       stage::kAnnotate, key,
       [this, curvature, properties]() -> std::shared_ptr<const SurfaceMesh> {
@@ -188,8 +316,22 @@ std::shared_ptr<const SurfaceMesh> Pipeline::annotated_mesh(std::vector<std::str
           } else {
             VolumetricCurvatureOptions options = scene_.curvature.volume;
             options.write_principal_directions = directions;
-            compute_volumetric_curvature(*volume(), *mesh, options, &progress);
+            compute_volumetric_curvature(*surface_volume(), *mesh, options, &progress);
           }
+        }
+        const auto wants_any = [&](std::initializer_list<const char*> names) {
+          for (const char* n : names) {
+            if (std::find(properties.begin(), properties.end(), n) != properties.end()) return true;
+          }
+          return false;
+        };
+        if (wants_any({vertex_property::kDisplacement})) {
+          // Against the original volume: 0 everywhere on an undilated surface.
+          compute_displacement(*volume(), *mesh, scene_.surface.iso, scene_.lesions.displacement);
+        }
+        if (wants_any({vertex_property::kContrast, vertex_property::kContrastPeak})) {
+          const std::shared_ptr<const ContrastClusters> clusters = contrast_clusters();
+          assign_contrast_properties(*mesh, *clusters, scene_.lesions.contrast_radius_mm);
         }
         return mesh;
       },
@@ -207,7 +349,7 @@ std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint
       return cache_.get<SurfaceTracer>(
           stage::kBvh,
           concat(mesh_key(), " | embree ", attribute_mask_key(attribute_mask), " ",
-                 curvature ? curvature_key() : std::string()),
+                 curvature ? curvature_key() : std::string(), lesion_attributes_key(properties)),
           [this, properties, bindings]() -> std::shared_ptr<const SurfaceTracer> {
             const std::shared_ptr<const SurfaceMesh> mesh = annotated_mesh(properties);
             MeshTracerOptions options;
@@ -220,24 +362,44 @@ std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint
       std::shared_ptr<const SurfaceTracer> caster = cache_.get<SurfaceTracer>(
           stage::kBricks, implicit_key(),
           [this]() -> std::shared_ptr<const SurfaceTracer> {
-            return std::make_shared<const ImplicitTracer>(volume(), scene_.surface.iso, scene_.implicit);
+            return std::make_shared<const ImplicitTracer>(surface_volume(), scene_.surface.iso, scene_.implicit);
           },
           &timings_);
       if (attribute_mask == 0) return caster;
-      // Attributes are evaluated at each hit; the only per-hit attributes so far are
-      // the volumetric shape index and curvedness.
+      // Attributes are evaluated at each hit: the volumetric shape index and curvedness,
+      // the displacement (against the original volume) and the contrast label.
       const std::uint32_t curvature_bits = (1u << static_cast<int>(Attribute::kShapeIndex)) |
                                            (1u << static_cast<int>(Attribute::kCurvedness));
-      if (attribute_mask & ~curvature_bits) {
+      const std::uint32_t displacement_bit = 1u << static_cast<int>(Attribute::kDisplacement);
+      const std::uint32_t contrast_bits = (1u << static_cast<int>(Attribute::kContrast)) |
+                                          (1u << static_cast<int>(Attribute::kContrastPeak));
+      if (attribute_mask & ~(curvature_bits | displacement_bit | contrast_bits)) {
         throw InvalidInput(concat(scene_.where("render.path").str(),
                                   ": the implicit path cannot provide the attributes this shading needs"));
       }
-      VolumetricCurvatureOptions options = scene_.curvature.volume;
-      auto curvature = std::make_shared<const VolumetricCurvature>(*volume(), options);
-      std::shared_ptr<const Volume> keep_volume = volume();
+      std::shared_ptr<const VolumetricCurvature> curvature;
+      if (attribute_mask & curvature_bits) {
+        curvature = std::make_shared<const VolumetricCurvature>(*surface_volume(), scene_.curvature.volume);
+      }
+      std::shared_ptr<const ContrastLookup> contrast;
+      if (attribute_mask & contrast_bits) {
+        contrast = std::make_shared<const ContrastLookup>(*contrast_clusters(), scene_.lesions.contrast_radius_mm);
+      }
+      std::shared_ptr<const Volume> original = volume();
+      const float iso = scene_.surface.iso;
+      const DisplacementParams displacement = scene_.lesions.displacement;
       return std::make_shared<const AttributeEvaluatingTracer>(
-          caster, [curvature, keep_volume, attribute_mask](SurfaceHit& hit) {
-            set_volumetric_curvature_attributes(*curvature, attribute_mask, hit);
+          caster, [curvature, contrast, original, iso, displacement, attribute_mask](SurfaceHit& hit) {
+            if (curvature) set_volumetric_curvature_attributes(*curvature, attribute_mask, hit);
+            if (attribute_mask & (1u << static_cast<int>(Attribute::kDisplacement))) {
+              hit.attributes.set(Attribute::kDisplacement,
+                                 static_cast<float>(displacement_at(*original, hit.position, hit.normal, iso, displacement)));
+            }
+            if (contrast) {
+              const ContrastLookup::Label label = contrast->at(hit.position);
+              hit.attributes.set(Attribute::kContrast, static_cast<float>(label.id));
+              hit.attributes.set(Attribute::kContrastPeak, label.peak_hu);
+            }
           });
     }
   }
@@ -299,6 +461,9 @@ std::unique_ptr<Camera> Pipeline::make_camera() {
 std::unique_ptr<Shader> Pipeline::make_shader() const {
   if (scene_.shading.model == "curvature") {
     return make_viewforum_curvature_shader(scene_.shading.curvature, scene_.shading.viewforum);
+  }
+  if (scene_.shading.model == "dilation" || scene_.shading.model == "contrast") {
+    return make_viewforum_lesion_shader(scene_.shading.lesion, scene_.shading.viewforum);
   }
   return make_viewforum_shader(scene_.shading.viewforum);
 }

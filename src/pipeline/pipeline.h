@@ -11,7 +11,10 @@
 
 #include "meshing/marching_cubes.h"
 #include "meshing/surface_mesh.h"
+#include "features/candidates.h"
 #include "features/centerline.h"
+#include "features/contrast_clusters.h"
+#include "features/wall_masks.h"
 #include "render/camera.h"
 #include "render/camera_path.h"
 #include "render/film.h"
@@ -42,6 +45,13 @@ inline constexpr std::string_view kBricks = "min/max bricks";
 inline constexpr std::string_view kAnnotate = "mesh attributes";
 inline constexpr std::string_view kCenterline = "centerline";
 inline constexpr std::string_view kRender = "trace + shade";
+// lesions (issue 8)
+inline constexpr std::string_view kWallMasks = "wall masks";
+inline constexpr std::string_view kWallFilter = "wall filter";
+inline constexpr std::string_view kContrastClusters = "contrast clusters";
+inline constexpr std::string_view kDilatedVolume = "dilated volume";
+inline constexpr std::string_view kDilatedSurface = "dilated surface";  // marching cubes on it
+inline constexpr std::string_view kCandidates = "candidates";
 }  // namespace stage
 
 class Pipeline {
@@ -82,6 +92,20 @@ class Pipeline {
   // [flythrough].
   CameraPath camera_path();
 
+  // Lesion stages ([lesions], docs/lesions.md), each computed only when asked for:
+  // the layered wall masks of the volume;
+  std::shared_ptr<const WallMasks> wall_masks();
+  // the masked wall filter's values (masked_wall_filter_values order; empty with
+  // lesions.filter = "none");
+  std::shared_ptr<const std::vector<float>> wall_filter();
+  // the contrast clusters;
+  std::shared_ptr<const ContrastClusters> contrast_clusters();
+  // the volume the surface is extracted from ([surface] source): the volume itself or
+  // the dilated one;
+  std::shared_ptr<const Volume> surface_volume();
+  // the candidates of both kinds (contrast-cluster, then contrast-elevated).
+  std::shared_ptr<const std::vector<Candidate>> candidates();
+
   // The scene's camera ([camera] type): a pinhole or an unfolded cube at [camera]
   // position/look_at (SceneError if the scene gives none), or the flattened wall along
   // the centerline.
@@ -103,6 +127,12 @@ class Pipeline {
   std::string implicit_key() const;
   std::string curvature_key() const;
   std::string centerline_key() const;
+  std::string wall_masks_key() const;
+  std::string wall_filter_key() const;
+  std::string clusters_key() const;
+  std::string surface_volume_key() const;
+  // Key part for the lesion vertex properties among `properties` (displacement, contrast).
+  std::string lesion_attributes_key(const std::vector<std::string>& properties) const;
 
   Scene scene_;
   bool progress_lines_ = true;

@@ -5,6 +5,7 @@
 
 #include "src/core/errors.h"
 #include "src/scene/table_reader.h"
+#include "src/scene/lesion_scene.h"
 
 namespace colonray {
 
@@ -158,7 +159,8 @@ void read_range(TableReader& t, std::string_view key, double& lo, double& hi) {
 }
 
 void read_shading(TableReader& t, ShadingSpec& s) {
-  s.model = t.string("model", s.model, {"viewforum", "curvature"});
+  s.model = t.string("model", s.model, {"viewforum", "curvature", "dilation", "contrast"});
+  scene_detail::read_lesion_shading(t, s.model, s.lesion);
   CurvatureShaderParams& c = s.curvature;
   const std::string coloring = t.string("coloring", "shape_index", {"shape_index", "curvedness", "polyp"});
   c.coloring = coloring == "curvedness" ? CurvatureColoring::kCurvedness
@@ -187,7 +189,7 @@ void read_shading(TableReader& t, ShadingSpec& s) {
   v.background = t.color("background", v.background);
   t.finish({"model", "ambient_light", "light_color", "light_intensity", "wall_color", "ka", "kd", "ks",
             "shininess", "background", "coloring", "curvedness_max", "polyp_shape_index", "polyp_curvedness",
-            "polyp_color", "polyp_strength"});
+            "polyp_color", "polyp_strength", "dilation_max", "contrast_strength", "contrast_hu"});
 }
 
 void read_render(TableReader& t, RenderSpec& r) {
@@ -232,7 +234,8 @@ Scene build_scene(const toml::table& doc, const std::string& name, const fs::pat
   }
   if (std::optional<TableReader> t = root.table("surface")) {
     scene.surface.iso = static_cast<float>(t->number("iso", scene.surface.iso, Range::closed(-1e6, 1e6)));
-    t->finish({"iso"});
+    scene.surface.source = scene_detail::read_surface_source(*t);
+    t->finish({"iso", "source"});
   }
   if (std::optional<TableReader> t = root.table("camera")) read_camera(*t, scene.camera);
   if (std::optional<TableReader> t = root.table("shading")) read_shading(*t, scene.shading);
@@ -243,8 +246,10 @@ Scene build_scene(const toml::table& doc, const std::string& name, const fs::pat
   if (std::optional<TableReader> t = root.table("flythrough")) read_flythrough(*t, scene.flythrough);
   if (std::optional<TableReader> t = root.table("implicit")) read_implicit(*t, scene.implicit);
   if (std::optional<TableReader> t = root.table("output")) read_output(*t, scene.output);
+  scene.lesions.masks.lumen_threshold_hu = scene.surface.iso;
+  if (std::optional<TableReader> t = root.table("lesions")) scene_detail::read_lesions(*t, scene.surface.iso, scene.lesions);
   root.finish({"volume", "surface", "camera", "shading", "curvature", "render", "implicit", "centerline",
-               "flythrough", "output"});
+               "flythrough", "output", "lesions"});
   return scene;
 }
 

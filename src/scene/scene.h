@@ -21,6 +21,8 @@
 #include "render/curvature_shader.h"
 #include "render/implicit_tracer.h"
 #include "render/phong_shader.h"
+#include "render/lesion_shader.h"
+#include "src/scene/lesion_spec.h"
 #include "src/phantom/phantom.h"
 
 namespace colonray {
@@ -45,6 +47,7 @@ struct VolumeSpec {
 // [surface]: the iso-surface both ray paths render.
 struct SurfaceSpec {
   float iso = -650.0f;  // HU
+  SurfaceSource source = SurfaceSource::kOriginal;  // the original or a dilated volume ([lesions])
 };
 
 enum class RenderPath { kMesh, kImplicit };
@@ -99,9 +102,10 @@ struct CurvatureSpec {
 
 // [shading]
 struct ShadingSpec {
-  std::string model = "viewforum";  // "viewforum" | "curvature"
+  std::string model = "viewforum";  // "viewforum" | "curvature" | "dilation" | "contrast"
   ViewForumParams viewforum;
   CurvatureShaderParams curvature;  // model = "curvature"
+  LesionShaderParams lesion;        // model = "dilation" | "contrast"
 };
 
 // [output]: files a render writes. Relative paths are relative to the current folder.
@@ -122,6 +126,7 @@ struct Scene {
   ImplicitSpec implicit;
   CenterlineSpec centerline;
   FlythroughSpec flythrough;
+  LesionSpec lesions;               // [lesions]
   OutputSpec output;
   // "section.key" -> where its value was set; keys left at their default are absent.
   std::map<std::string, SourceLocation> locations;

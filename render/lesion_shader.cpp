@@ -1,0 +1,139 @@
+#include "render/lesion_shader.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "src/core/check.h"
+#include "src/core/errors.h"
+
+namespace colonray {
+namespace {
+
+// As in curvature_shader.cpp: D·kDiffuseProbe stays below Phong's clamp for D < 4.
+constexpr float kDiffuseProbe = 0.25f;
+
+constexpr std::uint32_t bit(Attribute a) { return 1u << static_cast<int>(a); }
+
+glm::vec3 rgb8(int r, int g, int b) { return glm::vec3(r, g, b) / 255.0f; }
+
+std::vector<ColorStop> even_stops(const std::vector<glm::vec3>& colors) {
+  std::vector<ColorStop> stops;
+  const double n = static_cast<double>(colors.size() - 1);
+  for (std::size_t i = 0; i < colors.size(); ++i) stops.push_back({static_cast<double>(i) / n, colors[i]});
+  return stops;
+}
+
+void check_params(const LesionShaderParams& p) {
+  if (!std::isfinite(p.dilation_max_mm) || !(p.dilation_max_mm > 0.0)) {
+    throw InvalidInput(concat("lesion shader: dilation_max ", p.dilation_max_mm, " mm; expected a positive, finite value"));
+  }
+  if (!(p.contrast_strength >= 0.0f && p.contrast_strength <= 1.0f)) {
+    throw InvalidInput(concat("lesion shader: contrast strength ", p.contrast_strength, "; expected 0 to 1"));
+  }
+}
+
+Colormap checked_colormap(const LesionShaderParams& p) {
+  check_params(p);
+  return p.coloring == LesionColoring::kDilation ? displacement_colormap(p.dilation_max_mm)
+                                                 : contrast_colormap(p.contrast_hu_min, p.contrast_hu_max);
+}
+
+float attribute(const AttributeSet& attributes, Attribute a, const char* name) {
+  CHECK(attributes.has(a), "the hit has no ", name, " attribute; bind the shader's required_attributes() on the tracer");
+  return attributes.get(a);
+}
+
+PhongParams diffuse_probe(PhongParams p) {
+  p.wall_color = glm::vec3(kDiffuseProbe);
+  p.ks = glm::vec3(0.0f);
+  return p;
+}
+
+PhongParams specular_probe(PhongParams p) {
+  p.wall_color = glm::vec3(0.0f);
+  return p;
+}
+
+}  // namespace
+
+Colormap displacement_colormap(double max_mm) {
+  if (!std::isfinite(max_mm) || !(max_mm > 0.0)) {
+    throw InvalidInput(concat("displacement colour map: max ", max_mm, " mm; expected a positive, finite value"));
+  }
+  // ColorBrewer YlOrRd, 9 classes.
+  return Colormap("displacement (mm)",
+                  even_stops({rgb8(255, 255, 204), rgb8(255, 237, 160), rgb8(254, 217, 118), rgb8(254, 178, 76),
+                              rgb8(253, 141, 60), rgb8(252, 78, 42), rgb8(227, 26, 28), rgb8(189, 0, 38),
+                              rgb8(128, 0, 38)}),
+                  0.0, max_mm);
+}
+
+Colormap contrast_colormap(double lo_hu, double hi_hu) {
+  if (!std::isfinite(lo_hu) || !std::isfinite(hi_hu) || !(lo_hu < hi_hu)) {
+    throw InvalidInput(concat("contrast colour map: range [", lo_hu, ", ", hi_hu, "] HU; expected finite, low < high"));
+  }
+  // ColorBrewer PuBu, classes 3-9.
+  return Colormap("contrast peak (HU)",
+                  even_stops({rgb8(208, 209, 230), rgb8(166, 189, 219), rgb8(116, 169, 207), rgb8(54, 144, 192),
+                              rgb8(5, 112, 176), rgb8(4, 90, 141), rgb8(2, 56, 88)}),
+                  lo_hu, hi_hu);
+}
+
+LesionShader::LesionShader(const LesionShaderParams& params, const PhongParams& phong,
+                           std::vector<std::shared_ptr<const Light>> lights)
+    : params_(params), wall_color_(phong.wall_color), background_(phong.background), colormap_(checked_colormap(params)) {
+  for (int i = 0; i < 3; ++i) {
+    if (!std::isfinite(wall_color_[i]) || wall_color_[i] < 0.0f) {
+      throw InvalidInput(concat("lesion shader: wall colour (", wall_color_.r, ", ", wall_color_.g, ", ",
+                                wall_color_.b, ") must be finite and non-negative"));
+    }
+  }
+  diffuse_ = std::make_unique<PhongShader>(diffuse_probe(phong), lights);
+  specular_ = std::make_unique<PhongShader>(specular_probe(phong), std::move(lights));
+}
+
+std::uint32_t LesionShader::required_attributes() const {
+  return params_.coloring == LesionColoring::kDilation ? bit(Attribute::kDisplacement)
+                                                       : bit(Attribute::kContrast) | bit(Attribute::kContrastPeak);
+}
+
+glm::vec3 LesionShader::surface_color(const AttributeSet& attributes) const {
+  if (params_.coloring == LesionColoring::kDilation) {
+    const float d = attribute(attributes, Attribute::kDisplacement, "displacement");
+    if (!std::isfinite(d) || d <= 0.0f) return wall_color_;
+    const float w = std::clamp(static_cast<float>(d / (0.1 * params_.dilation_max_mm)), 0.0f, 1.0f);
+    return glm::mix(wall_color_, colormap_.linear_rgb(d), w);
+  }
+  const float id = attribute(attributes, Attribute::kContrast, "contrast");
+  if (!(id > 0.0f)) return wall_color_;
+  const float peak = attribute(attributes, Attribute::kContrastPeak, "contrast_peak_hu");
+  return glm::mix(wall_color_, colormap_.linear_rgb(peak), params_.contrast_strength);
+}
+
+glm::vec3 LesionShader::shade(const ShadingPoint& point, const ShadingServices& services) const {
+  const glm::vec3 color = surface_color(point.hit.attributes);
+  const glm::vec3 diffuse = diffuse_->shade(point, services) / kDiffuseProbe;
+  const glm::vec3 specular = specular_->shade(point, services);
+  return glm::clamp(color * diffuse + specular, glm::vec3(0.0f), glm::vec3(1.0f));
+}
+
+std::vector<LegendTick> LesionShader::legend_ticks() const {
+  std::vector<LegendTick> ticks;
+  const double lo = colormap_.lo(), hi = colormap_.hi();
+  const bool dilation = params_.coloring == LesionColoring::kDilation;
+  const double step = dilation ? (hi > 8.0 ? 2.0 : 1.0) : 100.0;
+  for (double v = std::ceil(lo / step) * step; v <= hi + 1e-9 && ticks.size() < 64; v += step) {
+    ticks.push_back({v, dilation ? concat(static_cast<int>(std::lround(v)), " mm")
+                                 : concat(static_cast<int>(std::lround(v)), " HU")});
+  }
+  return ticks;
+}
+
+std::unique_ptr<LesionShader> make_viewforum_lesion_shader(const LesionShaderParams& params,
+                                                           const ViewForumParams& viewforum) {
+  const std::unique_ptr<PhongShader> base = make_viewforum_shader(viewforum);
+  std::vector<std::shared_ptr<const Light>> lights(base->lights().begin(), base->lights().end());
+  return std::make_unique<LesionShader>(params, base->params(), std::move(lights));
+}
+
+}  // namespace colonray

@@ -1,0 +1,116 @@
+#include "src/scene/lesion_scene.h"
+
+#include <limits>
+
+#include "src/core/errors.h"
+
+namespace colonray {
+
+std::string_view to_string(SurfaceSource source) {
+  switch (source) {
+    case SurfaceSource::kOriginal: return "original";
+    case SurfaceSource::kDilatedLesions: return "dilated_lesions";
+    case SurfaceSource::kDilatedClusters: return "dilated_clusters";
+  }
+  return "?";
+}
+
+CandidateParams LesionSpec::candidate_params(float iso_hu) const {
+  CandidateParams p;
+  p.masks = masks;
+  p.clusters = clusters;
+  p.elevation.gravity = gravity;
+  p.iso_hu = iso_hu;
+  p.min_score = min_score;
+  return p;
+}
+
+namespace scene_detail {
+
+namespace {
+
+int odd_size(TableReader& t, std::string_view key, int fallback) {
+  const int v = t.integer(key, fallback, 1, 31);
+  if (v % 2 == 0) t.fail(key, concat("expected an odd number of voxels from 1 to 31, got ", v));
+  return v;
+}
+
+}  // namespace
+
+void read_lesions(TableReader& t, float iso, LesionSpec& s) {
+  s.masks.lumen_threshold_hu = iso;
+  s.masks.layers = t.integer("wall_layers", s.masks.layers, 1, 255);
+  s.masks.exclude_border_air = t.boolean("exclude_border_air", s.masks.exclude_border_air);
+
+  DilationParams& d = s.dilation;
+  const std::string filter = t.string("filter", "mean", {"mean", "gaussian", "none"});
+  d.filter_wall = filter != "none";
+  d.filter.kind = filter == "gaussian" ? MaskedFilterKind::kGaussian : MaskedFilterKind::kMean;
+  d.filter.size_vox = odd_size(t, "filter_size", d.filter.size_vox);
+  d.filter.sigma_vox = t.number("filter_sigma", d.filter.sigma_vox, Range{0.0, 100.0, true, false});
+  if (filter != "gaussian" && t.has("filter_sigma")) t.fail("filter_sigma", "applies only to lesions.filter = \"gaussian\"");
+  if (filter == "none" && t.has("filter_size")) t.fail("filter_size", "does not apply to lesions.filter = \"none\"");
+  d.threshold_hu = static_cast<float>(t.number("threshold", d.threshold_hu, Range::closed(-1e5, 1e5)));
+  d.splat.size_vox = odd_size(t, "gaussian_size", d.splat.size_vox);
+  d.splat.sigma_vox = t.number("gaussian_sigma", d.splat.sigma_vox, Range{0.0, 100.0, true, false});
+  d.splat.peak_hu = t.number("gaussian_peak", d.splat.peak_hu, Range::closed(-1e5, 1e5));
+
+  ContrastClusterParams& c = s.clusters;
+  c.threshold_hu = static_cast<float>(t.number("cluster_threshold", c.threshold_hu, Range::closed(-1e5, 1e5)));
+  c.wall_layers = t.integer("cluster_layers", c.wall_layers, 1, 255);
+  if (c.wall_layers > s.masks.layers) {
+    t.fail(t.has("cluster_layers") ? "cluster_layers" : "wall_layers",
+           concat("lesions.cluster_layers (", c.wall_layers, ") must not exceed lesions.wall_layers (",
+                  s.masks.layers, ")"));
+  }
+  const int max_int = std::numeric_limits<int>::max();
+  c.min_voxels = static_cast<std::size_t>(t.integer("cluster_min_voxels", static_cast<int>(c.min_voxels), 1, max_int));
+  c.max_voxels = static_cast<std::size_t>(t.integer("cluster_max_voxels", static_cast<int>(c.max_voxels), 1, max_int));
+  if (c.min_voxels > c.max_voxels) {
+    t.fail(t.has("cluster_max_voxels") ? "cluster_max_voxels" : "cluster_min_voxels",
+           concat("expected lesions.cluster_min_voxels (", c.min_voxels, ") <= lesions.cluster_max_voxels (",
+                  c.max_voxels, ")"));
+  }
+  c.keep_large = t.boolean("keep_large", c.keep_large);
+  const int connectivity = t.integer("cluster_connectivity", 26, 6, 26);
+  if (connectivity != 6 && connectivity != 26) t.fail("cluster_connectivity", "expected 6 or 26");
+  c.connectivity = connectivity == 6 ? Connectivity::k6 : Connectivity::k26;
+
+  s.contrast_radius_mm = t.number("contrast_radius", s.contrast_radius_mm, Range{0.0, 100.0, true, false});
+  s.displacement.max_distance_mm =
+      t.number("displacement_max", s.displacement.max_distance_mm, Range{0.0, 1000.0, true, false});
+  s.gravity = t.vec3("gravity", s.gravity);
+  if (glm::length(s.gravity) == 0.0) t.fail("gravity", "must not be zero");
+  s.min_score = t.number("min_score", s.min_score, Range::closed(0.0, 1.0));
+  t.finish({"wall_layers", "exclude_border_air", "filter", "filter_size", "filter_sigma", "threshold",
+            "gaussian_size", "gaussian_sigma", "gaussian_peak", "cluster_threshold", "cluster_layers",
+            "cluster_min_voxels", "cluster_max_voxels", "keep_large", "cluster_connectivity",
+            "contrast_radius", "displacement_max", "gravity", "min_score"});
+}
+
+SurfaceSource read_surface_source(TableReader& t) {
+  const std::string s = t.string("source", "original", {"original", "dilated_lesions", "dilated_clusters"});
+  return s == "dilated_lesions"    ? SurfaceSource::kDilatedLesions
+         : s == "dilated_clusters" ? SurfaceSource::kDilatedClusters
+                                   : SurfaceSource::kOriginal;
+}
+
+void read_lesion_shading(TableReader& t, const std::string& model, LesionShaderParams& p) {
+  p.coloring = model == "contrast" ? LesionColoring::kContrast : LesionColoring::kDilation;
+  p.dilation_max_mm = t.number("dilation_max", p.dilation_max_mm, Range{0.0, 1000.0, true, false});
+  p.contrast_strength = static_cast<float>(t.number("contrast_strength", p.contrast_strength, Range::closed(0.0, 1.0)));
+  if (t.has("contrast_hu")) {
+    const std::vector<double> v = t.number_list("contrast_hu", {}, Range::closed(-1e5, 1e5));
+    if (v.size() != 2 || !(v[0] < v[1])) t.fail("contrast_hu", "expected [low, high] HU with low < high");
+    p.contrast_hu_min = v[0];
+    p.contrast_hu_max = v[1];
+  }
+  const bool dilation = model == "dilation", contrast = model == "contrast";
+  if (!dilation && t.has("dilation_max")) t.fail("dilation_max", "applies only to shading.model = \"dilation\"");
+  for (const char* key : {"contrast_strength", "contrast_hu"}) {
+    if (!contrast && t.has(key)) t.fail(key, "applies only to shading.model = \"contrast\"");
+  }
+}
+
+}  // namespace scene_detail
+}  // namespace colonray
