@@ -1,7 +1,11 @@
 #include "src/pipeline/pipeline.h"
 
+#include <algorithm>
+#include <cmath>
+
 #include <gtest/gtest.h>
 
+#include "features/dilation.h"
 #include "src/core/errors.h"
 #include "src/io/volume_io.h"
 #include "tests/temp_dir.h"
@@ -126,6 +130,7 @@ TEST(Pipeline, MissingVolumeFileIsAnIoErrorNamingIt) {
   }
 }
 
+
 }  // namespace
 }  // namespace colonray
 
@@ -160,6 +165,132 @@ TEST(Pipeline, ImplicitPathNeedsNoMeshAndNoBvh) {
   }
   EXPECT_GT(both, 900);
   EXPECT_LE(far_apart, both / 50) << far_apart << " of " << both << " pixels differ by more than 0.5 mm";
+}
+
+
+// ---- lesion stages (issue 8) ----------------------------------------------------------
+
+int lesion_stage_requests(const StageCache& cache) {
+  int n = 0;
+  for (const std::string_view s : {stage::kWallMasks, stage::kWallFilter, stage::kContrastClusters,
+                                   stage::kDilatedVolume, stage::kDilatedSurface, stage::kCandidates}) {
+    n += cache.requested(s);
+  }
+  return n;
+}
+
+TEST(Pipeline, TheOriginalSurfaceRunsNoLesionStage) {
+  StageCache cache;
+  Timings timings;
+  Pipeline pipeline(small_scene(), cache, timings);
+  pipeline.render();
+  pipeline.annotated_mesh({"shape_index"});
+  EXPECT_EQ(lesion_stage_requests(cache), 0);
+}
+
+TEST(Pipeline, DilatedLesionSurfacePullsMasksFilterAndDilationButNoClusters) {
+  StageCache cache;
+  Timings timings;
+  Pipeline pipeline(small_scene({"surface.source=\"dilated_lesions\""}), cache, timings);
+  const auto mesh = pipeline.surface_mesh();
+  EXPECT_GT(mesh->n_faces(), 1000u);
+  EXPECT_EQ(cache.computed(stage::kWallMasks), 1);
+  EXPECT_EQ(cache.computed(stage::kWallFilter), 1);
+  EXPECT_EQ(cache.computed(stage::kDilatedVolume), 1);
+  EXPECT_EQ(cache.computed(stage::kDilatedSurface), 1);
+  EXPECT_EQ(cache.requested(stage::kMarchingCubes), 0) << "the original surface is not extracted";
+  EXPECT_EQ(cache.requested(stage::kContrastClusters), 0);
+  EXPECT_EQ(cache.requested(stage::kBvh), 0);
+  // The dilated volume equals dilate_lesions on the same volume (the stages split it).
+  const Volume reference = dilate_lesions(*pipeline.volume(), *pipeline.wall_masks(), pipeline.scene().lesions.dilation);
+  const auto dilated = pipeline.surface_volume();
+  ASSERT_EQ(dilated->size(), reference.size());
+  std::size_t differ = 0;
+  for (std::size_t i = 0; i < reference.size(); ++i) differ += dilated->samples()[i] != reference.samples()[i];
+  EXPECT_EQ(differ, 0u);
+  // Displacement: >= 0 everywhere, positive somewhere (the small phantom has lesions over
+  // the 100 HU threshold), and at most the search depth.
+  const auto annotated = pipeline.annotated_mesh({"displacement"});
+  const auto h = find_vertex_property<float>(*annotated, vertex_property::kDisplacement);
+  ASSERT_TRUE(h);
+  float lo = 1e9f, hi = -1e9f;
+  for (const auto vh : annotated->vertices()) {
+    lo = std::min(lo, annotated->property(*h, vh));
+    hi = std::max(hi, annotated->property(*h, vh));
+  }
+  EXPECT_GE(lo, 0.0f);
+  EXPECT_GT(hi, 1.0f);
+  EXPECT_LE(hi, 10.0f);
+  EXPECT_EQ(cache.computed(stage::kDilatedVolume), 1) << "reused by the annotation";
+}
+
+TEST(Pipeline, DilatedClustersSkipTheFilterAndChangingTheSplatRedoesOnlyTheDilation) {
+  StageCache cache;
+  Timings timings;
+  Pipeline a(small_scene({"surface.source=\"dilated_clusters\""}), cache, timings);
+  a.surface_mesh();
+  EXPECT_EQ(cache.computed(stage::kContrastClusters), 1);
+  EXPECT_EQ(cache.requested(stage::kWallFilter), 0);
+  Pipeline b(small_scene({"surface.source=\"dilated_clusters\"", "lesions.gaussian_peak=300"}), cache, timings);
+  b.surface_mesh();
+  EXPECT_EQ(cache.computed(stage::kWallMasks), 1);
+  EXPECT_EQ(cache.computed(stage::kContrastClusters), 1);
+  EXPECT_EQ(cache.computed(stage::kDilatedVolume), 2);
+  EXPECT_EQ(cache.computed(stage::kDilatedSurface), 2);
+}
+
+TEST(Pipeline, ContrastAndDilationColouringRenderOnBothPaths) {
+  for (const char* model : {"dilation", "contrast"}) {
+    StageCache cache;
+    Timings timings;
+    const std::string source = std::string(model) == "dilation" ? "dilated_lesions" : "dilated_clusters";
+    const std::vector<std::string> sets{concat("shading.model=\"", model, "\""),
+                                        concat("surface.source=\"", source, "\"")};
+    Pipeline mesh(small_scene(sets), cache, timings);
+    std::vector<std::string> implicit_sets = sets;
+    implicit_sets.push_back("render.path=\"implicit\"");
+    Pipeline implicit(small_scene(implicit_sets), cache, timings);
+    const Film a = mesh.render();
+    const Film b = implicit.render();
+    EXPECT_EQ(cache.computed(stage::kDilatedVolume), 1) << model << ": both paths share the dilated volume";
+    // Same surface, same shading: the images agree but at silhouettes.
+    double sum = 0.0;
+    for (std::size_t p = 0; p < a.pixel_count(); ++p) {
+      const glm::vec3 d = a.color()[p] - b.color()[p];
+      sum += glm::dot(d, d) / 3.0;
+    }
+    EXPECT_LT(std::sqrt(sum / static_cast<double>(a.pixel_count())), 0.08) << model;
+  }
+}
+
+TEST(Pipeline, ContrastLabelsOfTheMeshAreKeptClusters) {
+  StageCache cache;
+  Timings timings;
+  Pipeline pipeline(small_scene(), cache, timings);
+  const auto mesh = pipeline.annotated_mesh({"contrast", "contrast_peak_hu", "displacement"});
+  const auto clusters = pipeline.contrast_clusters();
+  const auto id = find_vertex_property<int>(*mesh, vertex_property::kContrast);
+  const auto peak = find_vertex_property<float>(*mesh, vertex_property::kContrastPeak);
+  const auto disp = find_vertex_property<float>(*mesh, vertex_property::kDisplacement);
+  ASSERT_TRUE(id && peak && disp);
+  std::size_t labelled = 0;
+  for (const auto vh : mesh->vertices()) {
+    const int c = mesh->property(*id, vh);
+    ASSERT_GE(c, 0);
+    ASSERT_LE(c, static_cast<int>(clusters->clusters.size()));
+    if (c > 0) {
+      ++labelled;
+      EXPECT_FLOAT_EQ(mesh->property(*peak, vh), clusters->clusters[static_cast<std::size_t>(c - 1)].peak_hu);
+    } else {
+      EXPECT_EQ(mesh->property(*peak, vh), 0.0f);
+    }
+    // Vertices lie on the trilinear surface up to rounding; the root is found to 1e-4 mm
+    // within the first bracketing step.
+    EXPECT_NEAR(mesh->property(*disp, vh), 0.0f, 1e-3f) << "the original surface is not displaced";
+  }
+  EXPECT_EQ(labelled > 0, !clusters->clusters.empty());
+  EXPECT_EQ(cache.requested(stage::kWallFilter), 0);
+  EXPECT_EQ(cache.requested(stage::kDilatedVolume), 0);
 }
 
 }  // namespace
