@@ -72,6 +72,6 @@ colonray_add_test(test_masked_filter SOURCES test_masked_filter.cpp LIBS colonra
 colonray_add_test(test_dilation SOURCES test_dilation.cpp LIBS colonray_features)
 colonray_add_test(test_contrast_clusters SOURCES test_contrast_clusters.cpp LIBS colonray_features)
 colonray_add_test(test_candidates SOURCES test_candidates.cpp LIBS colonray_features colonray_phantom)
-colonray_add_test(test_lesion_cli SOURCES test_lesion_cli.cpp LIBS colonray_features)
+colonray_add_test(test_lesion_cli SOURCES test_lesion_cli.cpp LIBS colonray_features colonray_io)
 add_dependencies(test_lesion_cli colonray)
 colonray_add_test(test_lesion_scene SOURCES test_lesion_scene.cpp LIBS colonray_scene colonray_render)

@@ -14,6 +14,7 @@
 #include "features/candidates.h"
 #include "features/evaluation.h"
 #include "meshing/mesh_export.h"
+#include "src/io/image_io.h"
 #include "src/core/errors.h"
 #include "tests/temp_dir.h"
 
@@ -219,6 +220,10 @@ TEST_F(LesionCli, RenderWithDilationColouringOnBothPaths) {
                          dir());
     ASSERT_EQ(r.exit_code, 0) << r.output;
     EXPECT_TRUE(fs::exists(dir() / concat("out/", path, ".png")));
+    EXPECT_TRUE(contains(r.output, concat("legend out/", path, ".legend.png: displacement (mm), ticks 0 mm"))) << r.output;
+    const Image legend = read_image(dir() / concat("out/", path, ".legend.png"));
+    EXPECT_EQ(legend.width, 512);
+    EXPECT_EQ(legend.height, 42);
   }
   const Result r = run("render s.toml --set shading.model=viewforum --set shading.dilation_max=3", dir());
   EXPECT_EQ(r.exit_code, 2) << r.output;

@@ -67,6 +67,7 @@ int run_render(const RenderArgs& args, const CommonArgs& common) {
   if (!film.channels().empty()) std::cout << " and " << aov_path_for(image).string();
   std::cout << " (" << film.width() << " x " << film.height() << ", "
             << to_string(pipeline.scene().render.path) << " path)\n";
+  write_lesion_legend(pipeline.scene(), image);  // lesion colouring only
   print_timings(timings, common);
   return 0;
 }

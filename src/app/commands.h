@@ -3,9 +3,14 @@
 // colonray exceptions for bad input, which main turns into a message and exit code.
 #pragma once
 
+#include <filesystem>
 #include <optional>
 #include <string>
 #include <vector>
+
+namespace colonray {
+struct Scene;
+}  // namespace colonray
 
 namespace colonray::app {
 
@@ -86,5 +91,10 @@ struct EvaluateArgs {
   std::string json;                   // optional evaluation JSON
 };
 int run_evaluate(const EvaluateArgs& args, const CommonArgs& common);
+
+// For shading.model "dilation" or "contrast": writes the colour legend beside `image`
+// (<stem>.legend.png: the bar, tick marks below it) and prints the tick labels and
+// columns; returns its path, or nothing for other models.
+std::optional<std::filesystem::path> write_lesion_legend(const Scene& scene, const std::filesystem::path& image);
 
 }  // namespace colonray::app
