@@ -5,10 +5,20 @@
 // mask. The labelling works on x-runs of foreground voxels instead of single voxels (the
 // run-based variant of the same two-pass scheme, as in He et al. 2008): pass 1 finds the
 // runs of every x-row in parallel (count -> prefix sum -> write), pass 2 joins runs of
-// neighbouring rows in a union-find forest, pass 3 numbers the components. Hand-written
-// because none of the project's libraries offers it outside ITK (which stays in src/io),
-// and because runs keep the memory to a few bytes per run instead of a 4-byte label per
-// voxel (a 512 x 512 x 450 label volume would be 470 MB).
+// neighbouring rows in a union-find forest, pass 3 numbers the components.
+//
+// Why not ITK's ConnectedComponentImageFilter, the well-kept choice (rejected on purpose):
+//  - memory: it writes one label per voxel. On the full 512 x 512 x 450 volume that is
+//    470 MB (uint32) or 940 MB (ITK's default unsigned long) for masks that hold a few
+//    thousand contrast voxels, plus an itk::Image copy of the mask (118 MB); the lumen
+//    border-air pass labels ~10^7 air voxels. Runs cost 16 bytes per run: a few MB. The
+//    whole lesion chain must stay well under 4 GB next to the volume, two dilated copies
+//    and the mesh (bench/README.md, "Lesions": 2.2 GB peak).
+//  - layering: ITK is confined to src/io (DESIGN.md: features depend on src/core only;
+//    shared/LIBS.md: 6-9 s and ~400 MB to compile per ITK translation unit), and the
+//    filter would make colonray_features link all of ITK.
+// The labelling is checked against a breadth-first flood fill on random masks for both
+// connectivities (tests/test_contrast_clusters.cpp, ConnectedComponents.*).
 //
 // Component ids are 1..count, in raster order (z, then y, then x) of each component's
 // first voxel: the same mask gives the same ids on any number of threads.
