@@ -107,6 +107,8 @@ contrast_hu = [150.0, 600.0]
   EXPECT_FLOAT_EQ(s.shading.lesion.contrast_strength, 0.5f);
   EXPECT_DOUBLE_EQ(s.shading.lesion.contrast_hu_min, 150.0);
   EXPECT_DOUBLE_EQ(s.shading.lesion.contrast_hu_max, 600.0);
+  const Scene prone = parse_scene("[volume.phantom]\nsize = \"small\"\nposition = \"prone\"\n", "p.toml", ".");
+  EXPECT_EQ(prone.lesions.gravity, glm::dvec3(0.0, -1.0, 0.0)) << "gravity follows the phantom's position";
   const Scene none = parse("[lesions]\nfilter = \"none\"\n");
   EXPECT_FALSE(none.lesions.dilation.filter_wall);
 }

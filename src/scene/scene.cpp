@@ -247,6 +247,10 @@ Scene build_scene(const toml::table& doc, const std::string& name, const fs::pat
   if (std::optional<TableReader> t = root.table("implicit")) read_implicit(*t, scene.implicit);
   if (std::optional<TableReader> t = root.table("output")) read_output(*t, scene.output);
   scene.lesions.masks.lumen_threshold_hu = scene.surface.iso;
+  // Gravity follows a phantom's patient position unless lesions.gravity says otherwise.
+  if (scene.volume.phantom && scene.volume.phantom->position == PatientPosition::kProne) {
+    scene.lesions.gravity = glm::dvec3(0.0, -1.0, 0.0);
+  }
   if (std::optional<TableReader> t = root.table("lesions")) scene_detail::read_lesions(*t, scene.surface.iso, scene.lesions);
   root.finish({"volume", "surface", "camera", "shading", "curvature", "render", "implicit", "centerline",
                "flythrough", "output", "lesions"});
