@@ -222,8 +222,8 @@ TEST_F(LesionCli, RenderWithDilationColouringOnBothPaths) {
     EXPECT_TRUE(fs::exists(dir() / concat("out/", path, ".png")));
     EXPECT_TRUE(contains(r.output, concat("legend out/", path, ".legend.png: displacement (mm), ticks 0 mm"))) << r.output;
     const Image legend = read_image(dir() / concat("out/", path, ".legend.png"));
-    EXPECT_EQ(legend.width, 512);
-    EXPECT_EQ(legend.height, 42);
+    EXPECT_EQ(legend.width, 512 + 2 * 32);
+    EXPECT_EQ(legend.height, 28 + 42 + 24);
   }
   const Result r = run("render s.toml --set shading.model=viewforum --set shading.dilation_max=3", dir());
   EXPECT_EQ(r.exit_code, 2) << r.output;

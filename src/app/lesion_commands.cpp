@@ -9,7 +9,7 @@
 #include "features/evaluation.h"
 #include "render/colormap.h"
 #include "render/lesion_shader.h"
-#include "src/io/image_io.h"
+#include "src/io/legend_image.h"
 #include "src/app/commands.h"
 #include "src/core/atomic_file.h"
 #include "src/core/errors.h"
@@ -63,14 +63,12 @@ std::optional<fs::path> write_lesion_legend(const Scene& scene, const fs::path& 
   if (scene.shading.model != "dilation" && scene.shading.model != "contrast") return std::nullopt;
   const std::unique_ptr<LesionShader> shader = make_viewforum_lesion_shader(scene.shading.lesion, scene.shading.viewforum);
   const LegendImage legend = make_legend(shader->colormap(), shader->legend_ticks());
-  Film film(legend.width, legend.height);
-  film.color() = legend.linear_rgb;
   fs::path path = image;
   path.replace_extension();
   path += ".legend.png";
-  write_color_image(path, film);
+  write_legend_png(path, legend, shader->colormap().name());
   std::cout << "legend " << path.string() << ": " << shader->colormap().name() << ", ticks";
-  for (const LegendTick& t : legend.ticks) std::cout << ' ' << t.label << " @" << t.x << "px";
+  for (const LegendTick& t : legend.ticks) std::cout << ' ' << t.label;
   std::cout << '\n';
   return path;
 }

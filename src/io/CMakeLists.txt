@@ -1,6 +1,7 @@
 colonray_add_library(colonray_io SOURCES
   image_io.cpp
   plot.cpp
+  legend_image.cpp
   volume_io.cpp
   volume_headers.cpp
   volume_io_itk.cpp

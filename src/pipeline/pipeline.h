@@ -69,15 +69,17 @@ class Pipeline {
   std::shared_ptr<const Volume> volume();
   // Ground truth when the volume is a phantom, else null.
   std::shared_ptr<const PhantomTruth> phantom_truth();
-  // Marching cubes at [surface] iso on the volume.
+  // Marching cubes at [surface] iso on surface_volume() (the volume itself unless
+  // [surface] source names a dilated one).
   std::shared_ptr<const IsoSurface> iso_surface();
   // The OpenMesh surface (throws InternalError if marching cubes produced faces
   // OpenMesh refuses; they are counted in the message).
   std::shared_ptr<const SurfaceMesh> surface_mesh();
   // The surface mesh with the named vertex properties (meshing/surface_mesh.h names:
-  // shape_index, curvedness, k1, k2, k1_direction, k2_direction, ...) computed by the
-  // stages that produce them; the plain mesh when `properties` is empty. Throws
-  // InvalidInput naming an unknown property.
+  // shape_index, curvedness, k1, k2, k1_direction, k2_direction; displacement against
+  // the original volume, contrast and contrast_peak_hu from the contrast clusters)
+  // computed by the stages that produce them; the plain mesh when `properties` is empty.
+  // Throws InvalidInput naming an unknown property.
   std::shared_ptr<const SurfaceMesh> annotated_mesh(std::vector<std::string> properties);
 
   // The tracer of a ray path whose hits carry the attributes in `attribute_mask`
