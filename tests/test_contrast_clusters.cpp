@@ -338,6 +338,16 @@ TEST(ContrastClusters, VerticesNearAClusterCarryItsIdAndPeak) {
   EXPECT_GT(per_cluster[1], 50u);
   EXPECT_GT(per_cluster[2], 20u);
   EXPECT_THROW(assign_contrast_properties(mesh, c, 0.0), InvalidInput);
+  // The lookup the implicit path uses labels any point as the vertices were labelled.
+  const ContrastLookup lookup(c, radius);
+  for (const auto vh : mesh.vertices()) {
+    const auto& pt = mesh.point(vh);
+    const ContrastLookup::Label l = lookup.at(glm::dvec3(pt[0], pt[1], pt[2]));
+    ASSERT_EQ(l.id, mesh.property(*id, vh));
+    ASSERT_EQ(l.peak_hu, mesh.property(*peak, vh));
+  }
+  EXPECT_EQ(lookup.at(glm::dvec3(-500.0, 0.0, 0.0)).id, 0);
+  EXPECT_THROW(ContrastLookup(c, -1.0), InvalidInput);
 }
 
 TEST(ContrastClusters, SameClustersOnOneThreadAndOnAll) {

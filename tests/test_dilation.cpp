@@ -266,6 +266,49 @@ TEST(Dilation, RejectsMismatchedInputs) {
   DisplacementParams d;
   d.max_distance_mm = -1.0;
   EXPECT_THROW(compute_displacement(w.volume, mesh, kIso, d), InvalidInput);
+  // dilation_seeds: filtered values must be one per wall voxel.
+  const std::vector<float> short_list(3, 500.0f);
+  EXPECT_THROW(dilation_seeds(w.volume, m, short_list, 100.0f), InvalidInput);
+  EXPECT_THROW(dilation_seeds(other, m, {}, 100.0f), InvalidInput);
+}
+
+TEST(Dilation, SeedsAreTheWallVoxelsOverTheThresholdAndDisplacementAtMatchesTheVertices) {
+  const PlanarWall w = planar_wall();
+  const WallMasks m = planar_masks(w.volume);
+  std::size_t wall = 0;
+  const std::vector<std::size_t> raw = dilation_seeds(w.volume, m, {}, 100.0f, &wall);
+  EXPECT_EQ(wall, m.wall_voxels());
+  std::vector<std::size_t> expected;
+  for (std::size_t i = 0; i < w.volume.size(); ++i) {
+    if (m.layer[i] != 0 && w.volume.samples()[i] > 100.0f) expected.push_back(i);
+  }
+  EXPECT_EQ(raw, expected);
+  EXPECT_EQ(raw.size(), 40u * 40u) << "the 200 HU plane at k = 15 lies in the wall";
+  // With filtered values: the k-th value belongs to the k-th wall voxel.
+  const std::vector<float> filtered = masked_wall_filter_values(w.volume, m, {});
+  const std::vector<std::size_t> seeds = dilation_seeds(w.volume, m, filtered, 100.0f);
+  std::vector<std::size_t> expected_filtered;
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < w.volume.size(); ++i) {
+    if (m.layer[i] == 0) continue;
+    if (filtered[k++] > 100.0f) expected_filtered.push_back(i);
+  }
+  EXPECT_EQ(seeds, expected_filtered);
+  // displacement_at is the per-vertex displacement.
+  const Volume dilated = dilate_lesions(w.volume, m);
+  const DilatedSurface s = extract_dilated_surface(w.volume, dilated, kIso);
+  const auto h = find_vertex_property<float>(s.mesh, vertex_property::kDisplacement);
+  ASSERT_TRUE(h);
+  std::size_t checked = 0;
+  for (const auto vh : s.mesh.vertices()) {
+    const auto& p = s.mesh.point(vh);
+    const auto& n = s.mesh.normal(vh);
+    const double d = displacement_at(w.volume, glm::dvec3(p[0], p[1], p[2]), glm::dvec3(n[0], n[1], n[2]), kIso, {});
+    ASSERT_FLOAT_EQ(static_cast<float>(d), s.mesh.property(*h, vh));
+    ++checked;
+  }
+  EXPECT_GT(checked, 100u);
+  EXPECT_EQ(displacement_at(w.volume, glm::dvec3(0.0), glm::dvec3(0.0), kIso, {}), 0.0) << "zero normal";
 }
 
 }  // namespace
