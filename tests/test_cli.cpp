@@ -284,21 +284,29 @@ TEST(Cli, FlattenedWallAndUnfoldedCubeRender) {
 TEST(Cli, LegendIsWrittenForCurvatureAndRefusedForViewForumBeforeRendering) {
   TempDir dir;
   std::ofstream(dir.path() / "s.toml") << kSmallScene;
+  // Beside the image by default, or where output.legend says.
   Result r = run("render s.toml -o c.png --set output.aovs=[] --set shading.model='curvature' "
-                 "--set shading.coloring='curvedness' --set output.legend='c_legend.png'",
+                 "--set shading.coloring='curvedness'",
                  dir.path());
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  EXPECT_TRUE(contains(r.output, "legend: curvedness (1/mm)")) << r.output;
-  const Image legend = read_image(dir.path() / "c_legend.png");
-  EXPECT_GT(legend.width, 512);
+  EXPECT_TRUE(contains(r.output, "legend c.legend.png: curvedness (1/mm), ticks 0.00 0.05")) << r.output;
+  r = run("render s.toml -o c.png --set output.aovs=[] --set shading.model='curvature' "
+          "--set shading.coloring='curvedness' --set output.legend='legends/c.png'",
+          dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const Image legend = read_image(dir.path() / "legends/c.png");
+  EXPECT_EQ(legend.width, 512 + 2 * 32);
   // The left end of the bar is the map's lightest colour (flat wall), the right end dark.
-  const int bar_y = 34 + 16;
-  EXPECT_GT(legend.at(26, bar_y, 0), legend.at(legend.width - 27, bar_y, 0));
+  const int bar_y = legend.height / 2;
+  EXPECT_GT(legend.at(32 + 2, bar_y, 0), legend.at(legend.width - 32 - 3, bar_y, 0));
   r = run("render s.toml -o v.png --set output.legend='v_legend.png'", dir.path());
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_TRUE(contains(r.output, "output.legend")) << r.output;
   EXPECT_FALSE(fs::exists(dir.path() / "v.png")) << "refused before rendering";
   EXPECT_FALSE(fs::exists(dir.path() / "v_legend.png"));
+  // ViewForum colours by no value: no legend beside its image.
+  ASSERT_EQ(run("render s.toml -o w.png --set output.aovs=[]", dir.path()).exit_code, 0);
+  EXPECT_FALSE(fs::exists(dir.path() / "w.legend.png"));
 }
 
 }  // namespace

@@ -10,7 +10,7 @@
 #include "src/core/atomic_file.h"
 #include "src/core/errors.h"
 #include "src/io/image_io.h"
-#include "src/io/plot.h"
+#include "src/io/legend_image.h"
 #include "src/io/dicom_series.h"
 #include "src/io/volume_io.h"
 #include "src/phantom/phantom.h"
@@ -58,10 +58,10 @@ int run_render(const RenderArgs& args, const CommonArgs& common) {
   }
   StageCache cache;
   Pipeline pipeline(std::move(scene), cache, timings);
+  // A shader that colours the wall by a value has a legend, written beside the image.
   // Checked before rendering, so a scene asking for a legend it cannot have writes nothing.
-  std::optional<ShaderLegend> legend;
+  const std::optional<ShaderLegend> legend = pipeline.make_shader()->legend();
   if (!pipeline.scene().output.legend.empty()) {
-    legend = pipeline.make_shader()->legend();
     if (!legend) {
       throw SceneError(concat(pipeline.scene().where("output.legend").str(), ": output.legend: shading.model = \"",
                               pipeline.scene().shading.model, "\" colours the wall by no value; there is no legend"));
@@ -79,9 +79,13 @@ int run_render(const RenderArgs& args, const CommonArgs& common) {
   std::cout << " (" << film.width() << " x " << film.height() << ", "
             << to_string(pipeline.scene().render.path) << " path)\n";
   if (legend) {
-    const fs::path& legend_path = pipeline.scene().output.legend;
-    write_legend(legend_path, make_legend(legend->map, legend->ticks), legend->title);
-    std::cout << "wrote " << legend_path.string() << " (legend: " << legend->title << ")\n";
+    fs::path legend_path = pipeline.scene().output.legend;
+    if (legend_path.empty()) legend_path = fs::path(image).replace_extension().concat(".legend.png");
+    const LegendImage legend_image = make_legend(legend->map, legend->ticks);
+    write_legend_png(legend_path, legend_image, legend->title);
+    std::cout << "legend " << legend_path.string() << ": " << legend->title << ", ticks";
+    for (const LegendTick& t : legend_image.ticks) std::cout << ' ' << t.label;
+    std::cout << '\n';
   }
   print_timings(timings, common);
   return 0;
