@@ -72,3 +72,6 @@ colonray_add_test(test_masked_filter SOURCES test_masked_filter.cpp LIBS colonra
 colonray_add_test(test_dilation SOURCES test_dilation.cpp LIBS colonray_features)
 colonray_add_test(test_contrast_clusters SOURCES test_contrast_clusters.cpp LIBS colonray_features)
 colonray_add_test(test_candidates SOURCES test_candidates.cpp LIBS colonray_features colonray_phantom)
+
+# compare: mesh resolution knobs, colonray compare and sweeps (compare task, issue 4)
+colonray_add_test(test_mesh_resolution SOURCES test_mesh_resolution.cpp LIBS colonray_meshing)
