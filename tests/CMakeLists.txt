@@ -75,3 +75,4 @@ colonray_add_test(test_candidates SOURCES test_candidates.cpp LIBS colonray_feat
 
 # compare: mesh resolution knobs, colonray compare and sweeps (compare task, issue 4)
 colonray_add_test(test_mesh_resolution SOURCES test_mesh_resolution.cpp LIBS colonray_meshing)
+colonray_add_test(test_compare SOURCES test_compare.cpp LIBS colonray_pipeline)

@@ -70,4 +70,12 @@ struct InfoArgs {
 };
 int run_info(const InfoArgs& args, const CommonArgs& common);
 
+struct CompareArgs {
+  std::string scene;                  // empty: the built-in default scene
+  std::string report;                 // folder for report.html, metrics.json, ...; empty: print only
+  std::string sweep;                  // KEY=V1,V2,... (a scene key)
+  std::vector<std::string> sets;      // --set section.key=value
+};
+int run_compare(const CompareArgs& args, const CommonArgs& common);
+
 }  // namespace colonray::app

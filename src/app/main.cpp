@@ -96,6 +96,13 @@ int main(int argc, char** argv) {
   fly_cmd->add_flag("--no-video", fly.no_video, "Do not assemble an MP4");
   add_set_option(fly_cmd, fly.sets);
 
+  app::CompareArgs compare;
+  CLI::App* compare_cmd = cli.add_subcommand("compare", "Render a scene on both ray paths and measure the mesh path against the implicit reference");
+  compare_cmd->add_option("scene", compare.scene, "Scene file (TOML; default: the built-in scene)")->check(CLI::ExistingFile);
+  compare_cmd->add_option("--report", compare.report, "Folder for report.html, metrics.json and the images");
+  compare_cmd->add_option("--sweep", compare.sweep, "Repeat for each value of one scene key")->type_name("KEY=V1,V2,...");
+  add_set_option(compare_cmd, compare.sets);
+
   app::InfoArgs info;
   CLI::App* info_cmd = cli.add_subcommand("info", "Describe a volume file or DICOM folder");
   info_cmd->add_option("path", info.path, "Volume file or DICOM folder")->required();
@@ -115,6 +122,7 @@ int main(int argc, char** argv) {
     if (*info_cmd) return app::run_info(info, common);
     if (*centerline_cmd) return app::run_centerline(centerline, common);
     if (*fly_cmd) return app::run_flythrough(fly, common);
+    if (*compare_cmd) return app::run_compare(compare, common);
   } catch (const InvalidInput& e) {
     std::cerr << "colonray: error: " << e.what() << '\n';
     return kExitBadInput;

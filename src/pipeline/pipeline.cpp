@@ -16,6 +16,7 @@
 #include "render/integrator.h"
 #include "render/mesh_tracer.h"
 #include "render/phong_shader.h"
+#include "meshing/mesh_resolution.h"
 #include "src/core/check.h"
 #include "src/core/errors.h"
 #include "src/io/volume_io.h"
@@ -79,7 +80,14 @@ std::string Pipeline::curvature_key() const {
 }
 
 std::string Pipeline::mesh_key() const {
-  return concat(volume_key(), " | marching cubes iso=", key_number(scene_.surface.iso));
+  std::string key = concat(volume_key(), " | marching cubes iso=", key_number(scene_.surface.iso));
+  if (scene_.surface.step != 1) key += concat(" step=", scene_.surface.step);
+  return key;
+}
+
+std::string Pipeline::surface_key() const {
+  if (scene_.surface.decimate == 1.0) return mesh_key();
+  return concat(mesh_key(), " | decimate=", key_number(scene_.surface.decimate));
 }
 
 std::shared_ptr<const VolumeStage> Pipeline::volume_stage() {
@@ -117,12 +125,24 @@ std::shared_ptr<const IsoSurface> Pipeline::iso_surface() {
         MarchingCubesOptions options;
         options.iso = scene_.surface.iso;
         Progress progress("marching cubes", marching_cubes_work_units(v->geometry()), progress_lines_ && stderr_is_terminal());
-        return std::make_shared<const IsoSurface>(marching_cubes(*v, options, &progress));
+        return std::make_shared<const IsoSurface>(marching_cubes_stepped(*v, options, scene_.surface.step, &progress));
       },
       &timings_);
 }
 
 std::shared_ptr<const SurfaceMesh> Pipeline::surface_mesh() {
+  if (scene_.surface.decimate == 1.0) return undecimated_mesh();
+  return cache_.get<SurfaceMesh>(
+      stage::kDecimate, surface_key() + " | openmesh",
+      [this]() -> std::shared_ptr<const SurfaceMesh> {
+        auto mesh = std::make_shared<SurfaceMesh>(*undecimated_mesh());
+        decimate_mesh(*mesh, *volume(), scene_.surface.decimate);
+        return mesh;
+      },
+      &timings_);
+}
+
+std::shared_ptr<const SurfaceMesh> Pipeline::undecimated_mesh() {
   return cache_.get<SurfaceMesh>(
       stage::kMeshBuild, mesh_key() + " | openmesh",
       [this]() -> std::shared_ptr<const SurfaceMesh> {
@@ -156,7 +176,7 @@ std::shared_ptr<const SurfaceMesh> Pipeline::annotated_mesh(std::vector<std::str
   properties.erase(std::unique(properties.begin(), properties.end()), properties.end());
   if (properties.empty()) return surface_mesh();
   bool curvature = false;
-  std::string key = mesh_key() + " | annotate";
+  std::string key = surface_key() + " | annotate";
   for (const std::string& p : properties) {
     if (is_curvature_property(p)) {
       curvature = true;
@@ -206,7 +226,7 @@ std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint
                                                (1u << static_cast<int>(Attribute::kCurvedness)));
       return cache_.get<SurfaceTracer>(
           stage::kBvh,
-          concat(mesh_key(), " | embree ", attribute_mask_key(attribute_mask), " ",
+          concat(surface_key(), " | embree ", attribute_mask_key(attribute_mask), " ",
                  curvature ? curvature_key() : std::string()),
           [this, properties, bindings]() -> std::shared_ptr<const SurfaceTracer> {
             const std::shared_ptr<const SurfaceMesh> mesh = annotated_mesh(properties);

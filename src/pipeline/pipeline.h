@@ -37,6 +37,7 @@ namespace stage {
 inline constexpr std::string_view kVolume = "volume";
 inline constexpr std::string_view kMarchingCubes = "marching cubes";
 inline constexpr std::string_view kMeshBuild = "mesh build";
+inline constexpr std::string_view kDecimate = "decimate";
 inline constexpr std::string_view kBvh = "bvh build";
 inline constexpr std::string_view kBricks = "min/max bricks";
 inline constexpr std::string_view kAnnotate = "mesh attributes";
@@ -59,10 +60,11 @@ class Pipeline {
   std::shared_ptr<const Volume> volume();
   // Ground truth when the volume is a phantom, else null.
   std::shared_ptr<const PhantomTruth> phantom_truth();
-  // Marching cubes at [surface] iso on the volume.
+  // Marching cubes at [surface] iso on every [surface] step-th sample of the volume.
   std::shared_ptr<const IsoSurface> iso_surface();
-  // The OpenMesh surface (throws InternalError if marching cubes produced faces
-  // OpenMesh refuses; they are counted in the message).
+  // The OpenMesh surface, decimated to [surface] decimate of its faces (throws
+  // InternalError if marching cubes produced faces OpenMesh refuses; they are counted in
+  // the message).
   std::shared_ptr<const SurfaceMesh> surface_mesh();
   // The surface mesh with the named vertex properties (meshing/surface_mesh.h names:
   // shape_index, curvedness, k1, k2, k1_direction, k2_direction, ...) computed by the
@@ -100,6 +102,9 @@ class Pipeline {
   std::shared_ptr<const VolumeStage> volume_stage();
   std::string volume_key() const;
   std::string mesh_key() const;
+  // mesh_key() plus the decimation: the key of everything built on the surface mesh.
+  std::string surface_key() const;
+  std::shared_ptr<const SurfaceMesh> undecimated_mesh();
   std::string implicit_key() const;
   std::string curvature_key() const;
   std::string centerline_key() const;

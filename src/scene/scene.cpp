@@ -232,7 +232,9 @@ Scene build_scene(const toml::table& doc, const std::string& name, const fs::pat
   }
   if (std::optional<TableReader> t = root.table("surface")) {
     scene.surface.iso = static_cast<float>(t->number("iso", scene.surface.iso, Range::closed(-1e6, 1e6)));
-    t->finish({"iso"});
+    scene.surface.step = t->integer("step", scene.surface.step, 1, 64);
+    scene.surface.decimate = t->number("decimate", scene.surface.decimate, Range{0.0, 1.0, true, false});
+    t->finish({"iso", "step", "decimate"});
   }
   if (std::optional<TableReader> t = root.table("camera")) read_camera(*t, scene.camera);
   if (std::optional<TableReader> t = root.table("shading")) read_shading(*t, scene.shading);

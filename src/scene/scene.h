@@ -45,6 +45,11 @@ struct VolumeSpec {
 // [surface]: the iso-surface both ray paths render.
 struct SurfaceSpec {
   float iso = -650.0f;  // HU
+  // The mesh path's resolution knobs (meshing/mesh_resolution.h): marching cubes on
+  // every step-th sample (voxels, >= 1), then decimation to this fraction of the faces
+  // ((0, 1], 1 = none).
+  int step = 1;
+  double decimate = 1.0;
 };
 
 enum class RenderPath { kMesh, kImplicit };
