@@ -42,3 +42,9 @@ add_dependencies(colonray_bench bench_centerline)
 add_executable(bench_lesions bench_lesions.cpp)
 target_link_libraries(bench_lesions PRIVATE colonray_features colonray_phantom benchmark::benchmark colonray_build_flags)
 add_dependencies(colonray_bench bench_lesions)
+
+# compare: implicit exact vs mesh path on the default phantom at 1024², rays/s, speed-up and
+# errors; bench/README.md "Implicit reference and compare" (compare task, issue 4)
+add_executable(bench_compare bench_compare.cpp)
+target_link_libraries(bench_compare PRIVATE colonray_pipeline colonray_build_flags)
+add_dependencies(colonray_bench bench_compare)

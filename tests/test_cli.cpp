@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -167,6 +168,50 @@ TEST(Cli, BuiltInDefaultSceneRenders) {
   const Image png = read_image(dir.path() / "out/default.png");
   // The camera looks at the colon wall: the centre pixel is lit wall, not background.
   EXPECT_GT(png.at(32, 32, 0), 0.2f);
+}
+
+// --- colonray compare (compare task, issue 4) ---
+
+TEST(Cli, CompareWritesTheReportAndPrintsTheTables) {
+  TempDir dir;
+  std::ofstream(dir.path() / "s.toml") << kSmallScene;
+  const Result r = run("compare s.toml --report rep --sweep surface.step=1,2 -q", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  for (const char* part : {"hit mismatch", "depth error, voxels", "normal error, degrees", "PSNR", "marching cubes",
+                           "min/max bricks", "bvh build", "sweep surface.step"}) {
+    EXPECT_TRUE(contains(r.output, part)) << part << " missing in:\n" << r.output;
+  }
+  for (const char* name : {"report.html", "metrics.json", "sweep.csv", "sweep.png", "mesh.png", "implicit.png",
+                           "difference.png"}) {
+    EXPECT_TRUE(fs::is_regular_file(dir.path() / "rep" / name)) << name;
+  }
+  std::ifstream html(dir.path() / "rep" / "report.html");
+  const std::string text((std::istreambuf_iterator<char>(html)), std::istreambuf_iterator<char>());
+  EXPECT_TRUE(contains(text, "src=\"data:image/png;base64,")) << "images are embedded";
+  std::ifstream json(dir.path() / "rep" / "metrics.json");
+  const std::string metrics((std::istreambuf_iterator<char>(json)), std::istreambuf_iterator<char>());
+  EXPECT_TRUE(contains(metrics, "\"depth_error_vox\"")) << metrics;
+  // Without --report nothing is written.
+  const Result p = run("compare s.toml -q", dir.path());
+  ASSERT_EQ(p.exit_code, 0) << p.output;
+  EXPECT_TRUE(contains(p.output, "depth error, mm")) << p.output;
+}
+
+TEST(Cli, CompareBadSweepIsExitTwoAndLeavesNoReport) {
+  TempDir dir;
+  std::ofstream(dir.path() / "s.toml") << kSmallScene;
+  struct Case {
+    const char* sweep;
+    const char* message;  // part of the error message
+  };
+  for (const Case& c : {Case{"surface.step", "--sweep surface.step"}, Case{"step=1,2", "section.key"},
+                        Case{"surface.step=1,,2", "empty"}, Case{"surface.nope=1,2", "nope"},
+                        Case{"surface.step=1,0", "surface.step"}, Case{"implicit.mode=exact,newton", "newton"}}) {
+    const Result r = run(std::string("compare s.toml --report rep --sweep ") + c.sweep, dir.path());
+    EXPECT_EQ(r.exit_code, 2) << c.sweep << ": " << r.output;
+    EXPECT_TRUE(contains(r.output, c.message)) << c.sweep << ": " << r.output;
+    EXPECT_FALSE(fs::exists(dir.path() / "rep")) << c.sweep << " left a report folder";
+  }
 }
 
 }  // namespace
