@@ -8,7 +8,9 @@
 // render (camera, tile integrator, shading, AOVs: exactly what `colonray render` and
 // `colonray compare` run) and the median wall time is reported; stages are built once
 // and timed by the pipeline. Run:
-//   bench_compare [--size N] [--repeat R] [--threads T]
+//   bench_compare [--size N] [--repeat R] [--threads T] [--no-variants | --mesh-only]
+// (--no-variants: only step 1, no step-2 and decimated meshes; decimating the
+// 2 M-face mesh takes about 35 s; --mesh-only: only the mesh frames, for a profiler).
 // A plain program rather than Google Benchmark: one frame is ~0.1–2 s, the build
 // stages are what they are once, and the figures need the two films for the errors.
 #include <algorithm>
@@ -65,11 +67,20 @@ void print_errors(const char* what, const Frame& mesh, const Frame& exact, doubl
 
 int run(int argc, char** argv) {
   int size = 1024, repeat = 5, threads = 0;
-  for (int i = 1; i + 1 < argc; i += 2) {
+  bool variants = true;
+  bool mesh_only = false;  // for profiling the mesh frame: no implicit render, no errors
+  for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
+    if (a == "--no-variants" || a == "--mesh-only") {
+      variants = false;
+      mesh_only = mesh_only || a == "--mesh-only";
+      continue;
+    }
+    if (i + 1 >= argc) break;
     if (a == "--size") size = std::atoi(argv[i + 1]);
     else if (a == "--repeat") repeat = std::max(1, std::atoi(argv[i + 1]));
     else if (a == "--threads") threads = std::atoi(argv[i + 1]);
+    ++i;
   }
   const ThreadLimit limit(threads);
   const std::vector<std::string> sets = {concat("camera.width=", size), concat("camera.height=", size),
@@ -84,6 +95,13 @@ int run(int argc, char** argv) {
               "%d repeats, median wall time\n",
               g.dims.x, g.dims.y, g.dims.z, g.spacing.x, g.spacing.y, g.spacing.z, voxel_mm, size, size, repeat);
 
+  if (mesh_only) {
+    const Frame mesh = render_repeated(exact_pipeline, RenderPath::kMesh, repeat);
+    std::printf("mesh frame %.3f s, %.2f Mrays/s, trace %.0f %% of CPU\n", mesh.median_s,
+                mesh.stats.rays / mesh.median_s * 1e-6,
+                100.0 * mesh.stats.trace_seconds / (mesh.stats.trace_seconds + mesh.stats.shade_seconds));
+    return 0;
+  }
   const Frame exact = render_repeated(exact_pipeline, RenderPath::kImplicit, std::max(1, repeat / 2));
   std::printf("%-22s %8.2f Mrays/s  (%.3f s a frame, trace %.0f %% of CPU)\n", "implicit exact",
               exact.stats.rays / exact.median_s * 1e-6, exact.median_s,
@@ -94,6 +112,10 @@ int run(int argc, char** argv) {
               100.0 * mesh.stats.trace_seconds / (mesh.stats.trace_seconds + mesh.stats.shade_seconds));
   print_errors("mesh (step 1)", mesh, exact, voxel_mm);
 
+  if (!variants) {
+    timings.print(std::cerr, "stage times (all frames)", true);
+    return 0;
+  }
   std::vector<std::string> step2 = sets;
   step2.emplace_back("surface.step=2");
   Pipeline p2(default_scene(step2), cache, timings);

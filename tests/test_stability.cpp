@@ -725,5 +725,60 @@ TEST(Stability, FarFromTheOrigin) {
   expect_finite_frames(far_paths, camera_at(c_far + glm::dvec3(0, 0, -9.0), c_far), "far from the origin");
 }
 
+// Expected: from a camera on the axis of an air tube (the colon lumen) of radius R = 7
+// voxels along an oblique axis, every ray that leaves the axis at more than 37° hits
+// the wall on both paths: the implicit exact depth within 1e-3 voxel of the brute-force
+// trilinear root and its distance from the axis within the sampling bound of R, the mesh
+// hit within the marching-cubes bound (the sphere bounds: the cylinder's one curvature
+// 1/R is the sphere's), both normals pointing back towards the axis (into the lumen).
+TEST(Stability, CylinderFromItsAxis) {
+  const glm::dvec3 spacing(0.8, 0.8, 0.8);
+  const VolumeGeometry g = make_geometry({29, 29, 29}, spacing, glm::dvec3(-11.2));
+  const glm::dvec3 centre = g.world_from_voxel({14.3, 13.8, 14.1});  // off the samples
+  const glm::dvec3 axis = glm::normalize(glm::dvec3(1.0, 0.4, 0.2));
+  const double radius = 7.0 * spacing.x;
+  auto distance_from_axis = [&](const glm::dvec3& p) {
+    const glm::dvec3 d = p - centre;
+    return glm::length(d - glm::dot(d, axis) * axis);
+  };
+  const BothPaths paths = make_both(
+      sample_field(g, [&](const glm::dvec3& p) { return kIso + 125.0 * (distance_from_axis(p) - radius); }));
+  double worst_implicit = 0.0, worst_mesh = 0.0;
+  int rays = 0;
+  for (int i = 0; i < 24; ++i) {
+    for (int j = 1; j < 12; ++j) {
+      const double phi = 2.0 * 3.14159265358979323846 * i / 24.0, theta = 3.14159265358979323846 * j / 12.0;
+      const glm::dvec3 dir(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta));
+      if (std::abs(glm::dot(dir, axis)) > 0.8) continue;
+      const Ray ray{centre, dir, 0.0, 1e9};
+      const std::string what = "cylinder ray " + str(dir);
+      const SurfaceHit hi = paths.implicit->trace(ray);
+      std::vector<SurfaceHit> hm(1);
+      paths.mesh->intersect({&ray, 1}, hm);
+      expect_valid(hi, ray, what + " implicit");
+      expect_valid(hm[0], ray, what + " mesh");
+      ASSERT_TRUE(hi.hit && hm[0].hit) << what;
+      const auto reference = brute_force_crossing(*paths.volume, kIso, ray, 0.01, 1e9);
+      ASSERT_TRUE(reference.has_value()) << what;
+      EXPECT_LE(std::abs(hi.t - *reference) * voxels_per_mm(g, ray.direction), 1e-3) << what;
+      const double ei = std::abs(distance_from_axis(hi.position) - radius);
+      const double em = std::abs(distance_from_axis(hm[0].position) - radius);
+      EXPECT_LE(ei, 1.05 * implicit_sphere_bound(spacing, radius) + 1e-9) << what;
+      EXPECT_LE(em, mesh_sphere_bound(spacing, radius)) << what;
+      for (const SurfaceHit* h : {&hi, static_cast<const SurfaceHit*>(&hm[0])}) {
+        const glm::dvec3 d = h->position - centre;
+        const glm::dvec3 to_axis = -glm::normalize(d - glm::dot(d, axis) * axis);
+        EXPECT_GT(glm::dot(h->normal, to_axis), 0.95) << what;
+      }
+      worst_implicit = std::max(worst_implicit, ei);
+      worst_mesh = std::max(worst_mesh, em);
+      ++rays;
+    }
+  }
+  EXPECT_GT(rays, 150);
+  std::printf("  cylinder, %d rays: max radial error implicit %.3g mm (bound %.3g), mesh %.3g mm (bound %.3g)\n", rays,
+              worst_implicit, implicit_sphere_bound(spacing, radius), worst_mesh, mesh_sphere_bound(spacing, radius));
+}
+
 }  // namespace
 }  // namespace colonray
