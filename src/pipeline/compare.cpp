@@ -1,6 +1,7 @@
 #include "src/pipeline/compare.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <fstream>
 #include <iomanip>
