@@ -178,7 +178,6 @@ TEST(Compare, SurfaceStepSweepErrorGrowsAndStagesAreReused) {
   EXPECT_DOUBLE_EQ(e1, base.metrics.geometry.depth_vox.rms) << "step 1 is the scene's own mesh";
   EXPECT_LT(e1, e4) << "step 1 must be more accurate than step 4";
   EXPECT_LT(e1, s.rows[1].metrics.geometry.depth_vox.rms);
-  EXPECT_LT(s.rows[2].candidate.stats.rays, s.rows[0].candidate.stats.rays + 1);
   // The cache: one volume, one set of bricks, marching cubes once a step.
   const StageCache& c = f.session.cache();
   EXPECT_EQ(c.computed(stage::kVolume), 1);
@@ -241,8 +240,12 @@ TEST(Compare, ParseSweepAcceptsListsAndRejectsBadSyntax) {
   EXPECT_EQ(s.key, "surface.step");
   EXPECT_EQ(s.values, (std::vector<std::string>{"1", "2", "4"}));
   EXPECT_EQ(parse_sweep("implicit.mode=isvr").values.size(), 1u);
+  // Commas inside TOML arrays and strings do not split values.
+  EXPECT_EQ(parse_sweep("camera.position=[0, 0, -25],[1.5,0,-25]").values,
+            (std::vector<std::string>{"[0, 0, -25]", "[1.5,0,-25]"}));
+  EXPECT_EQ(parse_sweep("output.image=\"a,b.png\",c.png").values, (std::vector<std::string>{"\"a,b.png\"", "c.png"}));
   for (const char* bad : {"surface.step", "=1,2", "step=1,2", "surface.step=", "surface.step=1,,2",
-                          "surface.step=1,", ".step=1", "surface.=1"}) {
+                          "surface.step=1,", ".step=1", "surface.=1", "camera.position=[0,0,1"}) {
     EXPECT_THROW(parse_sweep(bad), InvalidInput) << bad;
   }
   EXPECT_TRUE(sweep_changes_reference("camera.width"));

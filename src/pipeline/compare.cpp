@@ -158,6 +158,17 @@ const std::vector<ColorStop>& heat_stops() {
 constexpr glm::vec3 kOnlyOneHits{1.0f, 0.0f, 1.0f};  // magenta
 constexpr glm::vec3 kNeitherHits{0.03f, 0.03f, 0.03f};
 
+// A CSV field (RFC 4180): quoted when it holds a comma, a quote or a line break.
+std::string csv_field(const std::string& text) {
+  if (text.find_first_of(",\"\n") == std::string::npos) return text;
+  std::string out = "\"";
+  for (char c : text) {
+    if (c == '"') out += '"';
+    out += c;
+  }
+  return out + "\"";
+}
+
 std::string css_rgb(const glm::vec3& srgb) {
   return concat("rgb(", std::lround(255.0f * srgb.x), ",", std::lround(255.0f * srgb.y), ",",
                 std::lround(255.0f * srgb.z), ")");
@@ -299,19 +310,35 @@ SweepSpec parse_sweep(const std::string& argument) {
       spec.key.find_first_of(" \t,") != std::string::npos) {
     throw InvalidInput(concat(where, ": the key '", spec.key, "' is not a scene key of the form section.key"));
   }
+  // Values are split on commas outside brackets and quotes, so TOML arrays and strings
+  // sweep too (camera.position=[0,0,0],[1,0,0]).
   const std::string list = argument.substr(eq + 1);
-  std::size_t start = 0;
-  while (true) {
-    const std::size_t comma = list.find(',', start);
-    std::string value = list.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+  std::vector<std::string> parts(1);
+  int depth = 0;
+  char quote = 0;
+  for (char c : list) {
+    if (quote) {
+      if (c == quote) quote = 0;
+    } else if (c == '"' || c == '\'') {
+      quote = c;
+    } else if (c == '[') {
+      ++depth;
+    } else if (c == ']') {
+      --depth;
+    } else if (c == ',' && depth == 0) {
+      parts.emplace_back();
+      continue;
+    }
+    parts.back() += c;
+  }
+  if (depth != 0 || quote) throw InvalidInput(concat(where, ": unbalanced brackets or quotes in the values"));
+  for (std::string& value : parts) {
     const auto first = value.find_first_not_of(" \t");
     value = first == std::string::npos ? std::string() : value.substr(first, value.find_last_not_of(" \t") - first + 1);
     if (value.empty()) {
       throw InvalidInput(concat(where, ": value ", spec.values.size() + 1, " is empty; expected KEY=V1,V2,..."));
     }
     spec.values.push_back(value);
-    if (comma == std::string::npos) break;
-    start = comma + 1;
   }
   return spec;
 }
@@ -470,7 +497,7 @@ std::string sweep_csv(const SweepResult& s) {
   out << ",trace_s,shade_s,render_s,build_s,total_s,rays_per_s,reference_render_s,reference_total_s\n";
   for (const SweepRow& row : s.rows) {
     const GeometryErrorMetrics& g = row.metrics.geometry;
-    out << row.value << ',' << row.candidate.label << ',' << (row.reference_reused ? 1 : 0) << ','
+    out << csv_field(row.value) << ',' << row.candidate.label << ',' << (row.reference_reused ? 1 : 0) << ','
         << g.mismatch_fraction << ',' << g.only_a << ',' << g.only_b << ',' << g.both_hit << ',' << g.depth_mm.rms
         << ',' << g.depth_mm.p99 << ',' << g.depth_mm.max << ',' << g.depth_vox.rms << ',' << g.depth_vox.p99 << ','
         << g.depth_vox.max << ',' << g.normal_deg.rms << ',' << g.normal_deg.p99 << ',' << g.normal_deg.max << ','
@@ -506,12 +533,15 @@ std::string sweep_table(const SweepResult& s) {
   std::ostringstream out;
   out << "sweep " << s.spec.key << " (" << (s.candidate_path == RenderPath::kImplicit ? "implicit" : "mesh")
       << " candidate against implicit exact)\n";
-  out << "  " << std::left << std::setw(12) << "value" << std::setw(11) << "mismatch%" << std::setw(14)
+  std::size_t value_width = 12;
+  for (const SweepRow& row : s.rows) value_width = std::max(value_width, row.value.size() + 2);
+  const int vw = static_cast<int>(value_width);
+  out << "  " << std::left << std::setw(vw) << "value" << std::setw(11) << "mismatch%" << std::setw(14)
       << "depth rms vx" << std::setw(14) << "depth p99 vx" << std::setw(12) << "normal rms" << std::setw(10)
       << "PSNR dB" << std::setw(9) << "SSIM" << std::setw(10) << "build s" << "render s" << '\n';
   for (const SweepRow& row : s.rows) {
     const GeometryErrorMetrics& g = row.metrics.geometry;
-    out << "  " << std::left << std::setw(12) << row.value << std::setw(11) << fixed(100.0 * g.mismatch_fraction, 3)
+    out << "  " << std::left << std::setw(vw) << row.value << std::setw(11) << fixed(100.0 * g.mismatch_fraction, 3)
         << std::setw(14) << fixed(g.depth_vox.rms, 4) << std::setw(14) << fixed(g.depth_vox.p99, 4) << std::setw(12)
         << fixed(g.normal_deg.rms, 3) << std::setw(10) << fixed(row.metrics.image.psnr_db, 2) << std::setw(9)
         << fixed(row.metrics.image.ssim, 4) << std::setw(10) << fixed(row.candidate.build_seconds(), 3)
