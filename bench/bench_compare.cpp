@@ -6,13 +6,16 @@
 //
 // Each frame is rendered `--repeat` times (default 5) through the pipeline's own
 // render (camera, tile integrator, shading, AOVs: exactly what `colonray render` and
-// `colonray compare` run) and the median wall time is reported; stages are built once
-// and timed by the pipeline. Run:
+// `colonray compare` run) and the median wall time is reported, with the process CPU
+// time a frame (getrusage; steadier than wall time on a shared machine); stages are built
+// once and timed by the pipeline. Run:
 //   bench_compare [--size N] [--repeat R] [--threads T] [--no-variants | --mesh-only]
 // (--no-variants: only step 1, no step-2 and decimated meshes; decimating the
 // 2 M-face mesh takes about 35 s; --mesh-only: only the mesh frames, for a profiler).
 // A plain program rather than Google Benchmark: one frame is ~0.1–2 s, the build
 // stages are what they are once, and the figures need the two films for the errors.
+#include <sys/resource.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -30,10 +33,18 @@
 namespace colonray {
 namespace {
 
+double process_cpu_seconds() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<double>(usage.ru_utime.tv_sec + usage.ru_stime.tv_sec) +
+         1e-6 * static_cast<double>(usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
+}
+
 struct Frame {
   Film film{1, 1};
   double median_s = 0.0;
   double min_s = 0.0;
+  double cpu_s = 0.0;  // process CPU seconds a frame (mean)
   RenderStats stats;
 };
 
@@ -41,6 +52,7 @@ Frame render_repeated(Pipeline& pipeline, RenderPath path, int repeat) {
   (void)pipeline.tracer(path);  // build the stages first, outside the timed frames
   Frame f;
   std::vector<double> times;
+  const double cpu0 = process_cpu_seconds();
   for (int i = 0; i < repeat; ++i) {
     Stopwatch w;
     RenderStats stats;
@@ -49,6 +61,7 @@ Frame render_repeated(Pipeline& pipeline, RenderPath path, int repeat) {
     f.film = std::move(film);
     f.stats = stats;
   }
+  f.cpu_s = (process_cpu_seconds() - cpu0) / repeat;
   std::sort(times.begin(), times.end());
   f.median_s = times[times.size() / 2];
   f.min_s = times.front();
@@ -58,9 +71,10 @@ Frame render_repeated(Pipeline& pipeline, RenderPath path, int repeat) {
 void print_errors(const char* what, const Frame& mesh, const Frame& exact, double voxel_mm) {
   const GeometryErrorMetrics g = compare_geometry(mesh.film, exact.film, voxel_mm);
   const ImageErrorMetrics im = compare_images(mesh.film, exact.film);
-  std::printf("%-22s %8.2f Mrays/s  speed-up %6.2fx  depth vox rms %.4f p99 %.4f max %.3f (mm rms %.4f p99 %.4f)  "
+  std::printf("%-22s %8.2f Mrays/s  speed-up %6.2fx (CPU time: %.2fx)  depth vox rms %.4f p99 %.4f max %.3f (mm rms %.4f p99 %.4f)  "
               "normal deg rms %.3f p99 %.3f  mismatch %.4f %%  PSNR %.2f dB  SSIM %.4f\n",
-              what, mesh.stats.rays / mesh.median_s * 1e-6, exact.median_s / mesh.median_s, g.depth_vox.rms,
+              what, mesh.stats.rays / mesh.median_s * 1e-6, exact.median_s / mesh.median_s, exact.cpu_s / mesh.cpu_s,
+              g.depth_vox.rms,
               g.depth_vox.p99, g.depth_vox.max, g.depth_mm.rms, g.depth_mm.p99, g.normal_deg.rms, g.normal_deg.p99,
               100.0 * g.mismatch_fraction, im.psnr_db, im.ssim);
 }
@@ -96,19 +110,25 @@ int run(int argc, char** argv) {
               g.dims.x, g.dims.y, g.dims.z, g.spacing.x, g.spacing.y, g.spacing.z, voxel_mm, size, size, repeat);
 
   if (mesh_only) {
+    (void)exact_pipeline.tracer(RenderPath::kMesh);
+    // Process CPU time (getrusage) of the frames: on a shared machine it moves much less
+    // than wall time, so it is what A/B comparisons of the frame's code should read.
+    const double cpu0 = process_cpu_seconds();
     const Frame mesh = render_repeated(exact_pipeline, RenderPath::kMesh, repeat);
-    std::printf("mesh frame %.3f s, %.2f Mrays/s, trace %.0f %% of CPU\n", mesh.median_s,
-                mesh.stats.rays / mesh.median_s * 1e-6,
+    const double cpu = (process_cpu_seconds() - cpu0) / repeat;
+    std::printf("mesh frame %.3f s wall (median), %.3f s CPU (mean), %.2f Mrays/s wall, %.2f Mrays per CPU second, "
+                "trace %.0f %% of CPU\n",
+                mesh.median_s, cpu, mesh.stats.rays / mesh.median_s * 1e-6, mesh.stats.rays / cpu * 1e-6,
                 100.0 * mesh.stats.trace_seconds / (mesh.stats.trace_seconds + mesh.stats.shade_seconds));
     return 0;
   }
   const Frame exact = render_repeated(exact_pipeline, RenderPath::kImplicit, std::max(1, repeat / 2));
-  std::printf("%-22s %8.2f Mrays/s  (%.3f s a frame, trace %.0f %% of CPU)\n", "implicit exact",
-              exact.stats.rays / exact.median_s * 1e-6, exact.median_s,
+  std::printf("%-22s %8.2f Mrays/s  (%.3f s a frame, %.3f CPU s, trace %.0f %% of CPU)\n", "implicit exact",
+              exact.stats.rays / exact.median_s * 1e-6, exact.median_s, exact.cpu_s,
               100.0 * exact.stats.trace_seconds / (exact.stats.trace_seconds + exact.stats.shade_seconds));
 
   const Frame mesh = render_repeated(exact_pipeline, RenderPath::kMesh, repeat);
-  std::printf("%-22s %8.3f s a frame, trace %.0f %% of CPU\n", "mesh frame", mesh.median_s,
+  std::printf("%-22s %8.3f s a frame, %.3f CPU s, trace %.0f %% of CPU\n", "mesh frame", mesh.median_s, mesh.cpu_s,
               100.0 * mesh.stats.trace_seconds / (mesh.stats.trace_seconds + mesh.stats.shade_seconds));
   print_errors("mesh (step 1)", mesh, exact, voxel_mm);
 
