@@ -6,9 +6,11 @@
 #include <OpenMesh/Tools/Decimater/DecimaterT.hh>
 #include <OpenMesh/Tools/Decimater/ModNormalFlippingT.hh>
 #include <OpenMesh/Tools/Decimater/ModQuadricT.hh>
+#include <OpenMesh/Tools/Decimater/Observer.hh>
 
 #include "src/core/check.h"
 #include "src/core/errors.h"
+#include "src/core/progress.h"
 
 namespace colonray {
 
@@ -23,6 +25,20 @@ glm::vec3 gradient_normal(const Volume& volume, const glm::dvec3& world, const g
   if (!std::isfinite(len) || len <= 1e-12) return fallback;
   return glm::vec3(-g / len);
 }
+
+// Forwards the decimater's collapse count to a Progress every 1000 collapses.
+class ProgressObserver final : public OpenMesh::Decimater::Observer {
+ public:
+  explicit ProgressObserver(Progress* progress) : Observer(1000), progress_(progress) {}
+  void notify(std::size_t step) override {
+    if (progress_ && step > reported_) progress_->advance(step - reported_);
+    reported_ = std::max(reported_, step);
+  }
+
+ private:
+  Progress* progress_;
+  std::size_t reported_ = 0;
+};
 
 }  // namespace
 
@@ -64,7 +80,12 @@ void set_normals_from_volume(SurfaceMesh& mesh, const Volume& volume) {
   }
 }
 
-DecimationReport decimate_mesh(SurfaceMesh& mesh, const Volume& volume, double keep_fraction) {
+std::size_t decimation_work_units(std::size_t faces, double keep_fraction) {
+  const double target = std::max(1.0, std::round(keep_fraction * static_cast<double>(faces)));
+  return static_cast<std::size_t>(std::max(0.0, (static_cast<double>(faces) - target) / 2.0));
+}
+
+DecimationReport decimate_mesh(SurfaceMesh& mesh, const Volume& volume, double keep_fraction, Progress* progress) {
   if (!(keep_fraction > 0.0 && keep_fraction <= 1.0)) {
     throw InvalidInput(concat("surface.decimate: expected a fraction of faces to keep in (0, 1], got ", keep_fraction));
   }
@@ -89,6 +110,8 @@ DecimationReport decimate_mesh(SurfaceMesh& mesh, const Volume& volume, double k
     decimater.module(quadric).unset_max_err();
     decimater.module(flipping).set_max_normal_deviation(90.0);
     CHECK(decimater.initialize(), "the OpenMesh decimater refused its modules");
+    ProgressObserver observer(progress);
+    if (progress) decimater.set_observer(&observer);
     const auto target = static_cast<std::size_t>(
         std::max<double>(1.0, std::round(keep_fraction * static_cast<double>(report.faces_before))));
     decimater.decimate_to_faces(0, target);

@@ -40,8 +40,13 @@ struct DecimationReport {
 // the volume gradient (as marching_cubes_stepped), not from the faces. The Decimater may
 // stop above the target when no legal collapse is left. keep_fraction = 1 leaves the
 // mesh untouched. Throws InvalidInput unless keep_fraction is in (0, 1] (the message
-// names surface.decimate).
-DecimationReport decimate_mesh(SurfaceMesh& mesh, const Volume& volume, double keep_fraction);
+// names surface.decimate). `progress` (may be null) advances by one unit a collapse, up to
+// decimation_work_units(faces, keep_fraction) in total.
+DecimationReport decimate_mesh(SurfaceMesh& mesh, const Volume& volume, double keep_fraction,
+                               Progress* progress = nullptr);
+// Collapses needed to decimate `faces` faces to keep_fraction of them (each collapse on
+// a closed mesh removes two faces).
+std::size_t decimation_work_units(std::size_t faces, double keep_fraction);
 
 // Sets every vertex normal of `mesh` to −g/|g|, g = volume.gradient_trilinear at the
 // vertex (world mm); vertices where g vanishes or is not finite keep their normal.

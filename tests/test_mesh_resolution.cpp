@@ -14,6 +14,7 @@
 #include "meshing/mesh_topology.h"
 #include "meshing/surface_mesh.h"
 #include "src/core/errors.h"
+#include "src/core/progress.h"
 
 namespace colonray {
 namespace {
@@ -163,6 +164,17 @@ TEST(DecimateMesh, KeepsWatertightnessAndTheRequestedFaceFraction) {
       ASSERT_GT(glm::dot(normal, -glm::normalize(radial)), 0.995) << what;
     }
   }
+}
+
+TEST(DecimateMesh, WorkUnitsCountTheCollapses) {
+  EXPECT_EQ(decimation_work_units(1000, 0.5), 250u);
+  EXPECT_EQ(decimation_work_units(1000, 1.0), 0u);
+  EXPECT_EQ(decimation_work_units(1000, 0.1), 450u);
+  const Volume v = air_ball(cube_geometry(21, 1.0));
+  SurfaceMesh mesh = to_surface_mesh(marching_cubes(v, MarchingCubesOptions{}));
+  Progress progress("decimate", decimation_work_units(mesh.n_faces(), 0.3), false);
+  const DecimationReport r = decimate_mesh(mesh, v, 0.3, &progress);
+  EXPECT_NEAR(static_cast<double>(r.faces_after) / static_cast<double>(r.faces_before), 0.3, 0.006);
 }
 
 TEST(DecimateMesh, FractionOneLeavesTheMeshAloneAndBadFractionsThrow) {

@@ -136,7 +136,9 @@ std::shared_ptr<const SurfaceMesh> Pipeline::surface_mesh() {
       stage::kDecimate, surface_key() + " | openmesh",
       [this]() -> std::shared_ptr<const SurfaceMesh> {
         auto mesh = std::make_shared<SurfaceMesh>(*undecimated_mesh());
-        decimate_mesh(*mesh, *volume(), scene_.surface.decimate);
+        Progress progress("decimate", decimation_work_units(mesh->n_faces(), scene_.surface.decimate),
+                          progress_lines_ && stderr_is_terminal());
+        decimate_mesh(*mesh, *volume(), scene_.surface.decimate, &progress);
         return mesh;
       },
       &timings_);
