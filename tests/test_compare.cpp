@@ -230,7 +230,8 @@ TEST(Compare, ImageSizeSweepRendersTheReferenceAtEachSize) {
   const SweepResult s = f.session.sweep(parse_sweep("camera.width=40,24"));
   ASSERT_EQ(s.rows.size(), 2u);
   EXPECT_FALSE(s.rows[0].reference_reused) << "a different set of overrides, rendered once";
-  EXPECT_EQ(s.rows[1].reference->film.width(), 24);
+  EXPECT_EQ(s.rows[1].reference->stats.rays, 24u * 32u);
+  EXPECT_NE(s.rows[0].reference.get(), s.rows[1].reference.get());
   EXPECT_EQ(s.rows[1].metrics.geometry.pixels, 24u * 32u);
   EXPECT_EQ(f.session.cache().computed(stage::kBvh), 1) << "the image size does not touch the mesh";
 }

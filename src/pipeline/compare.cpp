@@ -454,6 +454,15 @@ SweepResult CompareSession::sweep(const SweepSpec& spec) {
     Timings quiet;
     Pipeline pipeline(scene, cache_, quiet);
     row.metrics = measure(row.candidate, *row.reference, voxel_mm_of(pipeline.volume()->geometry()));
+    // Rows keep numbers, not images (a 1024² film with its AOVs is 28 MB): the candidate's
+    // film goes, and so does a reference no later row can reuse.
+    row.candidate.film = Film(1, 1);
+    if (changes_reference) {
+      auto stripped = std::make_shared<PathRun>(*row.reference);
+      stripped->film = Film(1, 1);
+      references_.erase(join(probe, "\n"));
+      row.reference = std::move(stripped);
+    }
     result.rows.push_back(std::move(row));
   }
   return result;

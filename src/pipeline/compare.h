@@ -84,6 +84,8 @@ struct SweepSpec {
 // (section.key) and no empty value.
 SweepSpec parse_sweep(const std::string& argument);
 
+// One sweep value. Rows keep the numbers of their renders, not the images: the films
+// of `candidate` and of a reference that only this row uses are released (1 x 1).
 struct SweepRow {
   std::string value;
   PathRun candidate;
