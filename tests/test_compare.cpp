@@ -305,5 +305,25 @@ TEST(Compare, ReportIsSelfContainedWithEmbeddedImages) {
   EXPECT_NE(header.find("marching_cubes_s"), std::string::npos);
 }
 
+TEST(Compare, SurfaceKnobsParseWithTheirRangesAndNameTheirPlace) {
+  const std::string base = "[volume.phantom]\nsize = \"small\"\n[surface]\n";
+  const Scene ok = parse_scene(base + "step = 3\ndecimate = 0.25\n", "knobs.toml", ".");
+  EXPECT_EQ(ok.surface.step, 3);
+  EXPECT_DOUBLE_EQ(ok.surface.decimate, 0.25);
+  const Scene defaults = parse_scene(base, "knobs.toml", ".");
+  EXPECT_EQ(defaults.surface.step, 1);
+  EXPECT_DOUBLE_EQ(defaults.surface.decimate, 1.0);
+  for (const char* bad : {"step = 0\n", "step = 1.5\n", "decimate = 0.0\n", "decimate = 1.01\n"}) {
+    try {
+      (void)parse_scene(base + bad, "knobs.toml", ".");
+      ADD_FAILURE() << bad << " was accepted";
+    } catch (const SceneError& e) {
+      const std::string message = e.what();
+      EXPECT_NE(message.find("knobs.toml:4:"), std::string::npos) << message;
+      EXPECT_NE(message.find("surface."), std::string::npos) << message;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace colonray
