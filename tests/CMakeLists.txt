@@ -75,3 +75,7 @@ colonray_add_test(test_candidates SOURCES test_candidates.cpp LIBS colonray_feat
 colonray_add_test(test_lesion_cli SOURCES test_lesion_cli.cpp LIBS colonray_features colonray_io)
 add_dependencies(test_lesion_cli colonray)
 colonray_add_test(test_lesion_scene SOURCES test_lesion_scene.cpp LIBS colonray_scene colonray_render)
+
+# compare: mesh resolution knobs, colonray compare and sweeps (compare task, issue 4)
+colonray_add_test(test_mesh_resolution SOURCES test_mesh_resolution.cpp LIBS colonray_meshing)
+colonray_add_test(test_compare SOURCES test_compare.cpp LIBS colonray_pipeline)
