@@ -18,5 +18,9 @@ colonray_add_library(colonray_render SOURCES
   # curvature colour maps and shader (curvature task, issue 7)
   colormap.cpp
   curvature_shader.cpp
+  # lighting models, shadows, ambient occlusion (lighting task, issue 6)
+  ambient_occlusion.cpp
+  ao_bake.cpp
+  polyline_nearest.cpp
 )
 target_link_libraries(colonray_render PUBLIC colonray_meshing colonray_features embree)

@@ -9,23 +9,8 @@
 namespace colonray {
 namespace {
 
-// The wall colour of the ambient + diffuse probe: D·kDiffuseProbe stays below Phong's clamp
-// at 1 for D < 1/kDiffuseProbe.
-constexpr float kDiffuseProbe = 0.25f;
-
 constexpr std::uint32_t bit(Attribute a) {
   return 1u << static_cast<int>(a);
-}
-
-PhongParams diffuse_probe(PhongParams p) {
-  p.wall_color = glm::vec3(kDiffuseProbe);
-  p.ks = glm::vec3(0.0f);
-  return p;
-}
-
-PhongParams specular_probe(PhongParams p) {
-  p.wall_color = glm::vec3(0.0f);
-  return p;
 }
 
 void check_params(const CurvatureShaderParams& p) {
@@ -77,12 +62,12 @@ bool is_polyp_candidate(double shape_index, double curvedness, const PolypHighli
 }
 
 CurvatureShader::CurvatureShader(const CurvatureShaderParams& params, const PhongParams& phong,
-                                 std::vector<std::shared_ptr<const Light>> lights)
+                                 std::vector<std::shared_ptr<const Light>> lights, PhongOcclusion occlusion)
     : params_(params),
       wall_color_(phong.wall_color),
       background_(phong.background),
       colormap_(checked_colormap(params)) {
-  // The probes validate everything of `phong` but the wall colour they replace.
+  // The Phong shader validates everything of `phong`; its wall colour is the highlight's base.
   for (int i = 0; i < 3; ++i) {
     if (!std::isfinite(wall_color_[i]) || wall_color_[i] < 0.0f) {
       throw InvalidInput(concat("curvature shader: wall colour (", wall_color_.r, ", ",
@@ -90,20 +75,20 @@ CurvatureShader::CurvatureShader(const CurvatureShaderParams& params, const Phon
                                 ") must be finite and non-negative"));
     }
   }
-  diffuse_ = std::make_unique<PhongShader>(diffuse_probe(phong), lights);
-  specular_ = std::make_unique<PhongShader>(specular_probe(phong), std::move(lights));
+  phong_ = std::make_unique<PhongShader>(phong, std::move(lights), std::move(occlusion));
 }
 
 std::uint32_t CurvatureShader::required_attributes() const {
+  const std::uint32_t ao = phong_->required_attributes();
   switch (params_.coloring) {
     case CurvatureColoring::kShapeIndex:
-      return bit(Attribute::kShapeIndex);
+      return ao | bit(Attribute::kShapeIndex);
     case CurvatureColoring::kCurvedness:
-      return bit(Attribute::kCurvedness);
+      return ao | bit(Attribute::kCurvedness);
     case CurvatureColoring::kPolypHighlight:
-      return bit(Attribute::kShapeIndex) | bit(Attribute::kCurvedness);
+      return ao | bit(Attribute::kShapeIndex) | bit(Attribute::kCurvedness);
   }
-  return 0;
+  return ao;
 }
 
 glm::vec3 CurvatureShader::surface_color(const AttributeSet& attributes) const {
@@ -123,10 +108,15 @@ glm::vec3 CurvatureShader::surface_color(const AttributeSet& attributes) const {
 }
 
 glm::vec3 CurvatureShader::shade(const ShadingPoint& point, const ShadingServices& services) const {
-  const glm::vec3 color = surface_color(point.hit.attributes);
-  const glm::vec3 diffuse = diffuse_->shade(point, services) / kDiffuseProbe;
-  const glm::vec3 specular = specular_->shade(point, services);
-  return glm::clamp(color * diffuse + specular, glm::vec3(0.0f), glm::vec3(1.0f));
+  return phong_->shade_with_color(point, services, surface_color(point.hit.attributes));
+}
+
+std::unique_ptr<CurvatureShader> make_viewforum_curvature_shader(
+    const CurvatureShaderParams& params, const ViewForumParams& viewforum,
+    std::vector<std::shared_ptr<const Light>> lights, const RimParams& rim, PhongOcclusion occlusion) {
+  PhongParams phong = viewforum_phong_params(viewforum);
+  phong.rim = rim;
+  return std::make_unique<CurvatureShader>(params, phong, std::move(lights), std::move(occlusion));
 }
 
 std::unique_ptr<CurvatureShader> make_viewforum_curvature_shader(

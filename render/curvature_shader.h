@@ -2,14 +2,9 @@
 // taken from the hit's shape index or curvedness, or the plain wall with Yoshida-style
 // polyp candidates tinted.
 //
-// Composition, not a copy of Phong: Phong (render/phong_shader.h) is linear in the wall
-// colour C before its final clamp, I(C) = C ⊙ D + S, with D the ambient + diffuse light and
-// S the highlight. The shader keeps two PhongShaders built from the caller's parameters
-// and lights: one with C = 1/4 and no highlight (returning D/4, below the clamp as long as
-// D < 4 per channel — a light set four times brighter than the ViewForum one, whose D peaks
-// at 1.13), one with C = 0 (returning S). The colour of a hit is then
-// clamp(colour ⊙ 4·(D/4) + S): exactly Phong with C = colour, including its two-sided
-// lighting and highlight, for every light the caller passes.
+// Composition, not a copy of Phong: the colour of a hit is PhongShader::shade_with_color
+// with C = the colour below, so the lights, rim, shadows and ambient occlusion of the
+// caller's Phong shader apply unchanged (one set of shadow and AO rays a hit).
 //
 // Colours per mode (render/colormap.h):
 //  - kShapeIndex: C = shape_index_colormap()(SI): cup blue, saddle white, cap red.
@@ -68,14 +63,14 @@ class CurvatureShader final : public Shader {
   // finite or reversed, a highlight colour that is negative or not finite, or a strength
   // outside [0, 1].
   CurvatureShader(const CurvatureShaderParams& params, const PhongParams& phong,
-                  std::vector<std::shared_ptr<const Light>> lights);
+                  std::vector<std::shared_ptr<const Light>> lights, PhongOcclusion occlusion = {});
 
   // Phong with the wall colour of surface_color(). Throws InternalError if the hit lacks
   // an attribute required_attributes() asked for (the pipeline must bind them).
   glm::vec3 shade(const ShadingPoint& point, const ShadingServices& services) const override;
   glm::vec3 background() const override { return background_; }
   // kShapeIndex mode: Attribute::kShapeIndex; kCurvedness: Attribute::kCurvedness; the
-  // highlight: both.
+  // highlight: both; plus Attribute::kAmbientOcclusion for baked AO.
   std::uint32_t required_attributes() const override;
 
   // The wall colour (linear RGB) this shader gives a hit with these attributes.
@@ -90,13 +85,16 @@ class CurvatureShader final : public Shader {
   glm::vec3 wall_color_;
   glm::vec3 background_;
   Colormap colormap_;
-  std::unique_ptr<PhongShader> diffuse_;   // C = kDiffuseProbe, ks = 0: D · kDiffuseProbe
-  std::unique_ptr<PhongShader> specular_;  // C = 0: S
+  std::unique_ptr<PhongShader> phong_;
 };
 
 // The ViewForum look (render/phong_shader.h) with curvature colours.
 std::unique_ptr<CurvatureShader> make_viewforum_curvature_shader(
     const CurvatureShaderParams& params = {}, const ViewForumParams& viewforum = {});
+// The same with other lights, rim and occlusion (the lighting models of [lighting]).
+std::unique_ptr<CurvatureShader> make_viewforum_curvature_shader(
+    const CurvatureShaderParams& params, const ViewForumParams& viewforum,
+    std::vector<std::shared_ptr<const Light>> lights, const RimParams& rim, PhongOcclusion occlusion);
 
 // For the implicit ray path: evaluates the volumetric curvature (features/shape_index.h) at
 // hit.position and sets Attribute::kShapeIndex and/or Attribute::kCurvedness on

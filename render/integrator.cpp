@@ -26,6 +26,7 @@ struct AovTargets {
   float* depth = nullptr;
   std::array<float*, 3> normal{};
   std::array<float*, 3> position{};
+  float* ao = nullptr;  // written by the shader; 1 where it has no AO, 0 on a miss
 
   explicit AovTargets(Film& film) {
     auto find = [&](const char* name) -> float* {
@@ -35,6 +36,7 @@ struct AovTargets {
     depth = find("depth");
     normal = {find("normal.x"), find("normal.y"), find("normal.z")};
     position = {find("position.x"), find("position.y"), find("position.z")};
+    ao = find("ao");
   }
 
   void write_miss(std::size_t pixel) const {
@@ -43,6 +45,7 @@ struct AovTargets {
       if (normal[a]) normal[a][pixel] = 0.0f;
       if (position[a]) position[a][pixel] = 0.0f;
     }
+    if (ao) ao[pixel] = 0.0f;
   }
 
   void write_hit(std::size_t pixel, const SurfaceHit& hit) const {
@@ -131,8 +134,13 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
             continue;
           }
           const Ray& ray = scratch.rays[k];
+          float* ao_out = nullptr;
+          if (aov.ao) {
+            aov.ao[pixel] = 1.0f;
+            ao_out = aov.ao + pixel;
+          }
           const ShadingPoint point{ray, hit, camera.view_plane_normal(ray), scratch.xy[k].x,
-                                   scratch.xy[k].y};
+                                   scratch.xy[k].y, ao_out};
           color[pixel] = shader.shade(point, services);
           aov.write_hit(pixel, hit);
           ++tile_hits;

@@ -75,4 +75,66 @@ LightSample PointLight::sample(const ShadingPoint& point) const {
   return s;
 }
 
+TubeLight::TubeLight(std::shared_ptr<const PolylineNearest> centerline, const glm::vec3& intensity,
+                     double falloff_distance_mm)
+    : centerline_(std::move(centerline)), intensity_(intensity), falloff_distance_mm_(falloff_distance_mm) {
+  if (!centerline_) throw InvalidInput("tube light: no centerline");
+  check_intensity(intensity, "tube light");
+  if (!(std::isfinite(falloff_distance_mm_) && falloff_distance_mm_ >= 0.0)) {
+    throw InvalidInput(concat("tube light: falloff distance ", falloff_distance_mm_,
+                              " mm must be finite and >= 0 (0 = no falloff)"));
+  }
+}
+
+LightSample TubeLight::sample(const ShadingPoint& point) const {
+  const PolylinePoint nearest = centerline_->nearest(point.hit.position);
+  const glm::dvec3 to_light = nearest.position - point.hit.position;
+  const double d = nearest.distance_mm;
+  LightSample s;
+  // A point on the centerline itself is lit head-on, like PointLight.
+  s.direction = d > 0.0 ? to_light / d : -point.ray.direction;
+  s.distance = d;
+  s.intensity = intensity_;
+  if (falloff_distance_mm_ > 0.0) {
+    const double ratio = falloff_distance_mm_ / std::max(d, 1e-6);
+    s.intensity *= static_cast<float>(ratio * ratio);
+  }
+  return s;
+}
+
+std::vector<std::shared_ptr<const Light>> make_three_point_lights(const ThreePointParams& p) {
+  check_intensity(p.intensity, "three-point lighting");
+  if (!(std::isfinite(p.light_distance_mm) && p.light_distance_mm > 0.0)) {
+    throw InvalidInput(concat("three-point lighting: light distance ", p.light_distance_mm,
+                              " mm must be positive and finite"));
+  }
+  const double total = p.key_share + p.fill_share + p.back_share;
+  if (!(p.key_share >= 0.0 && p.fill_share >= 0.0 && p.back_share >= 0.0 && total > 0.0 && std::isfinite(total))) {
+    throw InvalidInput(concat("three-point lighting: shares (key ", p.key_share, ", fill ", p.fill_share, ", back ",
+                              p.back_share, ") must be >= 0 and not all 0"));
+  }
+  const double f_len = glm::length(p.forward);
+  if (!finite3(p.camera_position) || !finite3(p.forward) || !finite3(p.up) || !(f_len > 0.0)) {
+    throw InvalidInput("three-point lighting: the camera frame must be finite with a non-zero forward");
+  }
+  const glm::dvec3 forward = p.forward / f_len;
+  const glm::dvec3 right_raw = glm::cross(forward, p.up);  // right = forward x up (DESIGN.md)
+  if (!(glm::length(right_raw) > 1e-9)) throw InvalidInput("three-point lighting: up is parallel to forward");
+  const glm::dvec3 right = glm::normalize(right_raw);
+  const glm::dvec3 up = glm::cross(right, forward);
+  const glm::dvec3 key_offset = glm::normalize(up - right) * p.light_distance_mm;  // up left
+  auto share = [&](double s) { return p.intensity * static_cast<float>(s / total); };
+  PointLightParams key;
+  key.position = p.camera_position + key_offset;
+  key.intensity = share(p.key_share);
+  PointLightParams fill;
+  fill.position = p.camera_position - key_offset;  // opposite the key across the camera
+  fill.intensity = share(p.fill_share);
+  DirectionalLightParams back;
+  back.direction = -forward;  // from ahead, towards the camera
+  back.intensity = share(p.back_share);
+  return {std::make_shared<PointLight>(key), std::make_shared<PointLight>(fill),
+          std::make_shared<DirectionalLight>(back)};
+}
+
 }  // namespace colonray

@@ -1,11 +1,14 @@
 // Light variants (the interface is render/light.h).
 #pragma once
 
+#include <memory>
 #include <optional>
+#include <vector>
 
 #include <glm/glm.hpp>
 
 #include "render/light.h"
+#include "render/polyline_nearest.h"
 
 namespace colonray {
 
@@ -54,5 +57,45 @@ class PointLight final : public Light {
   glm::vec3 intensity_;
   double falloff_distance_mm_;
 };
+
+// Tube light (thesis §5.1.3): a light along the lumen centerline; each shading point is
+// lit by the nearest point of the polyline, treated as a point light there (direction
+// and distance to that point; intensity with the PointLight falloff rule).
+class TubeLight final : public Light {
+ public:
+  // Throws InvalidInput if `centerline` is null or the intensity or falloff is invalid
+  // (as PointLight).
+  TubeLight(std::shared_ptr<const PolylineNearest> centerline, const glm::vec3& intensity,
+            double falloff_distance_mm = 0.0);
+  LightSample sample(const ShadingPoint& point) const override;
+  const PolylineNearest& centerline() const { return *centerline_; }
+
+ private:
+  std::shared_ptr<const PolylineNearest> centerline_;
+  glm::vec3 intensity_;
+  double falloff_distance_mm_;
+};
+
+// Three-point lighting fixed to the camera (thesis §5.1.4): a key light up and to the
+// left of the camera and a fill light opposite it (down and to the right), both point
+// lights at distance `light_distance_mm` from the camera (the thesis: a quarter of the
+// wall distance), and a directional back light shining from ahead towards the camera
+// (travelling along -forward), which lights the rims of surfaces turned away from the
+// viewer. The shares split one light's intensity, so the three add up to it:
+// key = key_share · I, fill = fill_share · I, back = back_share · I with the shares
+// normalised to sum 1.
+struct ThreePointParams {
+  glm::dvec3 camera_position{0.0};
+  glm::dvec3 forward{0.0, 0.0, 1.0};  // unit view direction
+  glm::dvec3 up{0.0, -1.0, 0.0};      // unit, orthogonal to forward
+  double light_distance_mm = 5.0;     // > 0
+  glm::vec3 intensity{1.0f};          // the single light's, linear RGB
+  double key_share = 0.5;
+  double fill_share = 0.3;
+  double back_share = 0.2;
+};
+// The key, fill and back lights, in that order. Throws InvalidInput for a non-positive
+// distance, a negative share or shares summing to 0, or an invalid frame.
+std::vector<std::shared_ptr<const Light>> make_three_point_lights(const ThreePointParams& params);
 
 }  // namespace colonray

@@ -3,7 +3,12 @@
 #include <algorithm>
 #include <cmath>
 
+#include <array>
+#include <limits>
+
 #include "render/lights.h"
+#include "render/tracer.h"
+#include "src/core/check.h"
 #include "src/core/errors.h"
 
 namespace colonray {
@@ -33,8 +38,20 @@ double integer_power(double x, int n) {
 
 }  // namespace
 
-PhongShader::PhongShader(const PhongParams& params, std::vector<std::shared_ptr<const Light>> lights)
-    : params_(params), lights_(std::move(lights)) {
+double rim_factor(RimVariant variant, const glm::dvec3& to_camera, const glm::dvec3& normal,
+                  const glm::dvec3& inverted_view_normal) {
+  switch (variant) {
+    case RimVariant::kR: return 1.0 - std::abs(glm::dot(to_camera, normal));
+    case RimVariant::kRPrime: return 1.0 - std::abs(glm::dot(inverted_view_normal, normal));
+    case RimVariant::kRDoublePrime:
+      return 1.0 - std::abs(glm::dot(to_camera, normal)) + 1.0 - std::abs(glm::dot(to_camera, inverted_view_normal));
+  }
+  return 0.0;
+}
+
+PhongShader::PhongShader(const PhongParams& params, std::vector<std::shared_ptr<const Light>> lights,
+                         PhongOcclusion occlusion)
+    : params_(params), lights_(std::move(lights)), occlusion_(std::move(occlusion)) {
   check_color(params_.wall_color, "wall colour");
   check_color(params_.ambient_light, "ambient light");
   check_color(params_.ka, "ka");
@@ -51,13 +68,31 @@ PhongShader::PhongShader(const PhongParams& params, std::vector<std::shared_ptr<
   if (params_.shininess <= 1024.0 && params_.shininess == std::floor(params_.shininess)) {
     integer_shininess_ = static_cast<int>(params_.shininess);
   }
-  const glm::dvec3 wall(params_.wall_color);
-  ambient_ = glm::dvec3(params_.ka) * glm::dvec3(params_.ambient_light) * wall;
-  diffuse_ = glm::dvec3(params_.kd) * wall;
+  if (!(std::isfinite(params_.rim.strength) && params_.rim.strength >= 0.0f)) {
+    throw InvalidInput(concat("Phong shader: rim strength ", params_.rim.strength, " must be finite and >= 0"));
+  }
+  if (!(std::isfinite(params_.rim.exponent) && params_.rim.exponent > 0.0)) {
+    throw InvalidInput(concat("Phong shader: rim exponent ", params_.rim.exponent, " must be positive and finite"));
+  }
+  if (!(occlusion_.baked_strength >= 0.0f && occlusion_.baked_strength <= 1.0f)) {
+    throw InvalidInput(concat("Phong shader: AO strength ", occlusion_.baked_strength, " must be in [0, 1]"));
+  }
+  ambient_ = glm::dvec3(params_.ka) * glm::dvec3(params_.ambient_light);
+  diffuse_ = glm::dvec3(params_.kd);
   specular_ = glm::dvec3(params_.ks);
 }
 
-glm::vec3 PhongShader::shade(const ShadingPoint& point, const ShadingServices&) const {
+std::uint32_t PhongShader::required_attributes() const {
+  return occlusion_.baked_ao ? 1u << static_cast<int>(Attribute::kAmbientOcclusion) : 0u;
+}
+
+glm::vec3 PhongShader::shade(const ShadingPoint& point, const ShadingServices& services) const {
+  return shade_with_color(point, services, params_.wall_color);
+}
+
+glm::vec3 PhongShader::shade_with_color(const ShadingPoint& point, const ShadingServices& services,
+                                        const glm::vec3& wall_color) const {
+  constexpr std::size_t kMaxBatchedLights = 8;
   const glm::dvec3 view = -point.ray.direction;  // towards the viewer
   glm::dvec3 normal = point.hit.normal;
   // Which side the camera sees is a property of the surface, not of the interpolated
@@ -65,15 +100,69 @@ glm::vec3 PhongShader::shade(const ShadingPoint& point, const ShadingServices&) 
   const glm::dvec3& side =
       glm::dot(point.hit.geometric_normal, point.hit.geometric_normal) > 0.0 ? point.hit.geometric_normal
                                                                              : point.hit.normal;
-  if (glm::dot(side, view) < 0.0) normal = -normal;
+  glm::dvec3 geometric = side;
+  if (glm::dot(side, view) < 0.0) {
+    normal = -normal;
+    geometric = -geometric;
+  }
+  const glm::dvec3 wall(wall_color);
 
-  glm::dvec3 color = ambient_;
-  for (const auto& light : lights_) {
-    const LightSample s = light->sample(point);
+  // Ambient, scaled by the unoccluded fraction.
+  double ao = 1.0, ao_applied = 1.0;
+  if (occlusion_.ao) {
+    CHECK(services.tracer != nullptr, "ambient occlusion needs ShadingServices::tracer");
+    ao = occlusion_.ao->occlusion_factor(*services.tracer, point.hit.position, normal, geometric, services.seed,
+                                         static_cast<std::uint64_t>(point.pixel_x),
+                                         static_cast<std::uint64_t>(point.pixel_y));
+    ao_applied = occlusion_.ao->applied(ao);
+  } else if (occlusion_.baked_ao) {
+    CHECK(point.hit.attributes.has(Attribute::kAmbientOcclusion),
+          "the hit has no baked ambient occlusion; bind the shader's required_attributes() on the tracer");
+    ao = std::clamp(static_cast<double>(point.hit.attributes.get(Attribute::kAmbientOcclusion)), 0.0, 1.0);
+    ao_applied = 1.0 - static_cast<double>(occlusion_.baked_strength) * (1.0 - ao);
+  }
+  if (point.ao_out) *point.ao_out = static_cast<float>(ao);
+  glm::dvec3 color = ambient_ * wall * ao_applied;
+
+  if (params_.rim.enabled) {
+    const double r = rim_factor(params_.rim.variant, view, normal, -point.view_plane_normal);
+    const double term = params_.rim.exponent == 1.0 ? r : std::pow(std::max(r, 0.0), params_.rim.exponent);
+    color += static_cast<double>(params_.rim.strength) * term * wall;
+  }
+
+  // Light samples; with shadows, one batch of shadow rays for all lit samples.
+  std::array<LightSample, kMaxBatchedLights> samples;
+  std::array<std::uint8_t, kMaxBatchedLights> blocked{};
+  const bool shadows = occlusion_.shadows && !lights_.empty();
+  if (shadows) CHECK(services.tracer != nullptr, "shadows need ShadingServices::tracer");
+  for (std::size_t first = 0; first < lights_.size(); first += kMaxBatchedLights) {
+  const std::size_t count = std::min(kMaxBatchedLights, lights_.size() - first);
+  if (shadows) {
+    std::array<Ray, kMaxBatchedLights> rays;
+    const double offset = services.tracer->secondary_ray_offset();
+    const glm::dvec3 origin = point.hit.position + offset * geometric;
+    for (std::size_t i = 0; i < count; ++i) {
+      samples[i] = lights_[first + i]->sample(point);
+      rays[i].origin = origin;
+      rays[i].direction = samples[i].direction;
+      rays[i].tnear = 0.0;
+      // Stop short of a point light; a light behind the point's own surface, or under
+      // the offset, gets an empty ray (tnear > tfar: not occluded, and N·L <= 0 anyway).
+      rays[i].tfar = std::isfinite(samples[i].distance) ? samples[i].distance - 2.0 * offset
+                                                        : std::numeric_limits<double>::infinity();
+      if (!(glm::dot(normal, samples[i].direction) > 0.0)) rays[i].tfar = -1.0;
+    }
+    services.tracer->occluded(std::span<const Ray>(rays.data(), count), std::span<std::uint8_t>(blocked.data(), count));
+  } else {
+    for (std::size_t i = 0; i < count; ++i) samples[i] = lights_[first + i]->sample(point);
+  }
+  for (std::size_t i = 0; i < count; ++i) {
+    const LightSample& s = samples[i];
+    if (shadows && blocked[i]) continue;
     const double n_dot_l = glm::dot(normal, s.direction);
     if (!(n_dot_l > 0.0)) continue;
     const glm::dvec3 intensity(s.intensity);
-    color += intensity * diffuse_ * n_dot_l;
+    color += intensity * diffuse_ * wall * n_dot_l;
     const glm::dvec3 half = s.direction + view;
     const double half_length2 = glm::dot(half, half);
     if (half_length2 > 0.0) {
@@ -82,6 +171,7 @@ glm::vec3 PhongShader::shade(const ShadingPoint& point, const ShadingServices&) 
                                                       : std::pow(n_dot_h, params_.shininess);
       color += intensity * specular_ * highlight;
     }
+  }
   }
   return glm::clamp(glm::vec3(color), glm::vec3(0.0f), glm::vec3(1.0f));
 }
@@ -96,6 +186,14 @@ PhongParams viewforum_phong_params(const ViewForumParams& params) {
   p.shininess = params.shininess;
   p.background = params.background;
   return p;
+}
+
+std::unique_ptr<PhongShader> make_viewforum_shader(const ViewForumParams& params,
+                                                   std::vector<std::shared_ptr<const Light>> lights,
+                                                   const RimParams& rim, PhongOcclusion occlusion) {
+  PhongParams p = viewforum_phong_params(params);
+  p.rim = rim;
+  return std::make_unique<PhongShader>(p, std::move(lights), std::move(occlusion));
 }
 
 std::unique_ptr<PhongShader> make_viewforum_shader(const ViewForumParams& params) {

@@ -10,6 +10,21 @@
 // the back of the surface (geometric normal · V < 0) both normals are flipped to face
 // the viewer, so the outside of the mesh shades like the inside. The result is clamped
 // to [0, 1] per channel (linear RGB, shading.h).
+//
+// Lighting-model extensions (thesis chapter 5, docs/lighting.md), all off by default:
+//  - rim light (§5.1.5): + strength · r^exponent · C, with r one of
+//      r   = 1 − |I·N|          I the unit vector from the point to the camera (−ray dir)
+//      r′  = 1 − |V·N|          V the inverted view plane normal
+//      r″  = r + 1 − |I·V|
+//  - hard shadows (§5.2.1): a light's diffuse and specular terms count only if a shadow
+//    ray from p + offset·Ng towards the light (to its distance minus the offset) meets no
+//    surface; the rays of all lights of a point go to the tracer in one batch. A shadowed
+//    point keeps the ambient (and rim) term only.
+//  - ambient occlusion (§5.2.2): the ambient term times 1 − strength·(1 − ao), with ao
+//    traced per pixel (render/ambient_occlusion.h) or read from the hit's baked
+//    Attribute::kAmbientOcclusion. The factor is also written to ShadingPoint::ao_out.
+// N, Ng are the normals turned to the viewer (two-sided); offset = tracer's
+// secondary_ray_offset().
 #pragma once
 
 #include <cstdint>
@@ -19,10 +34,32 @@
 
 #include <glm/glm.hpp>
 
+#include "render/ambient_occlusion.h"
 #include "render/light.h"
 #include "render/shading.h"
 
 namespace colonray {
+
+enum class RimVariant : std::uint8_t { kR, kRPrime, kRDoublePrime };
+
+struct RimParams {
+  bool enabled = false;
+  RimVariant variant = RimVariant::kR;
+  float strength = 0.4f;   // the thesis's "constant", >= 0
+  double exponent = 1.0;   // > 0; 1 is the thesis's linear term
+};
+
+// r, r′ or r″ for unit I (to the camera), N (normal) and V (inverted view plane normal).
+double rim_factor(RimVariant variant, const glm::dvec3& to_camera, const glm::dvec3& normal,
+                  const glm::dvec3& inverted_view_normal);
+
+// Shadow and AO queries a Phong shader makes through ShadingServices::tracer.
+struct PhongOcclusion {
+  bool shadows = false;                    // every light casts hard shadows
+  std::shared_ptr<const AoSampler> ao;     // per-pixel AO; null: none
+  bool baked_ao = false;                   // read Attribute::kAmbientOcclusion instead
+  float baked_strength = 1.0f;             // strength for baked AO
+};
 
 struct PhongParams {
   glm::vec3 wall_color{1.0f};     // C, linear RGB
@@ -32,15 +69,25 @@ struct PhongParams {
   glm::vec3 ks{0.0f};             // specular coefficient
   double shininess = 20.0;        // ns, > 0
   glm::vec3 background{0.0f};     // where rays miss
+  RimParams rim;                  // §5.1.5, off by default
 };
 
 class PhongShader final : public Shader {
  public:
   // Throws InvalidInput if a colour or coefficient is negative or not finite, the
   // shininess is not positive and finite, or a light is null.
-  PhongShader(const PhongParams& params, std::vector<std::shared_ptr<const Light>> lights);
+  // Shadows or per-pixel AO need services.tracer at shading time (InternalError if null).
+  PhongShader(const PhongParams& params, std::vector<std::shared_ptr<const Light>> lights,
+              PhongOcclusion occlusion = {});
 
   glm::vec3 shade(const ShadingPoint& point, const ShadingServices& services) const override;
+  // Phong with `wall_color` in place of params().wall_color (the curvature shader's
+  // colours); everything else as shade().
+  glm::vec3 shade_with_color(const ShadingPoint& point, const ShadingServices& services,
+                             const glm::vec3& wall_color) const;
+  // Attribute::kAmbientOcclusion when the AO is baked.
+  std::uint32_t required_attributes() const override;
+  const PhongOcclusion& occlusion() const { return occlusion_; }
   glm::vec3 background() const override { return params_.background; }
 
   const PhongParams& params() const { return params_; }
@@ -49,9 +96,10 @@ class PhongShader final : public Shader {
  private:
   PhongParams params_;
   std::vector<std::shared_ptr<const Light>> lights_;
+  PhongOcclusion occlusion_;
   int integer_shininess_ = 0;  // > 0: shininess is this integer (fast power)
-  glm::dvec3 ambient_{0.0};    // ka·Ia·C
-  glm::dvec3 diffuse_{0.0};    // kd·C
+  glm::dvec3 ambient_{0.0};    // ka·Ia (times C at shading time)
+  glm::dvec3 diffuse_{0.0};    // kd (times C at shading time)
   glm::dvec3 specular_{0.0};   // ks
 };
 
@@ -78,5 +126,9 @@ PhongParams viewforum_phong_params(const ViewForumParams& params);
 // following the view plane normal with intensity light_color · light_intensity.
 // Throws InvalidInput for the same reasons as PhongShader.
 std::unique_ptr<PhongShader> make_viewforum_shader(const ViewForumParams& params = {});
+// The ViewForum Phong parameters with other lights, rim and occlusion (lighting models).
+std::unique_ptr<PhongShader> make_viewforum_shader(const ViewForumParams& params,
+                                                   std::vector<std::shared_ptr<const Light>> lights,
+                                                   const RimParams& rim, PhongOcclusion occlusion);
 
 }  // namespace colonray

@@ -24,6 +24,9 @@ struct ShadingPoint {
   glm::dvec3 view_plane_normal;   // unit, from the viewer into the scene
   int pixel_x = 0;                // for per-pixel seeded sampling
   int pixel_y = 0;
+  // Where a shader with ambient occlusion writes the unoccluded fraction of this point
+  // ([0, 1], 1 = open), for the "ao" AOV; null when nobody asked.
+  float* ao_out = nullptr;
 };
 
 // What shaders may query besides the hit.

@@ -72,3 +72,8 @@ colonray_add_test(test_masked_filter SOURCES test_masked_filter.cpp LIBS colonra
 colonray_add_test(test_dilation SOURCES test_dilation.cpp LIBS colonray_features)
 colonray_add_test(test_contrast_clusters SOURCES test_contrast_clusters.cpp LIBS colonray_features)
 colonray_add_test(test_candidates SOURCES test_candidates.cpp LIBS colonray_features colonray_phantom)
+
+# lighting models, hard shadows, ambient occlusion on both paths (lighting task, issue 6)
+colonray_add_test(test_ao SOURCES test_ao.cpp LIBS colonray_render)
+colonray_add_test(test_lighting SOURCES test_lighting.cpp LIBS colonray_render)
+colonray_add_test(test_lighting_pipeline SOURCES test_lighting_pipeline.cpp LIBS colonray_pipeline)

@@ -58,13 +58,17 @@ int run_render(const RenderArgs& args, const CommonArgs& common) {
   Pipeline pipeline(std::move(scene), cache, timings);
   const Film film = pipeline.render();
   const fs::path image = pipeline.scene().output.image;
+  const bool exr = !pipeline.scene().output.aovs.empty();
+  const fs::path ao_image = pipeline.scene().output.ao_image;  // lighting task: the AO factor alone
   {
     ScopedTiming t(timings, "write");
     write_color_image(image, film);
-    if (!film.channels().empty()) write_aov_exr(aov_path_for(image), film);
+    if (exr) write_aov_exr(aov_path_for(image), film);
+    if (!ao_image.empty()) write_gray_image(ao_image, film.width(), film.height(), film.channel(film.find_channel("ao")).data);
   }
   std::cout << "wrote " << image.string();
-  if (!film.channels().empty()) std::cout << " and " << aov_path_for(image).string();
+  if (exr) std::cout << " and " << aov_path_for(image).string();
+  if (!ao_image.empty()) std::cout << " and " << ao_image.string();
   std::cout << " (" << film.width() << " x " << film.height() << ", "
             << to_string(pipeline.scene().render.path) << " path)\n";
   print_timings(timings, common);

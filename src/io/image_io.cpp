@@ -54,6 +54,21 @@ void write_color_image(const fs::path& path, const Film& film) {
   write_color_image(path, film.width(), film.height(), film.color());
 }
 
+void write_gray_image(const fs::path& path, int width, int height, const std::vector<float>& values) {
+  if (width <= 0 || height <= 0 || values.size() != static_cast<std::size_t>(width) * static_cast<std::size_t>(height)) {
+    throw InvalidInput(concat(path.string(), ": image size ", width, " x ", height, " does not match ",
+                              values.size(), " pixels"));
+  }
+  std::vector<std::uint8_t> bytes(values.size());
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    const float v = std::isfinite(values[i]) ? std::clamp(values[i], 0.0f, 1.0f) : 0.0f;
+    bytes[i] = static_cast<std::uint8_t>(std::lround(v * 255.0f));
+  }
+  OIIO::ImageSpec spec(width, height, 1, OIIO::TypeDesc::UINT8);
+  spec.attribute("Software", "colonray");
+  write_pixels(path, spec, OIIO::TypeDesc::UINT8, bytes.data());
+}
+
 void write_aov_exr(const fs::path& path, const Film& film) {
   const std::vector<FilmChannel>& channels = film.channels();
   if (channels.empty()) throw InvalidInput(concat(path.string(), ": the render has no AOV channels to write"));

@@ -18,6 +18,10 @@ void write_color_image(const std::filesystem::path& path, int width, int height,
                        const std::vector<glm::vec3>& linear_rgb);
 void write_color_image(const std::filesystem::path& path, const Film& film);
 
+// One scalar per pixel in [0, 1] (clamped; NaN 0) as an 8-bit greyscale image, value ·
+// 255 without any transfer function (the AO factor image: 255 = open). Throws IoError.
+void write_gray_image(const std::filesystem::path& path, int width, int height, const std::vector<float>& values);
+
 // All film channels as float32 channels of one EXR (zip compression), named as in
 // the film ("depth", "normal.x", ...). Throws IoError, or InvalidInput if the film has
 // no channels.

@@ -1,5 +1,6 @@
 colonray_add_library(colonray_pipeline SOURCES
   pipeline.cpp
+  lighting_stage.cpp
   stage_cache.cpp
 )
 target_link_libraries(colonray_pipeline PUBLIC colonray_scene colonray_io colonray_phantom

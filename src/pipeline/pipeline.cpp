@@ -156,13 +156,16 @@ std::shared_ptr<const SurfaceMesh> Pipeline::annotated_mesh(std::vector<std::str
   properties.erase(std::unique(properties.begin(), properties.end()), properties.end());
   if (properties.empty()) return surface_mesh();
   bool curvature = false;
+  bool ao = false;  // baked ambient occlusion (lighting_stage.cpp)
   std::string key = mesh_key() + " | annotate";
   for (const std::string& p : properties) {
     if (is_curvature_property(p)) {
       curvature = true;
+    } else if (p == vertex_property::kAmbientOcclusion) {
+      ao = true;
     } else {
       throw InvalidInput(concat("mesh attribute '", p, "' is not one colonray computes; expected shape_index, ",
-                                "curvedness, k1, k2, k1_direction or k2_direction"));
+                                "curvedness, k1, k2, k1_direction, k2_direction or ao"));
     }
     key += ' ';
     key += p;
@@ -171,10 +174,15 @@ std::shared_ptr<const SurfaceMesh> Pipeline::annotated_mesh(std::vector<std::str
     key += ' ';
     key += curvature_key();
   }
+  if (ao && !curvature) return ao_baked_mesh();
+  if (ao) {
+    key += ' ';
+    key += ao_key();
+  }
   return cache_.get<SurfaceMesh>(
       stage::kAnnotate, key,
-      [this, curvature, properties]() -> std::shared_ptr<const SurfaceMesh> {
-        auto mesh = std::make_shared<SurfaceMesh>(*surface_mesh());
+      [this, curvature, ao, properties]() -> std::shared_ptr<const SurfaceMesh> {
+        auto mesh = std::make_shared<SurfaceMesh>(ao ? *ao_baked_mesh() : *surface_mesh());
         if (curvature) {
           const auto wants = [&](const char* name) {
             return std::find(properties.begin(), properties.end(), name) != properties.end();
@@ -204,10 +212,11 @@ std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint
       for (const AttributeBinding& b : bindings) properties.push_back(b.property);
       const bool curvature = attribute_mask & ((1u << static_cast<int>(Attribute::kShapeIndex)) |
                                                (1u << static_cast<int>(Attribute::kCurvedness)));
+      const bool baked_ao = attribute_mask & (1u << static_cast<int>(Attribute::kAmbientOcclusion));
       return cache_.get<SurfaceTracer>(
           stage::kBvh,
           concat(mesh_key(), " | embree ", attribute_mask_key(attribute_mask), " ",
-                 curvature ? curvature_key() : std::string()),
+                 curvature ? curvature_key() : std::string(), baked_ao ? concat(" ", ao_key()) : std::string()),
           [this, properties, bindings]() -> std::shared_ptr<const SurfaceTracer> {
             const std::shared_ptr<const SurfaceMesh> mesh = annotated_mesh(properties);
             MeshTracerOptions options;
@@ -228,6 +237,10 @@ std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint
       // the volumetric shape index and curvedness.
       const std::uint32_t curvature_bits = (1u << static_cast<int>(Attribute::kShapeIndex)) |
                                            (1u << static_cast<int>(Attribute::kCurvedness));
+      if (attribute_mask & (1u << static_cast<int>(Attribute::kAmbientOcclusion))) {
+        throw SceneError(concat(scene_.where("ao.mode").str(), ": ao.mode = \"baked\" stores AO on the mesh's ",
+                                "vertices and needs the mesh path; use ao.mode = \"per_pixel\" with --path implicit"));
+      }
       if (attribute_mask & ~curvature_bits) {
         throw InvalidInput(concat(scene_.where("render.path").str(),
                                   ": the implicit path cannot provide the attributes this shading needs"));
@@ -311,10 +324,11 @@ Film Pipeline::render(RenderPath path, RenderStats* stats) {
 }
 
 Film Pipeline::render(const Camera& camera, RenderPath path, RenderStats* stats) {
-  const std::unique_ptr<Shader> shader = make_shader();
+  const std::unique_ptr<Shader> shader = make_shader(camera, path);
   const std::shared_ptr<const SurfaceTracer> surface_tracer = tracer(path, shader->required_attributes());
   Film film(camera.width(), camera.height());
   for (const std::string& aov : scene_.output.aovs) film.add_aov(aov);
+  if (!scene_.output.ao_image.empty()) film.add_aov("ao");  // lighting task: [output] ao_image
   ShadingServices services;
   services.tracer = surface_tracer.get();
   services.seed = scene_.render.seed;

@@ -15,6 +15,7 @@
 #include "render/camera.h"
 #include "render/camera_path.h"
 #include "render/film.h"
+#include "render/polyline_nearest.h"
 #include "render/integrator.h"
 #include "render/shading.h"
 #include "render/tracer.h"
@@ -42,6 +43,8 @@ inline constexpr std::string_view kBricks = "min/max bricks";
 inline constexpr std::string_view kAnnotate = "mesh attributes";
 inline constexpr std::string_view kCenterline = "centerline";
 inline constexpr std::string_view kRender = "trace + shade";
+inline constexpr std::string_view kAoBake = "ao bake";                 // lighting_stage.cpp
+inline constexpr std::string_view kCenterlineIndex = "centerline index";  // lighting_stage.cpp
 }  // namespace stage
 
 class Pipeline {
@@ -86,7 +89,25 @@ class Pipeline {
   // position/look_at (SceneError if the scene gives none), or the flattened wall along
   // the centerline.
   std::unique_ptr<Camera> make_camera();
+  // The shader of [shading] with the ViewForum light only (no [lighting], [shadows] or
+  // [ao]); renders use make_shader(camera).
   std::unique_ptr<Shader> make_shader() const;
+
+  // --- lighting, shadows, ambient occlusion (lighting task; lighting_stage.cpp) ---
+  // The shader of [shading] lit by [lighting] (model, rim), with [shadows] and [ao], for
+  // one frame seen by `camera`: lights fixed to the camera (three-point) or placed ahead
+  // of it on the centerline (the shadow light) follow it, so a fly-through moves them.
+  // Throws SceneError naming the key when a model needs what the camera or path cannot
+  // give (three-point or the shadow light with a flattened-wall camera; baked AO on
+  // the implicit path).
+  std::unique_ptr<Shader> make_shader(const Camera& camera, RenderPath path);
+  // Nearest-point index over the centerline (tube light, shadow light).
+  std::shared_ptr<const PolylineNearest> centerline_index();
+  // The surface mesh with the baked "ao" vertex property ([ao] sampling keys), cached
+  // apart from lights, so lighting changes never re-bake.
+  std::shared_ptr<const SurfaceMesh> ao_baked_mesh();
+  // [ao] max_distance in mm (voxels: times the mean voxel spacing).
+  double ao_max_distance_mm();
 
   // Renders the scene's camera with the scene's path and shading; the film holds the
   // AOV channels listed in [output] aovs.
@@ -103,6 +124,7 @@ class Pipeline {
   std::string implicit_key() const;
   std::string curvature_key() const;
   std::string centerline_key() const;
+  std::string ao_key() const;
 
   Scene scene_;
   bool progress_lines_ = true;

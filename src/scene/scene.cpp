@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "src/core/errors.h"
+#include "src/scene/lighting_scene.h"
 #include "src/scene/table_reader.h"
 
 namespace colonray {
@@ -215,8 +216,13 @@ void read_output(TableReader& t, OutputSpec& o) {
   const std::string image = t.string("image", o.image.string());
   if (image.empty()) t.fail("image", "expected a file name, got an empty string");
   o.image = image;
-  o.aovs = t.string_list("aovs", o.aovs, {"depth", "normal", "position"});
-  t.finish({"image", "aovs"});
+  o.aovs = t.string_list("aovs", o.aovs, {"depth", "normal", "position", "ao"});
+  if (t.has("ao_image")) {
+    const std::string ao = t.string("ao_image", "");
+    if (ao.empty()) t.fail("ao_image", "expected a file name, got an empty string");
+    o.ao_image = ao;
+  }
+  t.finish({"image", "aovs", "ao_image"});
 }
 
 Scene build_scene(const toml::table& doc, const std::string& name, const fs::path& directory,
@@ -243,8 +249,9 @@ Scene build_scene(const toml::table& doc, const std::string& name, const fs::pat
   if (std::optional<TableReader> t = root.table("flythrough")) read_flythrough(*t, scene.flythrough);
   if (std::optional<TableReader> t = root.table("implicit")) read_implicit(*t, scene.implicit);
   if (std::optional<TableReader> t = root.table("output")) read_output(*t, scene.output);
+  read_lighting_sections(root, scene);
   root.finish({"volume", "surface", "camera", "shading", "curvature", "render", "implicit", "centerline",
-               "flythrough", "output"});
+               "flythrough", "output", "lighting", "shadows", "ao"});
   return scene;
 }
 

@@ -21,6 +21,7 @@
 #include "render/curvature_shader.h"
 #include "render/implicit_tracer.h"
 #include "render/phong_shader.h"
+#include "render/ambient_occlusion.h"
 #include "src/phantom/phantom.h"
 
 namespace colonray {
@@ -104,10 +105,35 @@ struct ShadingSpec {
   CurvatureShaderParams curvature;  // model = "curvature"
 };
 
+// [lighting], [lighting.rim], [shadows], [ao]: lighting models, hard shadows and ambient
+// occlusion (thesis §5.1, §5.2; docs/lighting.md). Parsed in lighting_scene.cpp.
+enum class LightingModel { kViewForum, kPoint, kDirectional, kTube, kThreePoint };
+std::string_view to_string(LightingModel model);
+struct LightingSpec {
+  LightingModel model = LightingModel::kViewForum;
+  std::optional<glm::vec3> color;        // unset: shading.light_color
+  std::optional<float> intensity;        // unset: shading.light_intensity
+  std::optional<double> shininess;       // unset: shading.shininess
+  std::optional<glm::dvec3> direction;   // directional; unset: the view plane normal
+  std::optional<glm::dvec3> position;    // point; unset: at the camera
+  double falloff_distance_mm = 0.0;      // point, tube: 0 = no falloff
+  double wall_distance_fraction = 0.25;  // three_point: key/fill distance / lumen radius
+  std::optional<double> light_distance_mm;  // three_point: explicit key/fill distance
+  double key_share = 0.5, fill_share = 0.3, back_share = 0.2;  // three_point
+  RimParams rim;                         // [lighting.rim]
+};
+struct ShadowSpec {
+  bool enabled = false;
+  double distance_ahead_mm = 25.0;  // the light's arc length ahead of the camera
+  bool model_lights = false;        // light = "model": the model's lights cast the shadows
+};
+using AoSpec = AoParams;
+
 // [output]: files a render writes. Relative paths are relative to the current folder.
 struct OutputSpec {
   std::filesystem::path image = "out/render.png";
-  std::vector<std::string> aovs;  // any of "depth", "normal", "position"
+  std::vector<std::string> aovs;  // any of "depth", "normal", "position", "ao"
+  std::filesystem::path ao_image;  // greyscale PNG of the AO factor; empty: none
 };
 
 struct Scene {
@@ -122,6 +148,9 @@ struct Scene {
   ImplicitSpec implicit;
   CenterlineSpec centerline;
   FlythroughSpec flythrough;
+  LightingSpec lighting;
+  ShadowSpec shadows;
+  AoSpec ao;
   OutputSpec output;
   // "section.key" -> where its value was set; keys left at their default are absent.
   std::map<std::string, SourceLocation> locations;

@@ -1,0 +1,172 @@
+#include "render/ambient_occlusion.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+#include "render/tracer.h"
+#include "src/core/errors.h"
+#include "src/core/random.h"
+
+namespace colonray {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+// Rays a batch: one stack buffer per call, 8 Embree 16-wide packets.
+constexpr int kBatch = 128;
+// Stream of the per-pixel Cranley–Patterson offsets (any constant apart from sample indices).
+constexpr std::uint64_t kRotationStream = 0x5eed0f0ffULL;
+
+double fract(double x) { return x - std::floor(x); }
+
+// Orthonormal basis around unit n (Duff et al., "Building an orthonormal basis,
+// revisited", JCGT 2017): continuous, no branch on a threshold.
+void basis(const glm::dvec3& n, glm::dvec3& t, glm::dvec3& b) {
+  const double sign = std::copysign(1.0, n.z);
+  const double a = -1.0 / (sign + n.z);
+  const double c = n.x * n.y * a;
+  t = glm::dvec3(1.0 + sign * n.x * n.x * a, sign * c, -sign * n.x);
+  b = glm::dvec3(c, sign + n.y * n.y * a, -n.y);
+}
+
+}  // namespace
+
+std::string_view to_string(AoDistribution d) { return d == AoDistribution::kCosine ? "cosine" : "uniform"; }
+std::string_view to_string(AoSequence s) {
+  switch (s) {
+    case AoSequence::kRandom: return "random";
+    case AoSequence::kStratified: return "stratified";
+    case AoSequence::kSobol: return "sobol";
+    case AoSequence::kHalton: return "halton";
+  }
+  return "?";
+}
+std::string_view to_string(AoMode m) { return m == AoMode::kBaked ? "baked" : "per_pixel"; }
+std::string_view to_string(AoUnit u) { return u == AoUnit::kVoxels ? "voxels" : "mm"; }
+
+glm::dvec2 sobol_2d(std::uint32_t index) {
+  // Dimension 1: the van der Corput sequence (bit reversal); dimension 2: generator
+  // matrix = Pascal's triangle mod 2 (v_{k+1} = v_k ^ (v_k >> 1)).
+  std::uint32_t x = index;
+  x = (x << 16) | (x >> 16);
+  x = ((x & 0x00ff00ffu) << 8) | ((x & 0xff00ff00u) >> 8);
+  x = ((x & 0x0f0f0f0fu) << 4) | ((x & 0xf0f0f0f0u) >> 4);
+  x = ((x & 0x33333333u) << 2) | ((x & 0xccccccccu) >> 2);
+  x = ((x & 0x55555555u) << 1) | ((x & 0xaaaaaaaau) >> 1);
+  std::uint32_t y = 0;
+  for (std::uint32_t v = 1u << 31, i = index; i != 0; i >>= 1, v ^= v >> 1) {
+    if (i & 1u) y ^= v;
+  }
+  return {x * 0x1.0p-32, y * 0x1.0p-32};
+}
+
+glm::dvec2 halton_2d(std::uint32_t index) {
+  auto radical_inverse = [](std::uint32_t i, std::uint32_t base) {
+    const double inv = 1.0 / base;
+    double f = inv, r = 0.0;
+    while (i > 0) {
+      r += f * static_cast<double>(i % base);
+      i /= base;
+      f *= inv;
+    }
+    return r;
+  };
+  return {radical_inverse(index, 2), radical_inverse(index, 3)};
+}
+
+AoSampler::AoSampler(const AoParams& params, double max_distance_mm)
+    : params_(params), max_distance_mm_(max_distance_mm) {
+  if (params_.samples < 1 || params_.samples > 4096) {
+    throw InvalidInput(concat("ambient occlusion: samples ", params_.samples, " must be in [1, 4096]"));
+  }
+  if (!(std::isfinite(max_distance_mm_) && max_distance_mm_ > 0.0)) {
+    throw InvalidInput(concat("ambient occlusion: max distance ", max_distance_mm_,
+                              " mm must be positive and finite"));
+  }
+  if (!(params_.cone_angle_deg > 0.0 && params_.cone_angle_deg <= 90.0)) {
+    throw InvalidInput(concat("ambient occlusion: cone angle ", params_.cone_angle_deg,
+                              " degrees must be in (0, 90]"));
+  }
+  if (!(params_.strength >= 0.0f && params_.strength <= 1.0f)) {
+    throw InvalidInput(concat("ambient occlusion: strength ", params_.strength, " must be in [0, 1]"));
+  }
+  const double theta = params_.cone_angle_deg * kPi / 180.0;
+  cos_max_ = params_.cone_angle_deg == 90.0 ? 0.0 : std::cos(theta);
+  sin2_max_ = params_.cone_angle_deg == 90.0 ? 1.0 : std::sin(theta) * std::sin(theta);
+  strata_x_ = std::max(1, static_cast<int>(std::floor(std::sqrt(static_cast<double>(params_.samples)))));
+  strata_y_ = std::max(1, params_.samples / strata_x_);
+}
+
+glm::dvec2 AoSampler::sample_2d(std::uint64_t seed, std::uint64_t a, std::uint64_t b, int index) const {
+  const std::uint64_t key = hash_combine(seed, a);
+  switch (params_.sequence) {
+    case AoSequence::kRandom: break;
+    case AoSequence::kStratified: {
+      if (index < strata_x_ * strata_y_) {
+        Rng rng(key, b, static_cast<std::uint64_t>(index));
+        const double jx = rng.uniform(), jy = rng.uniform();
+        return {(index % strata_x_ + jx) / strata_x_, (index / strata_x_ + jy) / strata_y_};
+      }
+      break;
+    }
+    case AoSequence::kSobol:
+    case AoSequence::kHalton: {
+      Rng rotation(key, b, kRotationStream);
+      const double ox = rotation.uniform(), oy = rotation.uniform();
+      const glm::dvec2 p = params_.sequence == AoSequence::kSobol
+                               ? sobol_2d(static_cast<std::uint32_t>(index))
+                               : halton_2d(static_cast<std::uint32_t>(index) + 1u);
+      return {fract(p.x + ox), fract(p.y + oy)};
+    }
+  }
+  Rng rng(key, b, static_cast<std::uint64_t>(index));
+  const double u1 = rng.uniform();
+  return {u1, rng.uniform()};
+}
+
+glm::dvec3 AoSampler::direction(const glm::dvec2& u, const glm::dvec3& normal) const {
+  double cos_theta = 0.0;
+  if (params_.distribution == AoDistribution::kUniform) {
+    cos_theta = 1.0 - u.x * (1.0 - cos_max_);
+  } else {
+    cos_theta = std::sqrt(std::max(0.0, 1.0 - u.x * sin2_max_));
+  }
+  const double sin_theta = std::sqrt(std::max(0.0, 1.0 - cos_theta * cos_theta));
+  const double phi = 2.0 * kPi * u.y;
+  glm::dvec3 t, b;
+  basis(normal, t, b);
+  return sin_theta * std::cos(phi) * t + sin_theta * std::sin(phi) * b + cos_theta * normal;
+}
+
+double AoSampler::occlusion_factor(const SurfaceTracer& tracer, const glm::dvec3& position,
+                                   const glm::dvec3& normal, const glm::dvec3& geometric_normal,
+                                   std::uint64_t seed, std::uint64_t a, std::uint64_t b) const {
+  std::array<Ray, kBatch> rays;
+  std::array<std::uint8_t, kBatch> hit{};
+  const double offset = tracer.secondary_ray_offset();
+  const glm::dvec3 origin = position + offset * geometric_normal;
+  int occluded = 0;
+  const int n = params_.samples;
+  for (int first = 0; first < n; first += kBatch) {
+    const int count = std::min(kBatch, n - first);
+    for (int k = 0; k < count; ++k) {
+      glm::dvec3 d = direction(sample_2d(seed, a, b, first + k), normal);
+      if (params_.compensate) {
+        const double below = glm::dot(d, geometric_normal);
+        if (below < 0.0) d -= 2.0 * below * geometric_normal;
+      }
+      Ray& r = rays[static_cast<std::size_t>(k)];
+      r.origin = origin;
+      r.direction = d;
+      r.tnear = 0.0;
+      r.tfar = max_distance_mm_;
+    }
+    tracer.occluded(std::span<const Ray>(rays.data(), static_cast<std::size_t>(count)),
+                    std::span<std::uint8_t>(hit.data(), static_cast<std::size_t>(count)));
+    for (int k = 0; k < count; ++k) occluded += hit[static_cast<std::size_t>(k)];
+  }
+  return 1.0 - static_cast<double>(occluded) / static_cast<double>(n);
+}
+
+}  // namespace colonray

@@ -1,0 +1,107 @@
+// Ambient occlusion (thesis §5.2.2): the fraction of rays over the hemisphere (or a
+// limited dome) of the normal that leave a point without meeting the surface within a
+// maximum distance. The ambient term of the lighting is scaled by it (1 = open).
+//
+// Directions. With θmax the dome's half-angle (90° = hemisphere) and (u1, u2) in [0, 1)²
+// one sample of the chosen sequence, φ = 2π·u2 and
+//   uniform:  cos θ = 1 − u1·(1 − cos θmax)             (uniform in solid angle)
+//   cosine:   sin²θ = u1·sin²θmax                         (density ∝ cos θ)
+// around the shading normal N. The Monte Carlo estimate is the plain ratio
+// (unoccluded rays) / (rays): with uniform directions it estimates the thesis's
+// visibility ratio A_p, with cosine directions the cosine-weighted integral
+// (1/π)∫V(ω)(N·ω)dω of its equation.
+//
+// Rays into the wall. A shading normal interpolated from vertex normals (or a dome
+// around it) can send rays below the tangent plane of the geometric normal Ng; such a
+// ray meets the wall at once and counts as occluded. With `compensate` (the thesis's
+// figure 5.22), a direction d with d·Ng < 0 is mirrored to d − 2(d·Ng)Ng, into the lumen.
+//
+// Sequences (all per pixel, so an image does not depend on the thread count):
+//   random      independent uniforms per (seed, pixel, sample);
+//   stratified  a jittered sx × sy grid, sx = floor(√N), sy = floor(N / sx), the rest
+//               of the N samples independent;
+//   sobol       the first two dimensions of Sobol' (van der Corput; the Pascal-matrix
+//               second dimension), index 0..N−1;
+//   halton      radical inverses in bases 2 and 3, index 1..N;
+// sobol and halton are rotated per pixel by a random offset modulo 1 (Cranley and
+// Patterson 1976), which keeps their low discrepancy and decorrelates neighbouring pixels.
+// The sequences are written out here: each is a few lines, and the shader needs random
+// access by sample index from a counter-based seed, which Boost's stateful sobol engine
+// does not give.
+//
+// Rays start at p + offset·Ng (tracer.secondary_ray_offset()), tnear 0, and reach
+// max_distance_mm; the N rays of a point go to tracer.occluded in one batch (Embree
+// 16-wide packets on the mesh path).
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <string_view>
+
+#include <glm/glm.hpp>
+
+#include "render/ray.h"
+
+namespace colonray {
+
+class SurfaceTracer;
+
+enum class AoDistribution : std::uint8_t { kUniform, kCosine };
+enum class AoSequence : std::uint8_t { kRandom, kStratified, kSobol, kHalton };
+enum class AoMode : std::uint8_t { kPerPixel, kBaked };
+enum class AoUnit : std::uint8_t { kMm, kVoxels };
+
+std::string_view to_string(AoDistribution d);
+std::string_view to_string(AoSequence s);
+std::string_view to_string(AoMode m);
+std::string_view to_string(AoUnit u);
+
+struct AoParams {
+  bool enabled = false;
+  AoMode mode = AoMode::kPerPixel;
+  int samples = 16;               // rays per point, 1 to 4096
+  double max_distance = 30.0;     // in `unit`; the thesis's half lumen, 30 mm
+  AoUnit unit = AoUnit::kMm;
+  AoDistribution distribution = AoDistribution::kUniform;  // the thesis's
+  double cone_angle_deg = 90.0;   // dome half-angle, (0, 90]
+  bool compensate = false;        // mirror rays that go into the wall
+  AoSequence sequence = AoSequence::kRandom;
+  float strength = 1.0f;          // applied factor 1 − strength·(1 − ao), [0, 1]
+};
+
+// The AO parameters with the distance in mm. Throws InvalidInput if a parameter is out
+// of the range above (the message names it) or the distance is not positive and finite.
+struct AoSampler {
+  AoSampler(const AoParams& params, double max_distance_mm);
+  const AoParams& params() const { return params_; }
+  double max_distance_mm() const { return max_distance_mm_; }
+
+  // The sample's point in [0, 1)² of the sequence, for pixel/vertex key (a, b).
+  glm::dvec2 sample_2d(std::uint64_t seed, std::uint64_t a, std::uint64_t b, int index) const;
+  // The unit direction of sample (u1, u2) around unit `normal`, before compensation.
+  glm::dvec3 direction(const glm::dvec2& u, const glm::dvec3& normal) const;
+
+  // The unoccluded fraction in [0, 1] at `position` with unit shading normal `normal`
+  // and unit geometric normal `geometric_normal` (both on the side the rays go to),
+  // sampled with key (seed, a, b). Thread-safe; allocates nothing.
+  double occlusion_factor(const SurfaceTracer& tracer, const glm::dvec3& position,
+                          const glm::dvec3& normal, const glm::dvec3& geometric_normal,
+                          std::uint64_t seed, std::uint64_t a, std::uint64_t b) const;
+
+  // 1 − strength·(1 − ao).
+  double applied(double ao) const { return 1.0 - static_cast<double>(params_.strength) * (1.0 - ao); }
+
+ private:
+  AoParams params_;
+  double max_distance_mm_ = 0.0;
+  double cos_max_ = 0.0;   // cos θmax
+  double sin2_max_ = 1.0;  // sin²θmax
+  int strata_x_ = 1, strata_y_ = 1;
+};
+
+// Points of the sequences, exposed for tests: element `index` of the 2D Sobol' (0, 2)
+// sequence and of the Halton (2, 3) sequence, in [0, 1)².
+glm::dvec2 sobol_2d(std::uint32_t index);
+glm::dvec2 halton_2d(std::uint32_t index);
+
+}  // namespace colonray

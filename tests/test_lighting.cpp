@@ -1,0 +1,362 @@
+// Lighting models (rim, three-point, tube light), hard shadows and their determinism,
+// on both ray paths where a tracer is involved.
+#include <cmath>
+#include <memory>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <tbb/task_arena.h>
+
+#include "render/camera.h"
+#include "render/integrator.h"
+#include "render/lights.h"
+#include "render/phong_shader.h"
+#include "render/polyline_nearest.h"
+#include "src/core/errors.h"
+#include "src/core/random.h"
+#include "tests/lighting_fixtures.h"
+
+namespace colonray {
+namespace {
+
+using testing::BothPaths;
+
+const char* path_name(int i) { return i == 0 ? "mesh" : "implicit"; }
+
+// ---- rim light ----------------------------------------------------------------------
+
+TEST(RimLight, VariantsMatchTheirFormulasOnASphere) {
+  const glm::dvec3 centre(0.0, 0.0, 0.0);
+  const double radius = 8.0;
+  const BothPaths sphere = testing::make_both_paths(glm::dvec3(-11.0), glm::dvec3(11.0), 0.5,
+                                                    [&](const glm::dvec3& p) { return radius - glm::length(p - centre); });
+  PinholeCameraParams cp;
+  cp.position = glm::dvec3(3.0, -4.0, 30.0);
+  cp.look_at = centre;
+  cp.up = glm::dvec3(0.0, 1.0, 0.0);
+  cp.fov_degrees = 50.0;
+  cp.width = cp.height = 24;
+  const PinholeCamera camera(cp);
+  const glm::vec3 wall(0.8f, 0.6f, 0.4f);
+  for (RimVariant variant : {RimVariant::kR, RimVariant::kRPrime, RimVariant::kRDoublePrime}) {
+    for (double exponent : {1.0, 2.5}) {
+      PhongParams p;
+      p.wall_color = wall;
+      p.ambient_light = glm::vec3(0.0f);
+      p.kd = glm::vec3(0.0f);
+      p.rim = RimParams{true, variant, 0.3f, exponent};
+      const PhongShader shader(p, {});
+      for (int path = 0; path < 2; ++path) {
+        int hits = 0;
+        for (int y = 0; y < cp.height; ++y) {
+          for (int x = 0; x < cp.width; ++x) {
+            Ray ray;
+            ASSERT_TRUE(camera.generate_ray(x + 0.5, y + 0.5, ray));
+            SurfaceHit hit;
+            sphere.path(path).intersect(std::span<const Ray>(&ray, 1), std::span<SurfaceHit>(&hit, 1));
+            if (!hit.hit) continue;
+            ++hits;
+            const ShadingPoint point{ray, hit, camera.view_plane_normal(ray), x, y};
+            const glm::vec3 c = shader.shade(point, ShadingServices{});
+            // The formulas of §5.1.5 with I = -ray, N the shading normal, V = -forward.
+            const glm::dvec3 i = -ray.direction, n = hit.normal, v = -camera.forward();
+            double r = 0.0;
+            if (variant == RimVariant::kR) r = 1.0 - std::abs(glm::dot(i, n));
+            if (variant == RimVariant::kRPrime) r = 1.0 - std::abs(glm::dot(v, n));
+            if (variant == RimVariant::kRDoublePrime) r = 1.0 - std::abs(glm::dot(i, n)) + 1.0 - std::abs(glm::dot(i, v));
+            for (int ch = 0; ch < 3; ++ch) {
+              const double expected = std::min(1.0, 0.3 * std::pow(r, exponent) * wall[ch]);
+              ASSERT_NEAR(c[ch], expected, 1e-6) << path_name(path) << " pixel " << x << "," << y << " r=" << r;
+            }
+          }
+        }
+        EXPECT_GT(hits, 100) << path_name(path);
+      }
+    }
+  }
+}
+
+// ---- three-point lighting -----------------------------------------------------------
+
+TEST(ThreePointLighting, TotalIntensityEqualsTheSingleLightAndLightsFollowTheCamera) {
+  ThreePointParams p;
+  p.camera_position = glm::dvec3(10.0, -5.0, 3.0);
+  p.forward = glm::normalize(glm::dvec3(1.0, 1.0, 0.0));
+  p.up = glm::dvec3(0.0, 0.0, 1.0);
+  p.light_distance_mm = 4.0;
+  p.intensity = glm::vec3(1.0f, 0.95f, 0.8f) * 1.1f;
+  p.key_share = 2.0;  // shares are normalised
+  p.fill_share = 1.0;
+  p.back_share = 1.0;
+  const auto lights = make_three_point_lights(p);
+  ASSERT_EQ(lights.size(), 3u);
+  // A point in front of the camera; every light's sample intensity (no falloff) sums to
+  // the single light.
+  Ray ray;
+  ray.origin = p.camera_position;
+  ray.direction = p.forward;
+  SurfaceHit hit;
+  hit.hit = true;
+  hit.position = p.camera_position + 20.0 * p.forward;
+  hit.normal = -p.forward;
+  const ShadingPoint point{ray, hit, p.forward, 0, 0};
+  glm::vec3 total(0.0f);
+  std::vector<LightSample> s;
+  for (const auto& l : lights) {
+    s.push_back(l->sample(point));
+    total += s.back().intensity;
+  }
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(total[c], p.intensity[c], 1e-6);
+  EXPECT_NEAR(s[0].intensity.r, 0.5 * p.intensity.r, 1e-6);
+  // Key and fill at the light distance from the camera, on opposite sides of it.
+  const glm::dvec3 key = hit.position + s[0].direction * s[0].distance;
+  const glm::dvec3 fill = hit.position + s[1].direction * s[1].distance;
+  EXPECT_NEAR(glm::length(key - p.camera_position), 4.0, 1e-9);
+  EXPECT_NEAR(glm::length(fill - p.camera_position), 4.0, 1e-9);
+  EXPECT_NEAR(glm::length((key + fill) / 2.0 - p.camera_position), 0.0, 1e-9);
+  const glm::dvec3 right = glm::normalize(glm::cross(p.forward, p.up));
+  EXPECT_LT(glm::dot(key - p.camera_position, right), 0.0) << "key on the left";
+  EXPECT_GT(glm::dot(key - p.camera_position, p.up), 0.0) << "key above";
+  // The back light shines from ahead towards the camera.
+  EXPECT_NEAR(glm::dot(s[2].direction, p.forward), 1.0, 1e-12);
+  EXPECT_TRUE(std::isinf(s[2].distance));
+  p.light_distance_mm = 0.0;
+  EXPECT_THROW(make_three_point_lights(p), InvalidInput);
+}
+
+// ---- tube light and the nearest-point index ------------------------------------------
+
+std::vector<glm::dvec3> helix(int n) {
+  std::vector<glm::dvec3> points;
+  for (int i = 0; i < n; ++i) {
+    const double t = 0.05 * i;
+    points.emplace_back(30.0 * std::cos(t), 30.0 * std::sin(t), 4.0 * t + 0.3 * std::sin(7.0 * t));
+  }
+  return points;
+}
+
+glm::dvec3 brute_force_nearest(const std::vector<glm::dvec3>& pts, const glm::dvec3& q) {
+  double best = 1e300;
+  glm::dvec3 result(0.0);
+  for (std::size_t i = 0; i + 1 < pts.size(); ++i) {
+    const glm::dvec3 ab = pts[i + 1] - pts[i];
+    const double t = std::clamp(glm::dot(q - pts[i], ab) / glm::dot(ab, ab), 0.0, 1.0);
+    const glm::dvec3 p = pts[i] + t * ab;
+    if (glm::length(q - p) < best) best = glm::length(q - p), result = p;
+  }
+  return result;
+}
+
+TEST(TubeLight, DirectionIsTowardsTheNearestCenterlinePoint) {
+  const std::vector<glm::dvec3> pts = helix(400);
+  auto index = std::make_shared<const PolylineNearest>(pts);
+  const TubeLight light(index, glm::vec3(1.0f));
+  Rng rng(42);
+  for (int k = 0; k < 2000; ++k) {
+    const glm::dvec3 q(rng.uniform(-50, 50), rng.uniform(-50, 50), rng.uniform(-10, 90));
+    const glm::dvec3 expected = brute_force_nearest(pts, q);
+    const PolylinePoint near = index->nearest(q);
+    ASSERT_NEAR(glm::length(near.position - expected), 0.0, 1e-9) << "query " << q.x << "," << q.y << "," << q.z;
+    Ray ray;
+    SurfaceHit hit;
+    hit.hit = true;
+    hit.position = q;
+    const ShadingPoint point{ray, hit, glm::dvec3(0, 0, 1), 0, 0};
+    const LightSample s = light.sample(point);
+    EXPECT_NEAR(glm::length(s.direction - glm::normalize(expected - q)), 0.0, 1e-9);
+    EXPECT_NEAR(s.distance, glm::length(expected - q), 1e-9);
+    // The arc length of the nearest point locates it on the polyline.
+    EXPECT_NEAR(glm::length(index->position_at(near.arc_length_mm) - near.position), 0.0, 1e-9);
+  }
+  EXPECT_THROW(TubeLight(nullptr, glm::vec3(1.0f)), InvalidInput);
+  EXPECT_THROW(PolylineNearest(std::vector<glm::dvec3>{}), InvalidInput);
+}
+
+// ---- hard shadows --------------------------------------------------------------------
+
+// A floor point (x, y, 0) seen from above and to the side.
+struct FloorPoint {
+  Ray ray;
+  SurfaceHit hit;
+  ShadingPoint point() const { return ShadingPoint{ray, hit, ray.direction, 0, 0}; }
+};
+FloorPoint floor_point(double x, double y) {
+  FloorPoint f;
+  f.hit.hit = true;
+  f.hit.position = glm::dvec3(x, y, 0.0);
+  f.hit.normal = f.hit.geometric_normal = glm::dvec3(0.0, 0.0, 1.0);
+  f.ray.direction = glm::normalize(glm::dvec3(0.2, 0.1, -1.0));
+  f.ray.origin = f.hit.position - 40.0 * f.ray.direction;
+  f.hit.t = 40.0;
+  return f;
+}
+
+PhongParams shadow_phong() {
+  PhongParams p;
+  p.wall_color = glm::vec3(0.8f, 0.7f, 0.6f);
+  p.ambient_light = glm::vec3(0.2f);
+  p.kd = glm::vec3(0.7f);
+  p.ks = glm::vec3(0.2f);
+  return p;
+}
+
+std::shared_ptr<const Light> point_light(const glm::dvec3& at) {
+  PointLightParams l;
+  l.position = at;
+  return std::make_shared<PointLight>(l);
+}
+
+TEST(HardShadows, NoAcneOnAPlane) {
+  const BothPaths floor = testing::make_floor(20.0, 0.5, 6.0);
+  const auto light = point_light(glm::dvec3(3.0, -2.0, 40.0));
+  PhongOcclusion shadows;
+  shadows.shadows = true;
+  const PhongShader shadowed(shadow_phong(), {light}, shadows);
+  const PhongShader plain(shadow_phong(), {light});
+  for (int path = 0; path < 2; ++path) {
+    ShadingServices services;
+    services.tracer = &floor.path(path);
+    Rng rng(3);
+    for (int k = 0; k < 2000; ++k) {
+      const FloorPoint f = floor_point(rng.uniform(-18, 18), rng.uniform(-18, 18));
+      ASSERT_EQ(shadowed.shade(f.point(), services), plain.shade(f.point(), services))
+          << path_name(path) << " at " << f.hit.position.x << "," << f.hit.position.y;
+    }
+  }
+}
+
+TEST(HardShadows, NoLightLeaksThroughAThinPlate) {
+  // Plate |x|, |y| <= 5 mm, 1 mm thick at height 10 mm, light at (0, 0, 30): a floor
+  // point is in its shadow iff max(|x|, |y|)·(1 − 10.5/30) < 5, i.e. within 7.69 mm.
+  const BothPaths plate = testing::make_plate_over_floor(16.0, 0.25, 5.0, 1.0, 10.0);
+  const auto light = point_light(glm::dvec3(0.0, 0.0, 30.0));
+  PhongOcclusion shadows;
+  shadows.shadows = true;
+  const PhongParams params = shadow_phong();
+  const PhongShader shader(params, {light}, shadows);
+  const glm::vec3 ambient_only = params.ambient_light * params.wall_color;
+  const double edge = 5.0 / (1.0 - 10.5 / 30.0);
+  for (int path = 0; path < 2; ++path) {
+    ShadingServices services;
+    services.tracer = &plate.path(path);
+    int shadowed = 0, lit = 0;
+    for (double y = -14.0; y <= 14.0; y += 0.37) {
+      for (double x = -14.0; x <= 14.0; x += 0.37) {
+        const double m = std::max(std::abs(x), std::abs(y));
+        if (std::abs(m - edge) < 0.3) continue;  // the penumbra of the sampled plate's edge
+        const FloorPoint f = floor_point(x, y);
+        const glm::vec3 c = shader.shade(f.point(), services);
+        if (m < edge) {
+          ++shadowed;
+          for (int ch = 0; ch < 3; ++ch) ASSERT_NEAR(c[ch], ambient_only[ch], 1e-6) << path_name(path) << " " << x << "," << y;
+        } else {
+          ++lit;
+          ASSERT_GT(c.g, ambient_only.g + 0.1f) << path_name(path) << " " << x << "," << y;
+        }
+      }
+    }
+    EXPECT_GT(shadowed, 1000) << path_name(path);
+    EXPECT_GT(lit, 1000) << path_name(path);
+  }
+}
+
+TEST(HardShadows, ASpheresShadowFallsWhereGeometrySays) {
+  const glm::dvec3 centre(0.0, 0.0, 8.0);
+  const double r = 3.0;
+  const glm::dvec3 light_at(6.0, 2.0, 30.0);
+  const BothPaths scene = testing::make_sphere_over_floor(16.0, 0.25, centre, r);
+  PhongOcclusion shadows;
+  shadows.shadows = true;
+  const PhongParams params = shadow_phong();
+  const PhongShader shader(params, {point_light(light_at)}, shadows);
+  const glm::vec3 ambient_only = params.ambient_light * params.wall_color;
+  for (int path = 0; path < 2; ++path) {
+    ShadingServices services;
+    services.tracer = &scene.path(path);
+    int shadowed = 0, lit = 0;
+    for (double y = -12.0; y <= 12.0; y += 0.31) {
+      for (double x = -12.0; x <= 12.0; x += 0.31) {
+        const FloorPoint f = floor_point(x, y);
+        // Distance from the sphere's centre to the segment floor point → light.
+        const glm::dvec3 p = f.hit.position, d = light_at - p;
+        const double t = std::clamp(glm::dot(centre - p, d) / glm::dot(d, d), 0.0, 1.0);
+        const double miss = glm::length(p + t * d - centre) - r;
+        if (std::abs(miss) < 0.15) continue;  // the sampled sphere's outline
+        const glm::vec3 c = shader.shade(f.point(), services);
+        if (miss < 0.0) {
+          ++shadowed;
+          for (int ch = 0; ch < 3; ++ch) ASSERT_NEAR(c[ch], ambient_only[ch], 1e-6) << path_name(path) << " " << x << "," << y;
+        } else {
+          ++lit;
+          ASSERT_GT(c.g, ambient_only.g + 0.1f) << path_name(path) << " " << x << "," << y;
+        }
+      }
+    }
+    EXPECT_GT(shadowed, 200) << path_name(path);
+    EXPECT_GT(lit, 1000) << path_name(path);
+  }
+}
+
+// ---- determinism and the AO channel ---------------------------------------------------
+
+Film render_with_threads(int threads, const SurfaceTracer& tracer, const Shader& shader) {
+  PinholeCameraParams cp;
+  cp.position = glm::dvec3(-10.0, -12.0, 20.0);
+  cp.look_at = glm::dvec3(0.0, 0.0, 4.0);
+  cp.up = glm::dvec3(0.0, 0.0, 1.0);
+  cp.width = cp.height = 40;
+  const PinholeCamera camera(cp);
+  Film film(cp.width, cp.height);
+  film.add_aov("ao");
+  ShadingServices services;
+  services.tracer = &tracer;
+  services.seed = 99;
+  tbb::task_arena arena(threads);
+  arena.execute([&] { render_frame(camera, tracer, shader, services, film, RenderSettings{}); });
+  return film;
+}
+
+TEST(LightingDeterminism, ShadowedAoRendersAreIdenticalForOneAndTwoThreads) {
+  const BothPaths scene = testing::make_sphere_over_floor(16.0, 0.5, glm::dvec3(0.0, 0.0, 6.0), 4.0);
+  for (AoSequence seq : {AoSequence::kRandom, AoSequence::kSobol}) {
+    AoParams ao;
+    ao.enabled = true;
+    ao.samples = 16;
+    ao.sequence = seq;
+    PhongOcclusion occlusion;
+    occlusion.shadows = true;
+    occlusion.ao = std::make_shared<const AoSampler>(ao, 10.0);
+    PhongParams p = shadow_phong();
+    p.rim = RimParams{true, RimVariant::kRDoublePrime, 0.2f, 1.0};
+    const PhongShader shader(p, {point_light(glm::dvec3(5.0, 3.0, 25.0))}, occlusion);
+    for (int path = 0; path < 2; ++path) {
+      const Film one = render_with_threads(1, scene.path(path), shader);
+      const Film two = render_with_threads(2, scene.path(path), shader);
+      ASSERT_EQ(one.color(), two.color()) << path_name(path);
+      const auto& ao1 = one.channel(one.find_channel("ao")).data;
+      ASSERT_EQ(ao1, two.channel(two.find_channel("ao")).data) << path_name(path);
+      // Some pixels are occluded (the sphere over the floor), none outside [0, 1].
+      int occluded = 0;
+      for (float a : ao1) {
+        ASSERT_TRUE(a >= 0.0f && a <= 1.0f);
+        occluded += a < 1.0f;
+      }
+      EXPECT_GT(occluded, 20) << path_name(path);
+    }
+  }
+}
+
+TEST(LightingDeterminism, AoChannelIsOneOnAnOpenFloorWithoutAo) {
+  const BothPaths floor = testing::make_floor(40.0, 1.0);
+  const PhongShader shader(shadow_phong(), {point_light(glm::dvec3(0.0, 0.0, 30.0))});
+  const Film film = render_with_threads(2, *floor.mesh, shader);
+  const auto& ao = film.channel(film.find_channel("ao")).data;
+  const float* depth = nullptr;
+  (void)depth;
+  int ones = 0;
+  for (float a : ao) ones += a == 1.0f;
+  EXPECT_GT(ones, 1000);
+}
+
+}  // namespace
+}  // namespace colonray

@@ -1,0 +1,142 @@
+// The lighting sections of a scene ([lighting], [lighting.rim], [shadows], [ao]) through
+// the pipeline on a small phantom: every model renders on both paths, baked AO is a
+// stage of its own that lighting changes re-use, and bad keys name their place.
+#include <gtest/gtest.h>
+
+#include "src/core/errors.h"
+#include "src/pipeline/pipeline.h"
+
+namespace colonray {
+namespace {
+
+Scene small_scene(const std::vector<std::string>& overrides = {}) {
+  return parse_scene(R"(
+[volume.phantom]
+size = "small"
+seed = 2
+[camera]
+position = [0.0, 0.0, -20.0]
+look_at = [0.0, 0.0, 20.0]
+width = 24
+height = 24
+)",
+                     "lighting-test.toml", ".", overrides);
+}
+
+double mean_luminance(const Film& film) {
+  double sum = 0.0;
+  for (const glm::vec3& c : film.color()) sum += c.r + c.g + c.b;
+  return sum / (3.0 * static_cast<double>(film.pixel_count()));
+}
+
+TEST(LightingPipeline, EveryModelRendersOnBothPaths) {
+  StageCache cache;
+  Timings timings;
+  for (const char* model : {"viewforum", "point", "directional", "tube", "three_point"}) {
+    for (const char* path : {"mesh", "implicit"}) {
+      Pipeline pipeline(small_scene({concat("lighting.model=\"", model, "\""), concat("render.path=\"", path, "\""),
+                                     "lighting.rim.variant=\"r2\"", "ao.samples=4", "ao.max_distance=5",
+                                     "ao.unit=\"voxels\"", "output.aovs=[\"ao\"]"}),
+                        cache, timings);
+      const Film film = pipeline.render();
+      const double m = mean_luminance(film);
+      EXPECT_GT(m, 0.02) << model << " " << path;
+      EXPECT_LT(m, 1.0) << model << " " << path;
+      EXPECT_GE(film.find_channel("ao"), 0);
+    }
+  }
+  // The centerline was extracted once for all tube and three-point renders.
+  EXPECT_EQ(cache.computed(stage::kCenterline), 1);
+}
+
+TEST(LightingPipeline, ShadowsAndAoDarkenTheFrameAndAoImageChannelIsAdded) {
+  StageCache cache;
+  Timings timings;
+  const double plain = mean_luminance(Pipeline(small_scene(), cache, timings).render());
+  Pipeline shadowed(small_scene({"shadows.enabled=true", "shadows.distance_ahead=15"}), cache, timings);
+  const Film s = shadowed.render();
+  Pipeline ao(small_scene({"ao.enabled=true", "ao.samples=16", "ao.max_distance=10", "output.ao_image=\"x.png\""}),
+              cache, timings);
+  const Film a = ao.render();
+  EXPECT_GT(mean_luminance(s), 0.0);
+  EXPECT_LT(mean_luminance(a), plain) << "ambient scaled by the unoccluded fraction";
+  const int channel = a.find_channel("ao");
+  ASSERT_GE(channel, 0);
+  double sum = 0.0;
+  for (float v : a.channel(channel).data) sum += v;
+  EXPECT_LT(sum / static_cast<double>(a.pixel_count()), 1.0);
+  EXPECT_GT(sum, 0.0);
+}
+
+TEST(LightingPipeline, BakedAoIsItsOwnStageThatLightingChangesReuse) {
+  StageCache cache;
+  Timings timings;
+  const std::vector<std::string> baked = {"ao.mode=\"baked\"", "ao.samples=8", "ao.max_distance=4"};
+  Pipeline first(small_scene(baked), cache, timings);
+  first.render();
+  EXPECT_EQ(cache.computed(stage::kAoBake), 1);
+  std::vector<std::string> relit = baked;
+  relit.push_back("lighting.model=\"point\"");
+  relit.push_back("lighting.intensity=0.8");
+  relit.push_back("ao.strength=0.5");
+  Pipeline second(small_scene(relit), cache, timings);
+  second.render();
+  EXPECT_EQ(cache.computed(stage::kAoBake), 1) << "lights and strength do not re-bake";
+  // The mesh export sees the same baked property.
+  const auto mesh = second.annotated_mesh({"ao"});
+  const auto ao = find_vertex_property<float>(*mesh, vertex_property::kAmbientOcclusion);
+  ASSERT_TRUE(ao.has_value());
+  double sum = 0.0;
+  for (auto v : mesh->vertices()) sum += mesh->property(*ao, v);
+  EXPECT_LT(sum / static_cast<double>(mesh->n_vertices()), 1.0);
+  EXPECT_EQ(cache.computed(stage::kAoBake), 1);
+  // Different sampling is a different bake.
+  std::vector<std::string> more = baked;
+  more.push_back("ao.samples=16");
+  Pipeline third(small_scene(more), cache, timings);
+  third.annotated_mesh({"ao"});
+  EXPECT_EQ(cache.computed(stage::kAoBake), 2);
+}
+
+TEST(LightingPipeline, BakedAoOnTheImplicitPathIsASceneErrorNamingTheKey) {
+  StageCache cache;
+  Timings timings;
+  Pipeline p(small_scene({"ao.mode=\"baked\"", "render.path=\"implicit\""}), cache, timings);
+  try {
+    p.render();
+    FAIL() << "expected SceneError";
+  } catch (const SceneError& e) {
+    EXPECT_NE(std::string(e.what()).find("ao.mode"), std::string::npos) << e.what();
+  }
+}
+
+TEST(LightingScene, KeysParseAndBadValuesNameTheirPlace) {
+  const Scene s = small_scene({"lighting.model=\"three_point\"", "lighting.light_distance=3", "lighting.rim.variant=\"r1\"",
+                               "lighting.rim.strength=0.6", "shadows.distance_ahead=12", "ao.sequence=\"halton\"",
+                               "ao.cone_angle=60", "ao.compensate=true", "ao.distribution=\"cosine\""});
+  EXPECT_EQ(s.lighting.model, LightingModel::kThreePoint);
+  EXPECT_EQ(*s.lighting.light_distance_mm, 3.0);
+  EXPECT_TRUE(s.lighting.rim.enabled);
+  EXPECT_EQ(s.lighting.rim.variant, RimVariant::kRPrime);
+  EXPECT_FLOAT_EQ(s.lighting.rim.strength, 0.6f);
+  EXPECT_TRUE(s.shadows.enabled);
+  EXPECT_EQ(s.shadows.distance_ahead_mm, 12.0);
+  EXPECT_TRUE(s.ao.enabled);
+  EXPECT_EQ(s.ao.sequence, AoSequence::kHalton);
+  EXPECT_EQ(s.ao.distribution, AoDistribution::kCosine);
+  EXPECT_TRUE(s.ao.compensate);
+  for (const char* bad : {"lighting.model=\"spot\"", "ao.samples=0", "ao.cone_angle=120", "ao.unit=\"cm\"",
+                          "lighting.rim.variant=\"r3\"", "lighting.direction=[0,0,1]", "shadows.light=\"sun\"",
+                          "ao.bogus=1"}) {
+    try {
+      small_scene({bad});
+      FAIL() << bad << " was accepted";
+    } catch (const SceneError& e) {
+      const std::string key = std::string(bad).substr(0, std::string(bad).find('='));
+      EXPECT_NE(std::string(e.what()).find(key), std::string::npos) << bad << ": " << e.what();
+    }
+  }
+}
+
+}  // namespace
+}  // namespace colonray
