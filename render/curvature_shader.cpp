@@ -1,6 +1,7 @@
 #include "render/curvature_shader.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include "src/core/check.h"
@@ -109,6 +110,17 @@ glm::vec3 CurvatureShader::surface_color(const AttributeSet& attributes) const {
 
 glm::vec3 CurvatureShader::shade(const ShadingPoint& point, const ShadingServices& services) const {
   return phong_->shade_with_color(point, services, surface_color(point.hit.attributes));
+}
+
+void CurvatureShader::shade_block(std::span<const ShadingPoint* const> points, const ShadingServices& services,
+                                  std::span<glm::vec3> colors) const {
+  std::array<glm::vec3, PhongShader::kMaxBlockPoints> walls;
+  for (std::size_t first = 0; first < points.size(); first += PhongShader::kMaxBlockPoints) {
+    const std::size_t n = std::min(PhongShader::kMaxBlockPoints, points.size() - first);
+    for (std::size_t i = 0; i < n; ++i) walls[i] = surface_color(points[first + i]->hit.attributes);
+    phong_->shade_block_with_colors(points.subspan(first, n), services, std::span<const glm::vec3>(walls.data(), n),
+                                    colors.subspan(first, n));
+  }
 }
 
 std::unique_ptr<CurvatureShader> make_viewforum_curvature_shader(

@@ -68,6 +68,8 @@ class CurvatureShader final : public Shader {
   // Phong with the wall colour of surface_color(). Throws InternalError if the hit lacks
   // an attribute required_attributes() asked for (the pipeline must bind them).
   glm::vec3 shade(const ShadingPoint& point, const ShadingServices& services) const override;
+  void shade_block(std::span<const ShadingPoint* const> points, const ShadingServices& services,
+                   std::span<glm::vec3> colors) const override;
   glm::vec3 background() const override { return background_; }
   // kShapeIndex mode: Attribute::kShapeIndex; kCurvedness: Attribute::kCurvedness; the
   // highlight: both; plus Attribute::kAmbientOcclusion for baked AO.

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <chrono>
 #include <limits>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -124,7 +125,12 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
                          std::span<SurfaceHit>(scratch.hits.data(), n));
         const Clock::time_point t1 = stats ? Clock::now() : Clock::time_point{};
         tile_rays += n;
-        // 3. Shade and write.
+        // 3. Shade the block's hits together (shadow rays as one batch) and write.
+        std::array<std::optional<ShadingPoint>, kBlockRays> points;
+        std::array<const ShadingPoint*, kBlockRays> shaded{};
+        std::array<std::size_t, kBlockRays> shaded_pixel{};
+        std::array<glm::vec3, kBlockRays> shaded_color;
+        std::size_t m = 0;
         for (std::size_t k = 0; k < n; ++k) {
           const std::size_t pixel = scratch.pixels[k];
           const SurfaceHit& hit = scratch.hits[k];
@@ -139,12 +145,16 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
             aov.ao[pixel] = 1.0f;
             ao_out = aov.ao + pixel;
           }
-          const ShadingPoint point{ray, hit, camera.view_plane_normal(ray), scratch.xy[k].x,
-                                   scratch.xy[k].y, ao_out};
-          color[pixel] = shader.shade(point, services);
+          points[m].emplace(ShadingPoint{ray, hit, camera.view_plane_normal(ray), scratch.xy[k].x, scratch.xy[k].y,
+                                         ao_out});
+          shaded[m] = &*points[m];
+          shaded_pixel[m++] = pixel;
           aov.write_hit(pixel, hit);
           ++tile_hits;
         }
+        shader.shade_block(std::span<const ShadingPoint* const>(shaded.data(), m), services,
+                           std::span<glm::vec3>(shaded_color.data(), m));
+        for (std::size_t i = 0; i < m; ++i) color[shaded_pixel[i]] = shaded_color[i];
         if (stats) {
           tile_trace_ns += std::chrono::duration_cast<std::chrono::nanoseconds>(t1 - t0).count();
           tile_shade_ns += std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - t1).count();

@@ -92,88 +92,125 @@ glm::vec3 PhongShader::shade(const ShadingPoint& point, const ShadingServices& s
 
 glm::vec3 PhongShader::shade_with_color(const ShadingPoint& point, const ShadingServices& services,
                                         const glm::vec3& wall_color) const {
+  const ShadingPoint* one[1] = {&point};
+  glm::vec3 color;
+  shade_block_with_colors(one, services, std::span<const glm::vec3>(&wall_color, 1), std::span<glm::vec3>(&color, 1));
+  return color;
+}
+
+void PhongShader::shade_block(std::span<const ShadingPoint* const> points, const ShadingServices& services,
+                              std::span<glm::vec3> colors) const {
+  std::array<glm::vec3, kMaxBlockPoints> walls;
+  for (std::size_t first = 0; first < points.size(); first += kMaxBlockPoints) {
+    const std::size_t n = std::min(kMaxBlockPoints, points.size() - first);
+    std::fill(walls.begin(), walls.begin() + static_cast<std::ptrdiff_t>(n), params_.wall_color);
+    shade_block_with_colors(points.subspan(first, n), services, std::span<const glm::vec3>(walls.data(), n),
+                            colors.subspan(first, n));
+  }
+}
+
+void PhongShader::shade_block_with_colors(std::span<const ShadingPoint* const> points, const ShadingServices& services,
+                                          std::span<const glm::vec3> walls, std::span<glm::vec3> colors) const {
+  CHECK(points.size() <= kMaxBlockPoints && walls.size() == points.size() && colors.size() == points.size(),
+        "Phong block of ", points.size(), " points (at most ", kMaxBlockPoints, "), ", walls.size(), " colours, ",
+        colors.size(), " outputs");
   constexpr std::size_t kMaxBatchedLights = 8;
-  const glm::dvec3 view = -point.ray.direction;  // towards the viewer
-  glm::dvec3 normal = point.hit.normal;
-  // Which side the camera sees is a property of the surface, not of the interpolated
-  // normal: decide with the geometric normal (the shading normal if that is missing).
-  const glm::dvec3& side =
-      glm::dot(point.hit.geometric_normal, point.hit.geometric_normal) > 0.0 ? point.hit.geometric_normal
-                                                                             : point.hit.normal;
-  glm::dvec3 geometric = side;
-  if (glm::dot(side, view) < 0.0) {
-    normal = -normal;
-    geometric = -geometric;
-  }
-  const glm::dvec3 wall(wall_color);
+  struct State {
+    glm::dvec3 view, normal, geometric, wall, color;
+  };
+  std::array<State, kMaxBlockPoints> state;
+  const std::size_t n = points.size();
 
-  // Ambient, scaled by the unoccluded fraction.
-  double ao = 1.0, ao_applied = 1.0;
-  if (occlusion_.ao) {
-    CHECK(services.tracer != nullptr, "ambient occlusion needs ShadingServices::tracer");
-    ao = occlusion_.ao->occlusion_factor(*services.tracer, point.hit.position, normal, geometric, services.seed,
-                                         static_cast<std::uint64_t>(point.pixel_x),
-                                         static_cast<std::uint64_t>(point.pixel_y));
-    ao_applied = occlusion_.ao->applied(ao);
-  } else if (occlusion_.baked_ao) {
-    CHECK(point.hit.attributes.has(Attribute::kAmbientOcclusion),
-          "the hit has no baked ambient occlusion; bind the shader's required_attributes() on the tracer");
-    ao = std::clamp(static_cast<double>(point.hit.attributes.get(Attribute::kAmbientOcclusion)), 0.0, 1.0);
-    ao_applied = 1.0 - static_cast<double>(occlusion_.baked_strength) * (1.0 - ao);
+  // 1. Per point: the two-sided normals, the ambient term (scaled by AO) and the rim.
+  for (std::size_t p = 0; p < n; ++p) {
+    const ShadingPoint& point = *points[p];
+    State& st = state[p];
+    st.view = -point.ray.direction;  // towards the viewer
+    st.normal = point.hit.normal;
+    // Which side the camera sees is a property of the surface, not of the interpolated
+    // normal: decide with the geometric normal (the shading normal if that is missing).
+    st.geometric = glm::dot(point.hit.geometric_normal, point.hit.geometric_normal) > 0.0 ? point.hit.geometric_normal
+                                                                                          : point.hit.normal;
+    if (glm::dot(st.geometric, st.view) < 0.0) {
+      st.normal = -st.normal;
+      st.geometric = -st.geometric;
+    }
+    st.wall = glm::dvec3(walls[p]);
+    double ao = 1.0, ao_applied = 1.0;
+    if (occlusion_.ao) {
+      CHECK(services.tracer != nullptr, "ambient occlusion needs ShadingServices::tracer");
+      ao = occlusion_.ao->occlusion_factor(*services.tracer, point.hit.position, st.normal, st.geometric, services.seed,
+                                           static_cast<std::uint64_t>(point.pixel_x),
+                                           static_cast<std::uint64_t>(point.pixel_y));
+      ao_applied = occlusion_.ao->applied(ao);
+    } else if (occlusion_.baked_ao) {
+      CHECK(point.hit.attributes.has(Attribute::kAmbientOcclusion),
+            "the hit has no baked ambient occlusion; bind the shader's required_attributes() on the tracer");
+      ao = std::clamp(static_cast<double>(point.hit.attributes.get(Attribute::kAmbientOcclusion)), 0.0, 1.0);
+      ao_applied = 1.0 - static_cast<double>(occlusion_.baked_strength) * (1.0 - ao);
+    }
+    if (point.ao_out) *point.ao_out = static_cast<float>(ao);
+    st.color = ambient_ * st.wall * ao_applied;
+    if (params_.rim.enabled) {
+      const double r = rim_factor(params_.rim.variant, st.view, st.normal, -point.view_plane_normal);
+      const double term = params_.rim.exponent == 1.0 ? r : std::pow(std::max(r, 0.0), params_.rim.exponent);
+      st.color += static_cast<double>(params_.rim.strength) * term * st.wall;
+    }
   }
-  if (point.ao_out) *point.ao_out = static_cast<float>(ao);
-  glm::dvec3 color = ambient_ * wall * ao_applied;
 
-  if (params_.rim.enabled) {
-    const double r = rim_factor(params_.rim.variant, view, normal, -point.view_plane_normal);
-    const double term = params_.rim.exponent == 1.0 ? r : std::pow(std::max(r, 0.0), params_.rim.exponent);
-    color += static_cast<double>(params_.rim.strength) * term * wall;
-  }
-
-  // Light samples; with shadows, one batch of shadow rays for all lit samples.
-  std::array<LightSample, kMaxBatchedLights> samples;
-  std::array<std::uint8_t, kMaxBatchedLights> blocked{};
+  // 2. Lights, up to kMaxBatchedLights at a time; with shadows, the shadow rays of the
+  // whole block go to the tracer in one batch (neighbouring pixels towards the same
+  // light: coherent packets).
   const bool shadows = occlusion_.shadows && !lights_.empty();
   if (shadows) CHECK(services.tracer != nullptr, "shadows need ShadingServices::tracer");
+  const double offset = shadows ? services.tracer->secondary_ray_offset() : 0.0;
+  std::array<LightSample, kMaxBlockPoints * kMaxBatchedLights> samples;
+  std::array<Ray, kMaxBlockPoints * kMaxBatchedLights> rays;
+  std::array<std::uint8_t, kMaxBlockPoints * kMaxBatchedLights> blocked{};
   for (std::size_t first = 0; first < lights_.size(); first += kMaxBatchedLights) {
-  const std::size_t count = std::min(kMaxBatchedLights, lights_.size() - first);
-  if (shadows) {
-    std::array<Ray, kMaxBatchedLights> rays;
-    const double offset = services.tracer->secondary_ray_offset();
-    const glm::dvec3 origin = point.hit.position + offset * geometric;
-    for (std::size_t i = 0; i < count; ++i) {
-      samples[i] = lights_[first + i]->sample(point);
-      rays[i].origin = origin;
-      rays[i].direction = samples[i].direction;
-      rays[i].tnear = 0.0;
-      // Stop short of a point light; a light behind the point's own surface, or under
-      // the offset, gets an empty ray (tnear > tfar: not occluded, and N·L <= 0 anyway).
-      rays[i].tfar = std::isfinite(samples[i].distance) ? samples[i].distance - 2.0 * offset
-                                                        : std::numeric_limits<double>::infinity();
-      if (!(glm::dot(normal, samples[i].direction) > 0.0)) rays[i].tfar = -1.0;
+    const std::size_t count = std::min(kMaxBatchedLights, lights_.size() - first);
+    for (std::size_t p = 0; p < n; ++p) {
+      for (std::size_t i = 0; i < count; ++i) {
+        const std::size_t k = p * count + i;
+        samples[k] = lights_[first + i]->sample(*points[p]);
+        if (!shadows) continue;
+        Ray& ray = rays[k];
+        ray.origin = points[p]->hit.position + offset * state[p].geometric;
+        ray.direction = samples[k].direction;
+        ray.tnear = 0.0;
+        // Stop short of a point light; a light behind the point's own surface gets an
+        // empty ray (tnear > tfar: not occluded, and N·L <= 0 adds nothing anyway).
+        ray.tfar = std::isfinite(samples[k].distance) ? samples[k].distance - 2.0 * offset
+                                                      : std::numeric_limits<double>::infinity();
+        if (!(glm::dot(state[p].normal, samples[k].direction) > 0.0)) ray.tfar = -1.0;
+      }
     }
-    services.tracer->occluded(std::span<const Ray>(rays.data(), count), std::span<std::uint8_t>(blocked.data(), count));
-  } else {
-    for (std::size_t i = 0; i < count; ++i) samples[i] = lights_[first + i]->sample(point);
-  }
-  for (std::size_t i = 0; i < count; ++i) {
-    const LightSample& s = samples[i];
-    if (shadows && blocked[i]) continue;
-    const double n_dot_l = glm::dot(normal, s.direction);
-    if (!(n_dot_l > 0.0)) continue;
-    const glm::dvec3 intensity(s.intensity);
-    color += intensity * diffuse_ * wall * n_dot_l;
-    const glm::dvec3 half = s.direction + view;
-    const double half_length2 = glm::dot(half, half);
-    if (half_length2 > 0.0) {
-      const double n_dot_h = std::max(0.0, glm::dot(normal, half) / std::sqrt(half_length2));
-      const double highlight = integer_shininess_ > 0 ? integer_power(n_dot_h, integer_shininess_)
-                                                      : std::pow(n_dot_h, params_.shininess);
-      color += intensity * specular_ * highlight;
+    if (shadows) {
+      services.tracer->occluded(std::span<const Ray>(rays.data(), n * count),
+                                std::span<std::uint8_t>(blocked.data(), n * count));
+    }
+    for (std::size_t p = 0; p < n; ++p) {
+      State& st = state[p];
+      for (std::size_t i = 0; i < count; ++i) {
+        const std::size_t k = p * count + i;
+        if (shadows && blocked[k]) continue;  // shadowed: ambient (and rim) only
+        const LightSample& s = samples[k];
+        const double n_dot_l = glm::dot(st.normal, s.direction);
+        if (!(n_dot_l > 0.0)) continue;
+        const glm::dvec3 intensity(s.intensity);
+        st.color += intensity * diffuse_ * st.wall * n_dot_l;
+        const glm::dvec3 half = s.direction + st.view;
+        const double half_length2 = glm::dot(half, half);
+        if (half_length2 > 0.0) {
+          const double n_dot_h = std::max(0.0, glm::dot(st.normal, half) / std::sqrt(half_length2));
+          const double highlight = integer_shininess_ > 0 ? integer_power(n_dot_h, integer_shininess_)
+                                                          : std::pow(n_dot_h, params_.shininess);
+          st.color += intensity * specular_ * highlight;
+        }
+      }
     }
   }
-  }
-  return glm::clamp(glm::vec3(color), glm::vec3(0.0f), glm::vec3(1.0f));
+  for (std::size_t p = 0; p < n; ++p) colors[p] = glm::clamp(glm::vec3(state[p].color), glm::vec3(0.0f), glm::vec3(1.0f));
 }
 
 PhongParams viewforum_phong_params(const ViewForumParams& params) {

@@ -85,6 +85,13 @@ class PhongShader final : public Shader {
   // colours); everything else as shade().
   glm::vec3 shade_with_color(const ShadingPoint& point, const ShadingServices& services,
                              const glm::vec3& wall_color) const;
+  // A block at once: the shadow rays of all its points in one tracer call.
+  void shade_block(std::span<const ShadingPoint* const> points, const ShadingServices& services,
+                   std::span<glm::vec3> colors) const override;
+  // The block with a wall colour per point (at most kMaxBlockPoints points).
+  void shade_block_with_colors(std::span<const ShadingPoint* const> points, const ShadingServices& services,
+                               std::span<const glm::vec3> walls, std::span<glm::vec3> colors) const;
+  static constexpr std::size_t kMaxBlockPoints = 16;
   // Attribute::kAmbientOcclusion when the AO is baked.
   std::uint32_t required_attributes() const override;
   const PhongOcclusion& occlusion() const { return occlusion_; }

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
 
 #include <glm/glm.hpp>
 
@@ -41,6 +42,13 @@ class Shader {
   virtual ~Shader() = default;
   // Linear RGB of a hit. Thread-safe (called concurrently from tile workers).
   virtual glm::vec3 shade(const ShadingPoint& point, const ShadingServices& services) const = 0;
+  // The hits of one block of pixels (the integrator's 4 x 4, at most 16) at once, so a
+  // shader can send the block's shadow rays as one batch (coherent packets). The
+  // result must equal shade() point by point; the default calls it.
+  virtual void shade_block(std::span<const ShadingPoint* const> points, const ShadingServices& services,
+                           std::span<glm::vec3> colors) const {
+    for (std::size_t i = 0; i < points.size(); ++i) colors[i] = shade(*points[i], services);
+  }
   // Linear RGB where the primary ray hits nothing.
   virtual glm::vec3 background() const { return glm::vec3(0.0f); }
   // Bit mask of Attribute values (1u << Attribute) the shader reads from hits, so the

@@ -346,13 +346,48 @@ TEST(LightingDeterminism, ShadowedAoRendersAreIdenticalForOneAndTwoThreads) {
   }
 }
 
+TEST(LightingDeterminism, BlockShadingEqualsShadingPointByPoint) {
+  // render_frame shades 4 x 4 blocks through shade_block (one shadow batch a block);
+  // the result must be shade() of each pixel.
+  const BothPaths scene = testing::make_sphere_over_floor(16.0, 0.5, glm::dvec3(0.0, 0.0, 6.0), 4.0);
+  PhongOcclusion occlusion;
+  occlusion.shadows = true;
+  PhongParams p = shadow_phong();
+  const PhongShader shader(p, {point_light(glm::dvec3(5.0, 3.0, 25.0)), point_light(glm::dvec3(-9.0, 1.0, 14.0))},
+                           occlusion);
+  for (int path = 0; path < 2; ++path) {
+    const Film film = render_with_threads(2, scene.path(path), shader);
+    PinholeCameraParams cp;
+    cp.position = glm::dvec3(-10.0, -12.0, 20.0);
+    cp.look_at = glm::dvec3(0.0, 0.0, 4.0);
+    cp.up = glm::dvec3(0.0, 0.0, 1.0);
+    cp.width = cp.height = 40;
+    const PinholeCamera camera(cp);
+    ShadingServices services;
+    services.tracer = &scene.path(path);
+    services.seed = 99;
+    int shadowed = 0;
+    for (int y = 0; y < cp.height; ++y) {
+      for (int x = 0; x < cp.width; ++x) {
+        Ray ray;
+        camera.generate_ray(x + 0.5, y + 0.5, ray);
+        SurfaceHit hit;
+        scene.path(path).intersect(std::span<const Ray>(&ray, 1), std::span<SurfaceHit>(&hit, 1));
+        if (!hit.hit) continue;
+        const glm::vec3 c = shader.shade(ShadingPoint{ray, hit, camera.view_plane_normal(ray), x, y}, services);
+        ASSERT_EQ(c, film.color()[film.pixel_index(x, y)]) << path_name(path) << " " << x << "," << y;
+        shadowed += c == p.ambient_light * p.wall_color;
+      }
+    }
+    EXPECT_GT(shadowed, 10) << path_name(path) << ": the sphere shadows part of the floor from both lights";
+  }
+}
+
 TEST(LightingDeterminism, AoChannelIsOneOnAnOpenFloorWithoutAo) {
   const BothPaths floor = testing::make_floor(40.0, 1.0);
   const PhongShader shader(shadow_phong(), {point_light(glm::dvec3(0.0, 0.0, 30.0))});
   const Film film = render_with_threads(2, *floor.mesh, shader);
   const auto& ao = film.channel(film.find_channel("ao")).data;
-  const float* depth = nullptr;
-  (void)depth;
   int ones = 0;
   for (float a : ao) ones += a == 1.0f;
   EXPECT_GT(ones, 1000);
