@@ -14,7 +14,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <memory>
 #include <vector>
 
@@ -33,13 +35,29 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
+double process_cpu_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+// CPU seconds (all threads) of the fastest run of the last best_of(): on a shared,
+// loaded machine the wall time overstates the cost; CPU / 2 is the wall time the run
+// would take with both cores to itself.
+double g_last_cpu = 0.0;
+
 template <typename F>
 double best_of(int runs, F&& f) {
   double best = 1e300;
   for (int i = 0; i < runs; ++i) {
     const Clock::time_point t0 = Clock::now();
+    const double c0 = process_cpu_seconds();
     f();
-    best = std::min(best, seconds_since(t0));
+    const double wall = seconds_since(t0);
+    if (wall < best) {
+      best = wall;
+      g_last_cpu = process_cpu_seconds() - c0;
+    }
   }
   return best;
 }
@@ -95,6 +113,10 @@ int main(int argc, char** argv) {
   ao_scene.set_progress_lines(false);
   ao_scene.tracer(RenderPath::kMesh, 0);  // volume, mesh, BVH outside the timing
   std::printf("## Lighting, shadows and AO (default phantom, 2 cores, best of %d)\n\n", runs);
+  {
+    double load[3] = {0, 0, 0};
+    if (getloadavg(load, 3) > 0) std::printf("load average at start: %.2f\n", load[0]);
+  }
   std::printf("AO mm per voxel: %.3f\n\n", ao_scene.ao_max_distance_mm() / 3.0);
   std::printf("| figure | value | goal |\n|---|---|---|\n");
   for (const char* seq : {"random", "sobol"}) {
@@ -103,8 +125,8 @@ int main(int argc, char** argv) {
     Pipeline p(default_scene(o), cache, timings);
     RenderStats stats;
     const double s = frame_seconds(p, RenderPath::kMesh, runs, &stats);
-    std::printf("| AO 128 rays/px, 3 voxels, 512², %s, mesh path | %.2f s (%.1f M AO rays/s) | <= 2 s |\n", seq, s,
-                static_cast<double>(stats.hits) * 128.0 / s * 1e-6);
+    std::printf("| AO 128 rays/px, 3 voxels, 512², %s, mesh path | %.2f s wall, %.2f CPU-s (%.1f M AO rays per CPU-s) | <= 2 s |\n",
+                seq, s, g_last_cpu, static_cast<double>(stats.hits) * 128.0 / g_last_cpu * 1e-6);
   }
   {
     std::vector<std::string> o = ao128;
@@ -113,18 +135,21 @@ int main(int argc, char** argv) {
     Pipeline p(default_scene(o), cache, timings);
     RenderStats stats;
     const double s = frame_seconds(p, RenderPath::kImplicit, 1, &stats);
-    std::printf("| AO 128 rays/px, 3 voxels, 128², implicit path (reference) | %.2f s (%.2f M AO rays/s) | — |\n", s,
-                static_cast<double>(stats.hits) * 128.0 / s * 1e-6);
+    std::printf("| AO 128 rays/px, 3 voxels, 128², implicit path (reference) | %.2f s wall, %.2f CPU-s (%.2f M AO rays per CPU-s) | — |\n",
+                s, g_last_cpu, static_cast<double>(stats.hits) * 128.0 / g_last_cpu * 1e-6);
   }
 
   // 2. Shadowed ViewForum at 1024 x 1024.
   {
     Pipeline plain(default_scene({"camera.width=1024", "camera.height=1024"}), cache, timings);
     const double s0 = frame_seconds(plain, RenderPath::kMesh, runs);
+    const double c0 = g_last_cpu;
     Pipeline shadowed(default_scene({"camera.width=1024", "camera.height=1024", "shadows.enabled=true"}), cache, timings);
     const double s1 = frame_seconds(shadowed, RenderPath::kMesh, runs);
-    std::printf("| ViewForum 1024², no shadows | %.1f fps (%.3f s) | — |\n", 1.0 / s0, s0);
-    std::printf("| ViewForum 1024², hard shadows (light 25 mm ahead) | %.1f fps (%.3f s) | >= 5 fps |\n", 1.0 / s1, s1);
+    const double c1 = g_last_cpu;
+    std::printf("| ViewForum 1024², no shadows | %.1f fps wall (%.3f s), %.3f CPU-s | — |\n", 1.0 / s0, s0, c0);
+    std::printf("| ViewForum 1024², hard shadows (light 25 mm ahead) | %.1f fps wall (%.3f s), %.3f CPU-s | >= 5 fps |\n",
+                1.0 / s1, s1, c1);
   }
 
   // 3. Occlusion rays per second: the same AO rays through MeshTracer and bare Embree.
@@ -158,6 +183,7 @@ int main(int argc, char** argv) {
         }
       });
     });
+    const double wrapped_cpu = g_last_cpu;
     for (std::uint8_t o : occluded) blocked_wrapped += o;
     // Bare Embree: the same rays, packed beforehand into 16-wide packets in the local frame.
     const std::size_t n_packets = n_rays / 16;
@@ -180,13 +206,14 @@ int main(int argc, char** argv) {
         for (std::size_t p = r.begin(); p != r.end(); ++p) rtcOccluded16(valid, tracer->scene().handle(), &context, &work[p]);
       });
     });
+    const double bare_cpu = g_last_cpu;
     for (const RTCRay16& p : work) {
       for (int lane = 0; lane < 16; ++lane) blocked_bare += p.tfar[lane] == -std::numeric_limits<float>::infinity();
     }
-    std::printf("| occlusion rays, MeshTracer::occluded (128-ray batches) | %.1f M rays/s (%.1f %% occluded) | — |\n",
-                static_cast<double>(n_rays) / wrapped * 1e-6, 100.0 * static_cast<double>(blocked_wrapped) / static_cast<double>(n_rays));
-    std::printf("| occlusion rays, bare rtcOccluded16 (same rays, pre-packed) | %.1f M rays/s (%.1f %% occluded) | — |\n",
-                static_cast<double>(n_packets * 16) / bare * 1e-6,
+    std::printf("| occlusion rays, MeshTracer::occluded (128-ray batches) | %.1f M rays/s wall, %.1f M per CPU-s (%.1f %% occluded) | — |\n",
+                static_cast<double>(n_rays) / wrapped * 1e-6, static_cast<double>(n_rays) / wrapped_cpu * 1e-6, 100.0 * static_cast<double>(blocked_wrapped) / static_cast<double>(n_rays));
+    std::printf("| occlusion rays, bare rtcOccluded16 (same rays, pre-packed) | %.1f M rays/s wall, %.1f M per CPU-s (%.1f %% occluded) | — |\n",
+                static_cast<double>(n_packets * 16) / bare * 1e-6, static_cast<double>(n_packets * 16) / bare_cpu * 1e-6,
                 100.0 * static_cast<double>(blocked_bare) / static_cast<double>(n_packets * 16));
     std::printf("\n%zu shading points, %zu rays\n", hits.size(), n_rays);
 

@@ -138,5 +138,20 @@ TEST(LightingScene, KeysParseAndBadValuesNameTheirPlace) {
   }
 }
 
+TEST(LightingScene, EveryLightingShadowAndAoSceneFileParses) {
+  for (const char* name : {"lighting_point", "lighting_directional", "lighting_tube", "lighting_three_point",
+                           "lighting_rim_r", "lighting_rim_r1", "lighting_rim_r2", "shadows", "ao_4rays_10vox",
+                           "ao_128rays_3vox", "ao_30mm", "ao_dome_compensated", "ao_baked"}) {
+    const std::string file = concat(COLONRAY_SOURCE_DIR, "/scenes/", name, ".toml");
+    const Scene s = load_scene(file);
+    const bool lit = s.lighting.model != LightingModel::kViewForum || s.lighting.rim.enabled;
+    EXPECT_TRUE(lit || s.shadows.enabled || s.ao.enabled) << name << " sets nothing of the lighting task";
+  }
+  const Scene thesis = load_scene(concat(COLONRAY_SOURCE_DIR, "/scenes/ao_128rays_3vox.toml"));
+  EXPECT_EQ(thesis.ao.samples, 128);
+  EXPECT_EQ(thesis.ao.max_distance, 3.0);
+  EXPECT_EQ(thesis.ao.unit, AoUnit::kVoxels);
+}
+
 }  // namespace
 }  // namespace colonray
