@@ -17,6 +17,7 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr int kBatch = 128;
 // Stream of the per-pixel Cranley–Patterson offsets (any constant apart from sample indices).
 constexpr std::uint64_t kRotationStream = 0x5eed0f0ffULL;
+constexpr std::uint64_t kSampleStream = 0xa05a3b1eULL;
 
 double fract(double x) { return x - std::floor(x); }
 
@@ -98,34 +99,49 @@ AoSampler::AoSampler(const AoParams& params, double max_distance_mm)
   strata_y_ = std::max(1, params_.samples / strata_x_);
 }
 
-glm::dvec2 AoSampler::sample_2d(std::uint64_t seed, std::uint64_t a, std::uint64_t b, int index) const {
-  const std::uint64_t key = hash_combine(seed, a);
+glm::dvec2 AoSampler::rotation(std::uint64_t key, std::uint64_t b) const {
+  if (params_.sequence != AoSequence::kSobol && params_.sequence != AoSequence::kHalton) return glm::dvec2(0.0);
+  Rng r(key, b, kRotationStream);
+  const double ox = r.uniform();
+  return {ox, r.uniform()};
+}
+
+glm::dvec2 AoSampler::next_sample(Rng& rng, const glm::dvec2& offset, int index) const {
+  // Every sample draws two values from the point's stream (used or not), so sample i is
+  // at stream position 2i whatever the sequence.
+  const double j1 = rng.uniform(), j2 = rng.uniform();
   switch (params_.sequence) {
     case AoSequence::kRandom: break;
-    case AoSequence::kStratified: {
+    case AoSequence::kStratified:
       if (index < strata_x_ * strata_y_) {
-        Rng rng(key, b, static_cast<std::uint64_t>(index));
-        const double jx = rng.uniform(), jy = rng.uniform();
-        return {(index % strata_x_ + jx) / strata_x_, (index / strata_x_ + jy) / strata_y_};
+        return {(index % strata_x_ + j1) / strata_x_, (index / strata_x_ + j2) / strata_y_};
       }
       break;
-    }
     case AoSequence::kSobol:
     case AoSequence::kHalton: {
-      Rng rotation(key, b, kRotationStream);
-      const double ox = rotation.uniform(), oy = rotation.uniform();
-      const glm::dvec2 p = params_.sequence == AoSequence::kSobol
-                               ? sobol_2d(static_cast<std::uint32_t>(index))
-                               : halton_2d(static_cast<std::uint32_t>(index) + 1u);
-      return {fract(p.x + ox), fract(p.y + oy)};
+      const glm::dvec2 p = params_.sequence == AoSequence::kSobol ? sobol_2d(static_cast<std::uint32_t>(index))
+                                                                  : halton_2d(static_cast<std::uint32_t>(index) + 1u);
+      return {fract(p.x + offset.x), fract(p.y + offset.y)};
     }
   }
-  Rng rng(key, b, static_cast<std::uint64_t>(index));
-  const double u1 = rng.uniform();
-  return {u1, rng.uniform()};
+  return {j1, j2};
+}
+
+glm::dvec2 AoSampler::sample_2d(std::uint64_t seed, std::uint64_t a, std::uint64_t b, int index) const {
+  const std::uint64_t key = hash_combine(seed, a);
+  Rng rng(key, b, kSampleStream);
+  rng.discard(2 * static_cast<std::uint64_t>(index));
+  return next_sample(rng, rotation(key, b), index);
 }
 
 glm::dvec3 AoSampler::direction(const glm::dvec2& u, const glm::dvec3& normal) const {
+  glm::dvec3 t, b;
+  basis(normal, t, b);
+  return direction_in(u, t, b, normal);
+}
+
+glm::dvec3 AoSampler::direction_in(const glm::dvec2& u, const glm::dvec3& t, const glm::dvec3& b,
+                                   const glm::dvec3& normal) const {
   double cos_theta = 0.0;
   if (params_.distribution == AoDistribution::kUniform) {
     cos_theta = 1.0 - u.x * (1.0 - cos_max_);
@@ -134,24 +150,27 @@ glm::dvec3 AoSampler::direction(const glm::dvec2& u, const glm::dvec3& normal) c
   }
   const double sin_theta = std::sqrt(std::max(0.0, 1.0 - cos_theta * cos_theta));
   const double phi = 2.0 * kPi * u.y;
-  glm::dvec3 t, b;
-  basis(normal, t, b);
   return sin_theta * std::cos(phi) * t + sin_theta * std::sin(phi) * b + cos_theta * normal;
 }
 
 double AoSampler::occlusion_factor(const SurfaceTracer& tracer, const glm::dvec3& position,
                                    const glm::dvec3& normal, const glm::dvec3& geometric_normal,
-                                   std::uint64_t seed, std::uint64_t a, std::uint64_t b) const {
+                                   std::uint64_t seed, std::uint64_t a, std::uint64_t b_key) const {
   std::array<Ray, kBatch> rays;
   std::array<std::uint8_t, kBatch> hit{};
   const double offset = tracer.secondary_ray_offset();
   const glm::dvec3 origin = position + offset * geometric_normal;
   int occluded = 0;
   const int n = params_.samples;
+  glm::dvec3 t, b;
+  basis(normal, t, b);
+  const std::uint64_t key = hash_combine(seed, a);
+  Rng rng(key, b_key, kSampleStream);
+  const glm::dvec2 rotation_offset = rotation(key, b_key);
   for (int first = 0; first < n; first += kBatch) {
     const int count = std::min(kBatch, n - first);
     for (int k = 0; k < count; ++k) {
-      glm::dvec3 d = direction(sample_2d(seed, a, b, first + k), normal);
+      glm::dvec3 d = direction_in(next_sample(rng, rotation_offset, first + k), t, b, normal);
       if (params_.compensate) {
         const double below = glm::dot(d, geometric_normal);
         if (below < 0.0) d -= 2.0 * below * geometric_normal;

@@ -41,6 +41,7 @@
 #include <glm/glm.hpp>
 
 #include "render/ray.h"
+#include "src/core/random.h"
 
 namespace colonray {
 
@@ -80,6 +81,9 @@ struct AoSampler {
   glm::dvec2 sample_2d(std::uint64_t seed, std::uint64_t a, std::uint64_t b, int index) const;
   // The unit direction of sample (u1, u2) around unit `normal`, before compensation.
   glm::dvec3 direction(const glm::dvec2& u, const glm::dvec3& normal) const;
+  // The same in the orthonormal frame (t, b, normal).
+  glm::dvec3 direction_in(const glm::dvec2& u, const glm::dvec3& t, const glm::dvec3& b,
+                          const glm::dvec3& normal) const;
 
   // The unoccluded fraction in [0, 1] at `position` with unit shading normal `normal`
   // and unit geometric normal `geometric_normal` (both on the side the rays go to),
@@ -92,6 +96,11 @@ struct AoSampler {
   double applied(double ao) const { return 1.0 - static_cast<double>(params_.strength) * (1.0 - ao); }
 
  private:
+  // The per-point Cranley–Patterson offset (0 for random and stratified).
+  glm::dvec2 rotation(std::uint64_t key, std::uint64_t b) const;
+  // Sample `index` of a point whose stream `rng` stands at position 2·index.
+  glm::dvec2 next_sample(Rng& rng, const glm::dvec2& offset, int index) const;
+
   AoParams params_;
   double max_distance_mm_ = 0.0;
   double cos_max_ = 0.0;   // cos θmax

@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include "render/ao_bake.h"
+#include "src/core/random.h"
 #include "src/core/errors.h"
 #include "tests/lighting_fixtures.h"
 
@@ -185,6 +186,32 @@ TEST(AmbientOcclusion, SequencesStayInTheUnitSquareAndSobolStartsAsKnown) {
       EXPECT_NEAR(glm::length(d), 1.0, 1e-12);
       EXPECT_GE(d.z, 0.0);
     }
+  }
+}
+
+TEST(AmbientOcclusion, RandomAccessSamplesEqualTheSequentialStream) {
+  // sample_2d(i) skips into a point's stream (Rng::discard); occlusion_factor draws it
+  // sequentially: the same directions either way.
+  Rng a(5, 6, 7), b(5, 6, 7);
+  for (int i = 0; i < 10; ++i) b.next_u64();
+  a.discard(10);
+  EXPECT_EQ(a.next_u64(), b.next_u64());
+  const BothPaths cup = testing::make_cup(kCupRadius, 0.5);
+  const SurfaceHit hit = testing::trace_one(*cup.mesh, glm::dvec3(0.0), glm::dvec3(0, 0, -1));
+  for (AoSequence seq : kSequences) {
+    const AoSampler s = sampler(64, AoDistribution::kUniform, seq, 2.5 * kCupRadius);
+    const double ao = s.occlusion_factor(*cup.mesh, hit.position, hit.normal, hit.geometric_normal, 3, 4, 5);
+    int open = 0;
+    for (int i = 0; i < 64; ++i) {
+      Ray r;
+      r.origin = hit.position + cup.mesh->secondary_ray_offset() * hit.geometric_normal;
+      r.direction = s.direction(s.sample_2d(3, 4, 5, i), hit.normal);
+      r.tfar = 2.5 * kCupRadius;
+      std::uint8_t o = 0;
+      cup.mesh->occluded(std::span<const Ray>(&r, 1), std::span<std::uint8_t>(&o, 1));
+      open += o == 0;
+    }
+    EXPECT_EQ(ao, open / 64.0) << to_string(seq);
   }
 }
 

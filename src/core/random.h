@@ -34,6 +34,9 @@ class Rng {
     z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
     return z ^ (z >> 31);
   }
+  // Skips n values of next_u64() in O(1) (the state is a Weyl sequence), so a stream
+  // can be entered at any index.
+  constexpr void discard(std::uint64_t n) { state_ += n * 0x9e3779b97f4a7c15ULL; }
   // Uniform in [0, 1).
   double uniform() { return static_cast<double>(next_u64() >> 11) * 0x1.0p-53; }
   // Uniform in [lo, hi).
