@@ -3,6 +3,8 @@
 // stage of its own that lighting changes re-use, and bad keys name their place.
 #include <gtest/gtest.h>
 
+#include "render/lights.h"
+#include "render/phong_shader.h"
 #include "src/core/errors.h"
 #include "src/pipeline/pipeline.h"
 
@@ -96,6 +98,67 @@ TEST(LightingPipeline, BakedAoIsItsOwnStageThatLightingChangesReuse) {
   Pipeline third(small_scene(more), cache, timings);
   third.annotated_mesh({"ao"});
   EXPECT_EQ(cache.computed(stage::kAoBake), 2);
+}
+
+// The light positions a shader's lights report for a far-away point (direction × distance).
+glm::dvec3 light_position(const Light& light, const glm::dvec3& at) {
+  Ray ray;
+  SurfaceHit hit;
+  hit.hit = true;
+  hit.position = at;
+  const ShadingPoint point{ray, hit, glm::dvec3(0.0, 0.0, 1.0), 0, 0};
+  const LightSample s = light.sample(point);
+  return at + s.direction * s.distance;
+}
+
+TEST(LightingPipeline, CameraFixedLightsFollowEachFrame) {
+  StageCache cache;
+  Timings timings;
+  Pipeline p(small_scene({"lighting.model=\"three_point\"", "lighting.light_distance=3"}), cache, timings);
+  const glm::dvec3 far_point(5.0, 5.0, 60.0);
+  for (const glm::dvec3& position : {glm::dvec3(0.0, 0.0, -20.0), glm::dvec3(2.0, -1.0, 5.0)}) {
+    PinholeCameraParams cp = p.scene().camera.pinhole;
+    cp.position = position;
+    cp.look_at = position + glm::dvec3(0.0, 0.0, 10.0);
+    const PinholeCamera camera(cp);
+    const std::unique_ptr<Shader> shader = p.make_shader(camera, RenderPath::kMesh);
+    const auto* phong = dynamic_cast<const PhongShader*>(shader.get());
+    ASSERT_NE(phong, nullptr);
+    ASSERT_EQ(phong->lights().size(), 3u);
+    const glm::dvec3 key = light_position(*phong->lights()[0], far_point);
+    const glm::dvec3 fill = light_position(*phong->lights()[1], far_point);
+    EXPECT_NEAR(glm::length(key - position), 3.0, 1e-6);
+    EXPECT_NEAR(glm::length((key + fill) / 2.0 - position), 0.0, 1e-6);
+  }
+}
+
+TEST(LightingPipeline, ShadowLightSitsOnTheCenterlineAheadOfTheCamera) {
+  StageCache cache;
+  Timings timings;
+  Pipeline p(small_scene({"shadows.enabled=true", "shadows.distance_ahead=15"}), cache, timings);
+  const auto index = p.centerline_index();
+  ASSERT_GT(index->length_mm(), 40.0);
+  // A camera on the centerline looking along it: the light is 15 mm further along.
+  const double s0 = 0.3 * index->length_mm();
+  PinholeCameraParams cp = p.scene().camera.pinhole;
+  cp.position = index->position_at(s0);
+  cp.look_at = cp.position + 10.0 * index->tangent_at(s0);
+  cp.up = glm::abs(index->tangent_at(s0).z) < 0.9 ? glm::dvec3(0, 0, 1) : glm::dvec3(1, 0, 0);
+  const PinholeCamera camera(cp);
+  const std::unique_ptr<Shader> shader = p.make_shader(camera, RenderPath::kMesh);
+  const auto* phong = dynamic_cast<const PhongShader*>(shader.get());
+  ASSERT_NE(phong, nullptr);
+  ASSERT_EQ(phong->lights().size(), 1u);
+  EXPECT_TRUE(phong->occlusion().shadows);
+  const glm::dvec3 light = light_position(*phong->lights()[0], cp.position + glm::dvec3(30.0, 0.0, 0.0));
+  EXPECT_NEAR(glm::length(light - index->position_at(s0 + 15.0)), 0.0, 1e-6);
+  // Looking back down the centerline puts it behind the camera's arc length.
+  cp.look_at = cp.position - 10.0 * index->tangent_at(s0);
+  const PinholeCamera back(cp);
+  const std::unique_ptr<Shader> reversed = p.make_shader(back, RenderPath::kMesh);
+  const auto* phong_back = dynamic_cast<const PhongShader*>(reversed.get());
+  const glm::dvec3 light_back = light_position(*phong_back->lights()[0], cp.position + glm::dvec3(30.0, 0.0, 0.0));
+  EXPECT_NEAR(glm::length(light_back - index->position_at(s0 - 15.0)), 0.0, 1e-6);
 }
 
 TEST(LightingPipeline, BakedAoOnTheImplicitPathIsASceneErrorNamingTheKey) {
