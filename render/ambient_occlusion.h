@@ -16,8 +16,10 @@
 // ray meets the wall at once and counts as occluded. With `compensate` (the thesis's
 // figure 5.22), a direction d with d·Ng < 0 is mirrored to d − 2(d·Ng)Ng, into the lumen.
 //
-// Sequences (all per pixel, so an image does not depend on the thread count):
-//   random      independent uniforms per (seed, pixel, sample);
+// Sequences (all per pixel, so an image does not depend on the thread count). Each point
+// has its own counter-based stream keyed by (seed, a, b) — pixel x, y or a vertex —, of
+// which sample i uses positions 2i and 2i + 1:
+//   random      independent uniforms from the stream;
 //   stratified  a jittered sx × sy grid, sx = floor(√N), sy = floor(N / sx), the rest
 //               of the N samples independent;
 //   sobol       the first two dimensions of Sobol' (van der Corput; the Pascal-matrix

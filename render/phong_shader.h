@@ -17,9 +17,9 @@
 //      r′  = 1 − |V·N|          V the inverted view plane normal
 //      r″  = r + 1 − |I·V|
 //  - hard shadows (§5.2.1): a light's diffuse and specular terms count only if a shadow
-//    ray from p + offset·Ng towards the light (to its distance minus the offset) meets no
-//    surface; the rays of all lights of a point go to the tracer in one batch. A shadowed
-//    point keeps the ambient (and rim) term only.
+//    ray from p + offset·Ng towards the light (to its distance minus twice the offset)
+//    meets no surface; the rays of all lights of a whole block of points (shade_block)
+//    go to the tracer in one batch. A shadowed point keeps the ambient (and rim) term only.
 //  - ambient occlusion (§5.2.2): the ambient term times 1 − strength·(1 − ao), with ao
 //    traced per pixel (render/ambient_occlusion.h) or read from the hit's baked
 //    Attribute::kAmbientOcclusion. The factor is also written to ShadingPoint::ao_out.
