@@ -5,6 +5,7 @@
 #include <atomic>
 #include <chrono>
 #include <limits>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -26,6 +27,7 @@ struct AovTargets {
   float* depth = nullptr;
   std::array<float*, 3> normal{};
   std::array<float*, 3> position{};
+  float* ao = nullptr;  // written by the shader; 1 where it has no AO, 0 on a miss
 
   explicit AovTargets(Film& film) {
     auto find = [&](const char* name) -> float* {
@@ -35,6 +37,7 @@ struct AovTargets {
     depth = find("depth");
     normal = {find("normal.x"), find("normal.y"), find("normal.z")};
     position = {find("position.x"), find("position.y"), find("position.z")};
+    ao = find("ao");
   }
 
   void write_miss(std::size_t pixel) const {
@@ -43,6 +46,7 @@ struct AovTargets {
       if (normal[a]) normal[a][pixel] = 0.0f;
       if (position[a]) position[a][pixel] = 0.0f;
     }
+    if (ao) ao[pixel] = 0.0f;
   }
 
   void write_hit(std::size_t pixel, const SurfaceHit& hit) const {
@@ -121,7 +125,12 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
                          std::span<SurfaceHit>(scratch.hits.data(), n));
         const Clock::time_point t1 = stats ? Clock::now() : Clock::time_point{};
         tile_rays += n;
-        // 3. Shade and write.
+        // 3. Shade the block's hits together (shadow rays as one batch) and write.
+        std::array<std::optional<ShadingPoint>, kBlockRays> points;
+        std::array<const ShadingPoint*, kBlockRays> shaded{};
+        std::array<std::size_t, kBlockRays> shaded_pixel{};
+        std::array<glm::vec3, kBlockRays> shaded_color;
+        std::size_t m = 0;
         for (std::size_t k = 0; k < n; ++k) {
           const std::size_t pixel = scratch.pixels[k];
           const SurfaceHit& hit = scratch.hits[k];
@@ -131,12 +140,21 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
             continue;
           }
           const Ray& ray = scratch.rays[k];
-          const ShadingPoint point{ray, hit, camera.view_plane_normal(ray), scratch.xy[k].x,
-                                   scratch.xy[k].y};
-          color[pixel] = shader.shade(point, services);
+          float* ao_out = nullptr;
+          if (aov.ao) {
+            aov.ao[pixel] = 1.0f;
+            ao_out = aov.ao + pixel;
+          }
+          points[m].emplace(ShadingPoint{ray, hit, camera.view_plane_normal(ray), scratch.xy[k].x, scratch.xy[k].y,
+                                         ao_out});
+          shaded[m] = &*points[m];
+          shaded_pixel[m++] = pixel;
           aov.write_hit(pixel, hit);
           ++tile_hits;
         }
+        shader.shade_block(std::span<const ShadingPoint* const>(shaded.data(), m), services,
+                           std::span<glm::vec3>(shaded_color.data(), m));
+        for (std::size_t i = 0; i < m; ++i) color[shaded_pixel[i]] = shaded_color[i];
         if (stats) {
           tile_trace_ns += std::chrono::duration_cast<std::chrono::nanoseconds>(t1 - t0).count();
           tile_shade_ns += std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - t1).count();

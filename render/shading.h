@@ -10,6 +10,7 @@
 #include <optional>
 #include <string>
 #include <vector>
+#include <span>
 
 #include <glm/glm.hpp>
 
@@ -28,6 +29,9 @@ struct ShadingPoint {
   glm::dvec3 view_plane_normal;   // unit, from the viewer into the scene
   int pixel_x = 0;                // for per-pixel seeded sampling
   int pixel_y = 0;
+  // Where a shader with ambient occlusion writes the unoccluded fraction of this point
+  // ([0, 1], 1 = open), for the "ao" AOV; null when nobody asked.
+  float* ao_out = nullptr;
 };
 
 // What shaders may query besides the hit.
@@ -49,6 +53,13 @@ class Shader {
   virtual ~Shader() = default;
   // Linear RGB of a hit. Thread-safe (called concurrently from tile workers).
   virtual glm::vec3 shade(const ShadingPoint& point, const ShadingServices& services) const = 0;
+  // The hits of one block of pixels (the integrator's 4 x 4, at most 16) at once, so a
+  // shader can send the block's shadow rays as one batch (coherent packets). The
+  // result must equal shade() point by point; the default calls it.
+  virtual void shade_block(std::span<const ShadingPoint* const> points, const ShadingServices& services,
+                           std::span<glm::vec3> colors) const {
+    for (std::size_t i = 0; i < points.size(); ++i) colors[i] = shade(*points[i], services);
+  }
   // Linear RGB where the primary ray hits nothing.
   virtual glm::vec3 background() const { return glm::vec3(0.0f); }
   // Bit mask of Attribute values (1u << Attribute) the shader reads from hits, so the

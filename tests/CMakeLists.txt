@@ -79,3 +79,8 @@ colonray_add_test(test_lesion_scene SOURCES test_lesion_scene.cpp LIBS colonray_
 # compare: mesh resolution knobs, colonray compare and sweeps (compare task, issue 4)
 colonray_add_test(test_mesh_resolution SOURCES test_mesh_resolution.cpp LIBS colonray_meshing)
 colonray_add_test(test_compare SOURCES test_compare.cpp LIBS colonray_pipeline)
+
+# lighting models, hard shadows, ambient occlusion on both paths (lighting task, issue 6)
+colonray_add_test(test_ao SOURCES test_ao.cpp LIBS colonray_render)
+colonray_add_test(test_lighting SOURCES test_lighting.cpp LIBS colonray_render)
+colonray_add_test(test_lighting_pipeline SOURCES test_lighting_pipeline.cpp LIBS colonray_pipeline)

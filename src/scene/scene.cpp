@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "src/core/errors.h"
+#include "src/scene/lighting_scene.h"
 #include "src/scene/table_reader.h"
 #include "src/scene/lesion_scene.h"
 
@@ -217,13 +218,18 @@ void read_output(TableReader& t, OutputSpec& o) {
   const std::string image = t.string("image", o.image.string());
   if (image.empty()) t.fail("image", "expected a file name, got an empty string");
   o.image = image;
-  o.aovs = t.string_list("aovs", o.aovs, {"depth", "normal", "position"});
+  o.aovs = t.string_list("aovs", o.aovs, {"depth", "normal", "position", "ao"});
   if (t.has("legend")) {
     const std::string legend = t.string("legend", "");
     if (legend.empty()) t.fail("legend", "expected a file name, got an empty string");
     o.legend = legend;
   }
-  t.finish({"image", "aovs", "legend"});
+  if (t.has("ao_image")) {
+    const std::string ao = t.string("ao_image", "");
+    if (ao.empty()) t.fail("ao_image", "expected a file name, got an empty string");
+    o.ao_image = ao;
+  }
+  t.finish({"image", "aovs", "legend", "ao_image"});
 }
 
 Scene build_scene(const toml::table& doc, const std::string& name, const fs::path& directory,
@@ -259,8 +265,9 @@ Scene build_scene(const toml::table& doc, const std::string& name, const fs::pat
     scene.lesions.gravity = glm::dvec3(0.0, -1.0, 0.0);
   }
   if (std::optional<TableReader> t = root.table("lesions")) scene_detail::read_lesions(*t, scene.surface.iso, scene.lesions);
+  read_lighting_sections(root, scene);
   root.finish({"volume", "surface", "camera", "shading", "curvature", "render", "implicit", "centerline",
-               "flythrough", "output", "lesions"});
+               "flythrough", "output", "lesions", "lighting", "shadows", "ao"});
   return scene;
 }
 
