@@ -18,5 +18,9 @@ colonray_add_library(colonray_render SOURCES
   # curvature colour maps and shader (curvature task, issue 7)
   colormap.cpp
   curvature_shader.cpp
+  # behind the wall and candidate visualization (wall task, issue 9)
+  behind_wall.cpp
+  candidate_shader.cpp
+  perlin_noise.cpp
 )
 target_link_libraries(colonray_render PUBLIC colonray_meshing colonray_features embree)

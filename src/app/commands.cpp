@@ -13,6 +13,7 @@
 #include "src/io/volume_io.h"
 #include "src/phantom/phantom.h"
 #include "src/pipeline/pipeline.h"
+#include "src/pipeline/behind_wall_shading.h"
 
 namespace colonray::app {
 
@@ -65,6 +66,16 @@ int run_render(const RenderArgs& args, const CommonArgs& common) {
   }
   std::cout << "wrote " << image.string();
   if (!film.channels().empty()) std::cout << " and " << aov_path_for(image).string();
+  // Colour-mapped behind-the-wall models: the legend beside the image (wall task, issue 9).
+  if (const std::optional<BehindWallLegend> legend = behind_wall_legend(pipeline.scene())) {
+    const LegendImage l = make_legend(legend->colormap, legend->ticks);
+    fs::path legend_path = image;
+    legend_path.replace_filename(image.stem().string() + "_legend.png");
+    write_color_image(legend_path, l.width, l.height, l.linear_rgb);
+    std::cout << " and " << legend_path.string() << " (" << legend->colormap.name() << ":";
+    for (const LegendTick& t : l.ticks) std::cout << " " << t.label << " at x " << t.x;
+    std::cout << ")";
+  }
   std::cout << " (" << film.width() << " x " << film.height() << ", "
             << to_string(pipeline.scene().render.path) << " path)\n";
   print_timings(timings, common);

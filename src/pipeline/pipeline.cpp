@@ -9,6 +9,7 @@
 #include "features/mesh_curvature.h"
 #include "features/shape_index.h"
 #include "render/attribute_tracer.h"
+#include "src/pipeline/behind_wall_shading.h"
 #include "render/curvature_shader.h"
 #include "render/flattened_wall_camera.h"
 #include "render/implicit_tracer.h"
@@ -297,6 +298,14 @@ std::unique_ptr<Camera> Pipeline::make_camera() {
 }
 
 std::unique_ptr<Shader> Pipeline::make_shader() const {
+  const CameraSpec& c = scene_.camera;
+  const int w = c.type == CameraType::kUnfoldedCube ? 4 * c.face_size : c.type == CameraType::kFlattenedWall ? c.flattened.columns : c.pinhole.width;
+  return make_shader(w, c.type == CameraType::kUnfoldedCube ? 3 * c.face_size : c.pinhole.height);
+}
+
+std::unique_ptr<Shader> Pipeline::make_shader(int width, int height) const {
+  // Behind-the-wall models and candidate visualization (wall task, issue 9).
+  if (std::unique_ptr<Shader> s = make_behind_wall_shader(scene_, width, height)) return s;
   if (scene_.shading.model == "curvature") {
     return make_viewforum_curvature_shader(scene_.shading.curvature, scene_.shading.viewforum);
   }
@@ -311,13 +320,16 @@ Film Pipeline::render(RenderPath path, RenderStats* stats) {
 }
 
 Film Pipeline::render(const Camera& camera, RenderPath path, RenderStats* stats) {
-  const std::unique_ptr<Shader> shader = make_shader();
+  const std::unique_ptr<Shader> shader = make_shader(camera.width(), camera.height());
   const std::shared_ptr<const SurfaceTracer> surface_tracer = tracer(path, shader->required_attributes());
   Film film(camera.width(), camera.height());
   for (const std::string& aov : scene_.output.aovs) film.add_aov(aov);
   ShadingServices services;
   services.tracer = surface_tracer.get();
   services.seed = scene_.render.seed;
+  // Behind-the-wall shaders read the HU volume at the hit, on either path.
+  const std::shared_ptr<const Volume> hu_volume = volume();
+  services.volume = hu_volume.get();
   RenderSettings settings;
   ScopedTiming timing(timings_, std::string(stage::kRender));
   timing.note(concat(film.width(), " x ", film.height(), ", ", to_string(path), " path"));

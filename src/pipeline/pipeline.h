@@ -87,6 +87,9 @@ class Pipeline {
   // the centerline.
   std::unique_ptr<Camera> make_camera();
   std::unique_ptr<Shader> make_shader() const;
+  // The same for an image of width × height pixels (a screen-space magic lens centres on
+  // it); make_shader() uses the [camera] size.
+  std::unique_ptr<Shader> make_shader(int width, int height) const;
 
   // Renders the scene's camera with the scene's path and shading; the film holds the
   // AOV channels listed in [output] aovs.

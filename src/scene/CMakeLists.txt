@@ -8,6 +8,7 @@ configure_file(default_scene.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/default_scene.cp
 colonray_add_library(colonray_scene SOURCES
   scene.cpp
   table_reader.cpp
+  behind_wall_scene.cpp  # wall task, issue 9
   ${CMAKE_CURRENT_BINARY_DIR}/default_scene.cpp
 )
 target_link_libraries(colonray_scene PUBLIC colonray_core colonray_phantom colonray_render

@@ -5,6 +5,7 @@
 
 #include "src/core/errors.h"
 #include "src/scene/table_reader.h"
+#include "src/scene/behind_wall_scene.h"
 
 namespace colonray {
 
@@ -158,7 +159,9 @@ void read_range(TableReader& t, std::string_view key, double& lo, double& hi) {
 }
 
 void read_shading(TableReader& t, ShadingSpec& s) {
-  s.model = t.string("model", s.model, {"viewforum", "curvature"});
+  s.model = t.string("model", s.model,
+                     {"viewforum", "curvature", "threshold_projection", "transparency", "transparency_color",
+                      "wall_thickness"});
   CurvatureShaderParams& c = s.curvature;
   const std::string coloring = t.string("coloring", "shape_index", {"shape_index", "curvedness", "polyp"});
   c.coloring = coloring == "curvedness" ? CurvatureColoring::kCurvedness
@@ -243,8 +246,10 @@ Scene build_scene(const toml::table& doc, const std::string& name, const fs::pat
   if (std::optional<TableReader> t = root.table("flythrough")) read_flythrough(*t, scene.flythrough);
   if (std::optional<TableReader> t = root.table("implicit")) read_implicit(*t, scene.implicit);
   if (std::optional<TableReader> t = root.table("output")) read_output(*t, scene.output);
+  scene_detail::read_behind_wall_sections(root, directory, scene.shading.model, scene.behind_wall);
   root.finish({"volume", "surface", "camera", "shading", "curvature", "render", "implicit", "centerline",
-               "flythrough", "output"});
+               "flythrough", "output", "threshold_projection", "transparency", "wall_thickness", "magic_lens",
+               "candidates"});
   return scene;
 }
 

@@ -22,6 +22,7 @@
 #include "render/implicit_tracer.h"
 #include "render/phong_shader.h"
 #include "src/phantom/phantom.h"
+#include "src/scene/behind_wall_spec.h"
 
 namespace colonray {
 
@@ -99,7 +100,7 @@ struct CurvatureSpec {
 
 // [shading]
 struct ShadingSpec {
-  std::string model = "viewforum";  // "viewforum" | "curvature"
+  std::string model = "viewforum";  // "viewforum" | "curvature" | kBehindWallModels (behind_wall_spec.h)
   ViewForumParams viewforum;
   CurvatureShaderParams curvature;  // model = "curvature"
 };
@@ -123,6 +124,7 @@ struct Scene {
   CenterlineSpec centerline;
   FlythroughSpec flythrough;
   OutputSpec output;
+  BehindWallSpec behind_wall;  // [threshold_projection] [transparency] [wall_thickness] [magic_lens] [candidates]
   // "section.key" -> where its value was set; keys left at their default are absent.
   std::map<std::string, SourceLocation> locations;
 

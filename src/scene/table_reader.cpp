@@ -231,6 +231,20 @@ std::optional<TableReader> TableReader::table(std::string_view key) {
   return TableReader(*t, full_key(key), file_, locations_, overrides_);
 }
 
+std::vector<TableReader> TableReader::table_list(std::string_view key) {
+  const toml::node* node = lookup(key);
+  std::vector<TableReader> out;
+  if (!node) return out;
+  const auto* arr = node->as_array();
+  if (!arr) fail(key, concat("expected an array of tables, got ", type_name(*node)));
+  for (std::size_t i = 0; i < arr->size(); ++i) {
+    const auto* t = (*arr)[i].as_table();
+    if (!t) fail(key, concat("expected an array of tables, element ", i, " is ", type_name((*arr)[i])));
+    out.emplace_back(*t, concat(full_key(key), "[", i, "]"), file_, locations_, overrides_);
+  }
+  return out;
+}
+
 void TableReader::finish(const std::vector<std::string_view>& known_keys_hint) const {
   for (auto&& [k, node] : table_) {
     if (used_.count(k.str()) == 0) {

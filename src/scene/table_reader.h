@@ -64,6 +64,11 @@ class TableReader {
                                        const std::vector<std::string_view>& allowed = {});
   std::vector<double> number_list(std::string_view key, const std::vector<double>& fallback, Range range = {});
 
+  // The inline tables of an array of tables `key` (e.g. transfer = [{...}, {...}]), each
+  // read with the prefix "section.key[i]"; empty when the key is absent. SceneError if
+  // the value is not an array of tables.
+  std::vector<TableReader> table_list(std::string_view key);
+
   // A required key: throws SceneError "<where>: <prefix.key> is required" when absent.
   void require(std::string_view key) const;
   // The sub-table `key`, if present (SceneError if present but not a table).

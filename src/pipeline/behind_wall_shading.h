@@ -1,0 +1,30 @@
+// The shaders of the behind-the-wall sections (src/scene/behind_wall_spec.h) built from a
+// scene, on the ViewForum base look of [shading] (render/behind_wall.h composes with it).
+#pragma once
+
+#include <memory>
+#include <optional>
+
+#include "render/colormap.h"
+#include "render/shading.h"
+#include "src/scene/scene.h"
+
+namespace colonray {
+
+// The scene's shader when shading.model is a behind-the-wall model or [candidates] is
+// given; null otherwise (the caller builds its own). [magic_lens] wraps the model: inside
+// the lens, the model; outside, the plain ViewForum look; the disc centre defaults to
+// the centre of a width × height image. Reads the candidates file (IoError /
+// InvalidInput naming it). Throws InvalidInput for parameters the shaders refuse.
+std::unique_ptr<Shader> make_behind_wall_shader(const Scene& scene, int width, int height);
+
+// The colour map and ticks of the scene's behind-the-wall model (threshold projection:
+// depth, wall thickness: thickness, both in mm), for a legend image; empty for the
+// other models.
+struct BehindWallLegend {
+  Colormap colormap;
+  std::vector<LegendTick> ticks;
+};
+std::optional<BehindWallLegend> behind_wall_legend(const Scene& scene);
+
+}  // namespace colonray
