@@ -72,3 +72,8 @@ colonray_add_test(test_masked_filter SOURCES test_masked_filter.cpp LIBS colonra
 colonray_add_test(test_dilation SOURCES test_dilation.cpp LIBS colonray_features)
 colonray_add_test(test_contrast_clusters SOURCES test_contrast_clusters.cpp LIBS colonray_features)
 colonray_add_test(test_candidates SOURCES test_candidates.cpp LIBS colonray_features colonray_phantom)
+
+# behind the wall: threshold projection, transparency, wall-parallel filters, wall thickness,
+# magic lens, candidate visualization, Perlin noise (wall task, issue 9)
+colonray_add_test(test_perlin SOURCES test_perlin.cpp LIBS colonray_render)
+colonray_add_test(test_behind_wall SOURCES test_behind_wall.cpp LIBS colonray_pipeline)
