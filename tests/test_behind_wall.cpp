@@ -18,6 +18,8 @@
 #include "render/lights.h"
 #include "src/core/errors.h"
 #include "src/pipeline/behind_wall_shading.h"
+#include "src/pipeline/pipeline.h"
+#include "render/image_metrics.h"
 #include "src/scene/scene.h"
 #include "tests/implicit_fixtures.h"
 
@@ -683,6 +685,51 @@ TEST(BehindWallScene, CandidatePathIsRelativeToTheScene) {
   EXPECT_EQ(s.behind_wall.candidates.params.style, CandidateStyle::kLighting);
   EXPECT_DOUBLE_EQ(s.behind_wall.candidates.params.radius_mm, 4.0);
   EXPECT_THROW((void)make_behind_wall_shader(s, 64, 48), Error);  // the file does not exist
+}
+
+// --- end to end on a small phantom: both paths, every camera ----------------------------
+
+Scene small_phantom(const std::vector<std::string>& sets) {
+  return parse_scene(R"(
+[volume.phantom]
+size = "small"
+seed = 2
+[camera]
+position = [0.0, 0.0, -20.0]
+look_at = [0.0, 0.0, 20.0]
+width = 40
+height = 40
+face_size = 12
+[transparency]
+falloff_vox = 5.0
+)",
+                     "small-phantom.toml", ".", sets);
+}
+
+TEST(BehindWallPipeline, EveryModelRendersOnBothPathsAndEveryCamera) {
+  StageCache cache;
+  Timings timings;
+  Film plain = Pipeline(small_phantom({}), cache, timings).render(RenderPath::kMesh);
+  for (const char* model : {"threshold_projection", "transparency", "transparency_color", "wall_thickness"}) {
+    for (const char* camera : {"pinhole", "unfolded_cube"}) {
+      const std::vector<std::string> sets = {concat("shading.model=\"", model, "\""),
+                                             concat("camera.type=\"", camera, "\"")};
+      Pipeline pipeline(small_phantom(sets), cache, timings);
+      const Film mesh = pipeline.render(RenderPath::kMesh);
+      const Film implicit = pipeline.render(RenderPath::kImplicit);
+      for (const glm::vec3& c : mesh.color()) {
+        for (int k = 0; k < 3; ++k) ASSERT_TRUE(c[k] >= 0.0f && c[k] <= 1.0f) << model << " " << camera;
+      }
+      // The paths differ only where their surfaces do (sub-voxel), so the probes agree
+      // (measured: RMSE 0.007-0.037, the noisy threshold projection highest).
+      const ImageErrorMetrics e = compare_images(mesh, implicit);
+      EXPECT_LT(e.rmse, 0.06) << model << " " << camera;
+      if (std::string(camera) == "pinhole") {
+        // ... and the model changes the picture (measured: RMSE 0.013-0.48).
+        EXPECT_GT(compare_images(mesh, plain).rmse, 0.005) << model;
+      }
+    }
+  }
 }
 
 }  // namespace
