@@ -77,3 +77,4 @@ colonray_add_test(test_candidates SOURCES test_candidates.cpp LIBS colonray_feat
 # magic lens, candidate visualization, Perlin noise (wall task, issue 9)
 colonray_add_test(test_perlin SOURCES test_perlin.cpp LIBS colonray_render)
 colonray_add_test(test_behind_wall SOURCES test_behind_wall.cpp LIBS colonray_pipeline)
+add_dependencies(test_behind_wall colonray)

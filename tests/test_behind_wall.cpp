@@ -3,7 +3,12 @@
 // volumes built in code.
 #include "render/behind_wall.h"
 
+#include <sys/wait.h>
+
+#include <array>
 #include <cmath>
+#include <cstdio>
+#include <fstream>
 #include <memory>
 #include <string>
 #include <vector>
@@ -22,6 +27,7 @@
 #include "render/image_metrics.h"
 #include "src/scene/scene.h"
 #include "tests/implicit_fixtures.h"
+#include "tests/temp_dir.h"
 
 namespace colonray {
 namespace {
@@ -730,6 +736,55 @@ TEST(BehindWallPipeline, EveryModelRendersOnBothPathsAndEveryCamera) {
       }
     }
   }
+}
+
+// --- the command line: legend beside the image, bad input leaves nothing --------------------
+
+struct CliResult {
+  int exit_code = -1;
+  std::string output;
+};
+
+CliResult run_colonray(const std::string& args, const std::filesystem::path& dir) {
+  const std::string command = "cd '" + dir.string() + "' && '" + COLONRAY_BINARY + "' " + args + " 2>&1";
+  CliResult r;
+  FILE* pipe = ::popen(command.c_str(), "r");
+  if (!pipe) return r;
+  std::array<char, 4096> buffer{};
+  while (std::fgets(buffer.data(), static_cast<int>(buffer.size()), pipe)) r.output += buffer.data();
+  const int status = ::pclose(pipe);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+TEST(BehindWallCli, RenderWritesTheLegendAndRejectsBadSections) {
+  TempDir dir;
+  const std::string scene = R"([volume.phantom]
+size = "small"
+seed = 2
+[camera]
+position = [0.0, 0.0, -20.0]
+look_at = [0.0, 0.0, 20.0]
+width = 24
+height = 24
+[shading]
+model = "wall_thickness"
+[output]
+image = "out/wt.png"
+)";
+  std::ofstream(dir.path() / "wt.toml") << scene;
+  const CliResult ok = run_colonray("render wt.toml --path implicit", dir.path());
+  ASSERT_EQ(ok.exit_code, 0) << ok.output;
+  EXPECT_TRUE(std::filesystem::exists(dir.path() / "out/wt.png")) << ok.output;
+  EXPECT_TRUE(std::filesystem::exists(dir.path() / "out/wt_legend.png")) << ok.output;
+  EXPECT_NE(ok.output.find("wall thickness (mm): 0 mm at x 0"), std::string::npos) << ok.output;
+
+  std::ofstream(dir.path() / "bad.toml") << scene << "[transparency]\nfilter = \"median\"\n";
+  const CliResult bad = run_colonray("render bad.toml -o out/bad.png", dir.path());
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.output.find("bad.toml:14:10"), std::string::npos) << bad.output;
+  EXPECT_NE(bad.output.find("transparency.filter"), std::string::npos) << bad.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.path() / "out/bad.png"));
 }
 
 }  // namespace
