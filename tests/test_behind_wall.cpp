@@ -631,7 +631,7 @@ TEST(BehindWallScene, ParsesSectionsAndBuildsTheShaders) {
   EXPECT_DOUBLE_EQ(t.transfer[1].opacity, 0.6);
   EXPECT_TRUE(s.behind_wall.magic_lens.enabled);
   EXPECT_FALSE(s.behind_wall.magic_lens.center_px_given);
-  const std::unique_ptr<Shader> shader = make_behind_wall_shader(s, 64, 48);
+  const std::unique_ptr<Shader> shader = make_behind_wall_shader(s, test_base(), 64, 48);
   ASSERT_NE(shader, nullptr);
   const auto* lens = dynamic_cast<const MagicLensShader*>(shader.get());
   ASSERT_NE(lens, nullptr);
@@ -640,7 +640,7 @@ TEST(BehindWallScene, ParsesSectionsAndBuildsTheShaders) {
   const HitFixture f = make_hit({0, 0, 0}, {-1, 0, 0}, {1, 0, 0});
   EXPECT_TRUE(lens->in_lens(f.point(32, 24)));
   EXPECT_FALSE(lens->in_lens(f.point(0, 0)));
-  EXPECT_EQ(make_behind_wall_shader(parse(""), 64, 48), nullptr);  // viewforum: not ours
+  EXPECT_EQ(make_behind_wall_shader(parse(""), test_base(), 64, 48), nullptr);  // viewforum: not ours
 }
 
 TEST(BehindWallScene, StepIsSweepableWithSet) {
@@ -690,7 +690,7 @@ TEST(BehindWallScene, CandidatePathIsRelativeToTheScene) {
   EXPECT_EQ(s.behind_wall.candidates.path, std::filesystem::path("/scenes/cands.json"));
   EXPECT_EQ(s.behind_wall.candidates.params.style, CandidateStyle::kLighting);
   EXPECT_DOUBLE_EQ(s.behind_wall.candidates.params.radius_mm, 4.0);
-  EXPECT_THROW((void)make_behind_wall_shader(s, 64, 48), Error);  // the file does not exist
+  EXPECT_THROW((void)make_behind_wall_shader(s, test_base(), 64, 48), Error);  // the file does not exist
 }
 
 // --- end to end on a small phantom: both paths, every camera ----------------------------

@@ -38,22 +38,21 @@ std::vector<LegendTick> mm_ticks(double max_mm) {
 
 }  // namespace
 
-std::unique_ptr<Shader> make_behind_wall_shader(const Scene& scene, int width, int height) {
+std::unique_ptr<Shader> make_behind_wall_shader(const Scene& scene, const PhongShader& base, int width, int height) {
   const BehindWallSpec& b = scene.behind_wall;
   if (!is_behind_wall_model(scene.shading.model) && !b.candidates.enabled) return nullptr;
-  const std::unique_ptr<PhongShader> base = make_viewforum_shader(scene.shading.viewforum);
   std::unique_ptr<Shader> shader;
   if (b.candidates.enabled) {
     std::vector<Candidate> candidates = read_candidates_json(b.candidates.path);
-    shader = std::make_unique<CandidateShader>(b.candidates.params, std::move(candidates), model_shader(scene, *base),
-                                               *base);
+    shader = std::make_unique<CandidateShader>(b.candidates.params, std::move(candidates), model_shader(scene, base),
+                                               base);
   } else {
-    shader = model_shader(scene, *base);
+    shader = model_shader(scene, base);
   }
   if (b.magic_lens.enabled) {
     MagicLensParams lens = b.magic_lens.params;
     if (!b.magic_lens.center_px_given) lens.center_px = {0.5 * width, 0.5 * height};
-    shader = std::make_unique<MagicLensShader>(lens, std::move(shader), make_viewforum_shader(scene.shading.viewforum));
+    shader = std::make_unique<MagicLensShader>(lens, std::move(shader), std::make_unique<PhongShader>(base));
   }
   return shader;
 }

@@ -6,17 +6,20 @@
 #include <optional>
 
 #include "render/colormap.h"
+#include "render/phong_shader.h"
 #include "render/shading.h"
 #include "src/scene/scene.h"
 
 namespace colonray {
 
 // The scene's shader when shading.model is a behind-the-wall model or [candidates] is
-// given; null otherwise (the caller builds its own). [magic_lens] wraps the model: inside
-// the lens, the model; outside, the plain ViewForum look; the disc centre defaults to
-// the centre of a width × height image. Reads the candidates file (IoError /
+// given; null otherwise (the caller builds its own). `base` is the ordinary look whose
+// lighting the models keep (render/behind_wall.h): the ViewForum shader of [shading], or
+// whatever Phong light set the pipeline builds. [magic_lens] wraps the model: inside the
+// lens, the model; outside, `base` itself; the disc centre defaults to the centre of a
+// width × height image. Reads the candidates file (IoError /
 // InvalidInput naming it). Throws InvalidInput for parameters the shaders refuse.
-std::unique_ptr<Shader> make_behind_wall_shader(const Scene& scene, int width, int height);
+std::unique_ptr<Shader> make_behind_wall_shader(const Scene& scene, const PhongShader& base, int width, int height);
 
 // The colour map and ticks of the scene's behind-the-wall model (threshold projection:
 // depth, wall thickness: thickness, both in mm), for a legend image; empty for the

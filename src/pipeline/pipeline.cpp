@@ -304,8 +304,12 @@ std::unique_ptr<Shader> Pipeline::make_shader() const {
 }
 
 std::unique_ptr<Shader> Pipeline::make_shader(int width, int height) const {
-  // Behind-the-wall models and candidate visualization (wall task, issue 9).
-  if (std::unique_ptr<Shader> s = make_behind_wall_shader(scene_, width, height)) return s;
+  // Behind-the-wall models and candidate visualization (wall task, issue 9), on the
+  // ordinary look's lighting.
+  if (std::unique_ptr<Shader> s = make_behind_wall_shader(scene_, *make_viewforum_shader(scene_.shading.viewforum),
+                                                          width, height)) {
+    return s;
+  }
   if (scene_.shading.model == "curvature") {
     return make_viewforum_curvature_shader(scene_.shading.curvature, scene_.shading.viewforum);
   }
