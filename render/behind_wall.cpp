@@ -129,6 +129,13 @@ WallParallelKernel::WallParallelKernel(WallFilter filter, double spacing_mm, dou
   for (Tap& t : taps_) t.weight /= total;
 }
 
+std::vector<WallParallelKernel::Offset> WallParallelKernel::offsets(const glm::dvec3& u, const glm::dvec3& v) const {
+  std::vector<Offset> out;
+  out.reserve(taps_.size());
+  for (const Tap& t : taps_) out.push_back({t.a * u + t.b * v, t.weight});
+  return out;
+}
+
 double WallParallelKernel::weight(int a, int b) const {
   for (const Tap& t : taps_) {
     if (t.ia == a && t.ib == b) return t.weight;
@@ -220,16 +227,29 @@ Composite composite_behind(const WorldSampler& sampler, const TransferFunction& 
   const double end = params.falloff_mm > 0.0 ? std::min(params.max_depth_mm, params.falloff_mm) : params.max_depth_mm;
   glm::dvec3 u(0.0), v(0.0);
   const bool filtered = kernel != nullptr && kernel->size() > 1 && glm::dot(normal, normal) > 0.0;
-  if (filtered) plane_basis(glm::normalize(normal), u, v);
-  const auto sample = [&sampler](const glm::dvec3& p) { return sampler.at(p); };
+  // The march and the filter taps step in index space: the taps' offsets are mapped once
+  // (WorldSampler::at would map every tap of every sample through the matrix).
+  std::vector<WallParallelKernel::Offset> taps;
+  if (filtered) {
+    plane_basis(glm::normalize(normal), u, v);
+    taps = kernel->offsets(u, v);
+    for (WallParallelKernel::Offset& t : taps) t.offset = sampler.index_vector(t.offset);
+  }
+  const glm::dvec3 index0 = sampler.index_of(origin);
+  const glm::dvec3 index_step = sampler.index_vector(direction);
   double transmittance = 1.0;
   glm::dvec3 color(0.0);
   const double stop_transmittance = 1.0 - params.termination_opacity;
   for (int k = 0;; ++k) {
     const double d = (k + 0.5) * params.step_mm;
     if (d > end) break;
-    const glm::dvec3 p = origin + d * direction;
-    const double hu = filtered ? kernel->apply(sample, p, u, v) : static_cast<double>(sampler.at(p));
+    const glm::dvec3 index = index0 + d * index_step;
+    double hu = 0.0;
+    if (filtered) {
+      for (const WallParallelKernel::Offset& t : taps) hu += t.weight * static_cast<double>(sampler.at_index(index + t.offset));
+    } else {
+      hu = sampler.at_index(index);
+    }
     ++out.samples;
     const TransferRange* r = transfer.find(hu);
     if (r == nullptr || !(r->opacity > 0.0)) continue;

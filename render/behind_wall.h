@@ -89,6 +89,11 @@ class WorldSampler {
   float at(const glm::dvec3& world) const {
     return volume_->sample_trilinear(voxel_from_world_ * (world - origin_));
   }
+  // The continuous voxel index of a world point, a world vector in index units, and the
+  // value at an index: for marches that step in index space.
+  glm::dvec3 index_of(const glm::dvec3& world) const { return voxel_from_world_ * (world - origin_); }
+  glm::dvec3 index_vector(const glm::dvec3& world_vector) const { return voxel_from_world_ * world_vector; }
+  float at_index(const glm::dvec3& index) const { return volume_->sample_trilinear(index); }
   double min_spacing() const { return volume_->geometry().min_spacing(); }
 
  private:
@@ -125,6 +130,13 @@ class WallParallelKernel {
     for (const Tap& t : taps_) sum += t.weight * static_cast<double>(sample(p + t.a * u + t.b * v));
     return sum;
   }
+  // The taps as offsets a·u + b·v (mm, world) with their weights, for callers that map
+  // them once into another space.
+  struct Offset {
+    glm::dvec3 offset;
+    double weight;
+  };
+  std::vector<Offset> offsets(const glm::dvec3& u, const glm::dvec3& v) const;
   WallFilter filter() const { return filter_; }
   int size() const { return size_; }  // 1, 3 or 5
   double weight(int a, int b) const;  // 0 outside the kernel

@@ -448,6 +448,30 @@ TEST(WallParallelFilter, ConstantFieldIsTheConstant) {
   EXPECT_NEAR(a.opacity, b.opacity, 1e-6);
 }
 
+TEST(WallParallelFilter, CompositeOfAFieldAlongTheNormalIsUnfiltered) {
+  // f = 60 HU/mm · (p · n): linear, so trilinear sampling is exact, and it varies only
+  // along n: every filter tap in the plane orthogonal to n sees the centre value.
+  const glm::dvec3 n = glm::normalize(glm::dvec3(0.3, -0.5, 0.81));
+  const auto volume = sample_field(make_geometry(glm::ivec3(40), glm::dvec3(0.7, 0.7, 1.0), glm::dvec3(-14.0)),
+                                   [n](const glm::dvec3& p) { return 60.0 * glm::dot(p, n); });
+  const WorldSampler sampler(*volume);
+  const TransferFunction tf({{-400.0, -100.0, kC1, 0.2}, {-100.0, 0.0, kC2, 0.4}, {0.0, 400.0, kC1, 0.7}});
+  MarchParams m;
+  m.step_mm = 0.2;
+  m.max_depth_mm = 6.0;
+  m.termination_opacity = 1.0;
+  const glm::dvec3 origin = -3.0 * n;
+  const glm::dvec3 direction = glm::normalize(n + glm::dvec3(0.2, 0.1, 0.0));  // oblique into the tissue
+  for (WallFilter filter : {WallFilter::kMean3, WallFilter::kGaussian5}) {
+    const WallParallelKernel k(filter, 0.7);
+    const Composite a = composite_behind(sampler, tf, origin, direction, -n, m, nullptr);
+    const Composite b = composite_behind(sampler, tf, origin, direction, -n, m, &k);
+    EXPECT_GT(a.opacity, 0.5f);
+    expect_rgb_near(b.color, a.color, 1e-6f, "filtered along the normal");
+    EXPECT_NEAR(b.opacity, a.opacity, 1e-6);
+  }
+}
+
 TEST(WallParallelFilter, SmoothsInPlaneNoise) {
   // A checkerboard of ±100 HU across x and y (1 voxel period), constant along z: a 3 × 3
   // mean in the x-y plane (normal along z) takes it to ±100/9.
