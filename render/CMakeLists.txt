@@ -24,5 +24,9 @@ colonray_add_library(colonray_render SOURCES
   ambient_occlusion.cpp
   ao_bake.cpp
   polyline_nearest.cpp
+  # behind the wall and candidate visualization (wall task, issue 9)
+  behind_wall.cpp
+  candidate_shader.cpp
+  perlin_noise.cpp
 )
 target_link_libraries(colonray_render PUBLIC colonray_meshing colonray_features embree)

@@ -1,6 +1,7 @@
 #include "render/lesion_shader.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include "src/core/check.h"
@@ -9,8 +10,6 @@
 namespace colonray {
 namespace {
 
-// As in curvature_shader.cpp: D·kDiffuseProbe stays below Phong's clamp for D < 4.
-constexpr float kDiffuseProbe = 0.25f;
 
 constexpr std::uint32_t bit(Attribute a) { return 1u << static_cast<int>(a); }
 
@@ -43,17 +42,6 @@ float attribute(const AttributeSet& attributes, Attribute a, const char* name) {
   return attributes.get(a);
 }
 
-PhongParams diffuse_probe(PhongParams p) {
-  p.wall_color = glm::vec3(kDiffuseProbe);
-  p.ks = glm::vec3(0.0f);
-  return p;
-}
-
-PhongParams specular_probe(PhongParams p) {
-  p.wall_color = glm::vec3(0.0f);
-  return p;
-}
-
 }  // namespace
 
 Colormap displacement_colormap(double max_mm) {
@@ -80,7 +68,7 @@ Colormap contrast_colormap(double lo_hu, double hi_hu) {
 }
 
 LesionShader::LesionShader(const LesionShaderParams& params, const PhongParams& phong,
-                           std::vector<std::shared_ptr<const Light>> lights)
+                           std::vector<std::shared_ptr<const Light>> lights, PhongOcclusion occlusion)
     : params_(params), wall_color_(phong.wall_color), background_(phong.background), colormap_(checked_colormap(params)) {
   for (int i = 0; i < 3; ++i) {
     if (!std::isfinite(wall_color_[i]) || wall_color_[i] < 0.0f) {
@@ -88,13 +76,13 @@ LesionShader::LesionShader(const LesionShaderParams& params, const PhongParams& 
                                 wall_color_.b, ") must be finite and non-negative"));
     }
   }
-  diffuse_ = std::make_unique<PhongShader>(diffuse_probe(phong), lights);
-  specular_ = std::make_unique<PhongShader>(specular_probe(phong), std::move(lights));
+  phong_ = std::make_unique<PhongShader>(phong, std::move(lights), std::move(occlusion));
 }
 
 std::uint32_t LesionShader::required_attributes() const {
-  return params_.coloring == LesionColoring::kDilation ? bit(Attribute::kDisplacement)
-                                                       : bit(Attribute::kContrast) | bit(Attribute::kContrastPeak);
+  return phong_->required_attributes() |
+         (params_.coloring == LesionColoring::kDilation ? bit(Attribute::kDisplacement)
+                                                        : bit(Attribute::kContrast) | bit(Attribute::kContrastPeak));
 }
 
 glm::vec3 LesionShader::surface_color(const AttributeSet& attributes) const {
@@ -111,10 +99,18 @@ glm::vec3 LesionShader::surface_color(const AttributeSet& attributes) const {
 }
 
 glm::vec3 LesionShader::shade(const ShadingPoint& point, const ShadingServices& services) const {
-  const glm::vec3 color = surface_color(point.hit.attributes);
-  const glm::vec3 diffuse = diffuse_->shade(point, services) / kDiffuseProbe;
-  const glm::vec3 specular = specular_->shade(point, services);
-  return glm::clamp(color * diffuse + specular, glm::vec3(0.0f), glm::vec3(1.0f));
+  return phong_->shade_with_color(point, services, surface_color(point.hit.attributes));
+}
+
+void LesionShader::shade_block(std::span<const ShadingPoint* const> points, const ShadingServices& services,
+                               std::span<glm::vec3> colors) const {
+  std::array<glm::vec3, PhongShader::kMaxBlockPoints> walls;
+  for (std::size_t first = 0; first < points.size(); first += PhongShader::kMaxBlockPoints) {
+    const std::size_t n = std::min(PhongShader::kMaxBlockPoints, points.size() - first);
+    for (std::size_t i = 0; i < n; ++i) walls[i] = surface_color(points[first + i]->hit.attributes);
+    phong_->shade_block_with_colors(points.subspan(first, n), services, std::span<const glm::vec3>(walls.data(), n),
+                                    colors.subspan(first, n));
+  }
 }
 
 std::vector<LegendTick> LesionShader::legend_ticks() const {
@@ -134,6 +130,15 @@ std::unique_ptr<LesionShader> make_viewforum_lesion_shader(const LesionShaderPar
   const std::unique_ptr<PhongShader> base = make_viewforum_shader(viewforum);
   std::vector<std::shared_ptr<const Light>> lights(base->lights().begin(), base->lights().end());
   return std::make_unique<LesionShader>(params, base->params(), std::move(lights));
+}
+
+std::unique_ptr<LesionShader> make_viewforum_lesion_shader(const LesionShaderParams& params,
+                                                           const ViewForumParams& viewforum,
+                                                           std::vector<std::shared_ptr<const Light>> lights,
+                                                           const RimParams& rim, PhongOcclusion occlusion) {
+  PhongParams phong = viewforum_phong_params(viewforum);
+  phong.rim = rim;
+  return std::make_unique<LesionShader>(params, phong, std::move(lights), std::move(occlusion));
 }
 
 }  // namespace colonray

@@ -20,6 +20,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <vector>
 
 #include <glm/glm.hpp>
@@ -53,12 +54,18 @@ class LesionShader final : public Shader {
  public:
   // Throws InvalidInput for what PhongShader rejects, a dilation_max_mm that is not
   // positive and finite, a contrast strength outside [0, 1] or a reversed HU range.
+  // `phong`, `lights` and `occlusion` are the Phong look (lights, rim, shadows, AO) the
+  // lesion colour replaces the wall colour of.
   LesionShader(const LesionShaderParams& params, const PhongParams& phong,
-               std::vector<std::shared_ptr<const Light>> lights);
+               std::vector<std::shared_ptr<const Light>> lights, PhongOcclusion occlusion = {});
 
+  // Phong with the wall colour of surface_color().
   glm::vec3 shade(const ShadingPoint& point, const ShadingServices& services) const override;
+  void shade_block(std::span<const ShadingPoint* const> points, const ShadingServices& services,
+                   std::span<glm::vec3> colors) const override;
   glm::vec3 background() const override { return background_; }
-  // kDilation: Attribute::kDisplacement; kContrast: kContrast and kContrastPeak.
+  // kDilation: Attribute::kDisplacement; kContrast: kContrast and kContrastPeak (plus
+  // what the Phong look needs: baked AO).
   std::uint32_t required_attributes() const override;
 
   // The wall colour (linear RGB) for a hit with these attributes. Throws InternalError if
@@ -77,12 +84,16 @@ class LesionShader final : public Shader {
   glm::vec3 wall_color_;
   glm::vec3 background_;
   Colormap colormap_;
-  std::unique_ptr<PhongShader> diffuse_;
-  std::unique_ptr<PhongShader> specular_;
+  std::unique_ptr<PhongShader> phong_;
 };
 
 // The ViewForum look with lesion colours.
 std::unique_ptr<LesionShader> make_viewforum_lesion_shader(const LesionShaderParams& params = {},
                                                            const ViewForumParams& viewforum = {});
+// The same with other lights, rim and occlusion (the lighting models of [lighting]).
+std::unique_ptr<LesionShader> make_viewforum_lesion_shader(const LesionShaderParams& params,
+                                                           const ViewForumParams& viewforum,
+                                                           std::vector<std::shared_ptr<const Light>> lights,
+                                                           const RimParams& rim, PhongOcclusion occlusion);
 
 }  // namespace colonray

@@ -84,3 +84,9 @@ colonray_add_test(test_compare SOURCES test_compare.cpp LIBS colonray_pipeline)
 colonray_add_test(test_ao SOURCES test_ao.cpp LIBS colonray_render)
 colonray_add_test(test_lighting SOURCES test_lighting.cpp LIBS colonray_render)
 colonray_add_test(test_lighting_pipeline SOURCES test_lighting_pipeline.cpp LIBS colonray_pipeline)
+
+# behind the wall: threshold projection, transparency, wall-parallel filters, wall thickness,
+# magic lens, candidate visualization, Perlin noise (wall task, issue 9)
+colonray_add_test(test_perlin SOURCES test_perlin.cpp LIBS colonray_render)
+colonray_add_test(test_behind_wall SOURCES test_behind_wall.cpp LIBS colonray_pipeline)
+add_dependencies(test_behind_wall colonray)

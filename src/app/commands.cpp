@@ -15,6 +15,7 @@
 #include "src/io/volume_io.h"
 #include "src/phantom/phantom.h"
 #include "src/pipeline/pipeline.h"
+#include "src/pipeline/behind_wall_shading.h"
 
 namespace colonray::app {
 
@@ -60,7 +61,7 @@ int run_render(const RenderArgs& args, const CommonArgs& common) {
   Pipeline pipeline(std::move(scene), cache, timings);
   // A shader that colours the wall by a value has a legend, written beside the image.
   // Checked before rendering, so a scene asking for a legend it cannot have writes nothing.
-  const std::optional<ShaderLegend> legend = pipeline.make_shader()->legend();
+  const std::optional<ShaderLegend> legend = pipeline.legend();
   if (!pipeline.scene().output.legend.empty()) {
     if (!legend) {
       throw SceneError(concat(pipeline.scene().where("output.legend").str(), ": output.legend: shading.model = \"",

@@ -3,6 +3,7 @@ colonray_add_library(colonray_pipeline SOURCES
   lighting_stage.cpp
   stage_cache.cpp
   compare.cpp
+  behind_wall_shading.cpp  # wall task, issue 9
 )
 target_link_libraries(colonray_pipeline PUBLIC colonray_scene colonray_io colonray_phantom
   colonray_meshing colonray_render colonray_features)

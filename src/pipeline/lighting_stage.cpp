@@ -13,6 +13,7 @@
 #include "render/unfolded_cube_camera.h"
 #include "src/core/errors.h"
 #include "src/pipeline/pipeline.h"
+#include "src/pipeline/behind_wall_shading.h"
 
 namespace colonray {
 
@@ -183,11 +184,20 @@ std::unique_ptr<Shader> Pipeline::make_shader(const Camera& camera, RenderPath p
     }
   }
 
+  // 4. The wall colour of [shading] model on that lit Phong.
   if (scene_.shading.model == "curvature") {
     return make_viewforum_curvature_shader(scene_.shading.curvature, viewforum, std::move(lights), l.rim,
                                            std::move(occlusion));
   }
-  return make_viewforum_shader(viewforum, std::move(lights), l.rim, std::move(occlusion));
+  if (scene_.shading.model == "dilation" || scene_.shading.model == "contrast") {
+    return make_viewforum_lesion_shader(scene_.shading.lesion, viewforum, std::move(lights), l.rim,
+                                        std::move(occlusion));
+  }
+  std::unique_ptr<PhongShader> base = make_viewforum_shader(viewforum, std::move(lights), l.rim, std::move(occlusion));
+  // Behind-the-wall models and candidate visualization read the volume behind the hit;
+  // they keep the lit Phong for the shape.
+  if (std::unique_ptr<Shader> s = make_behind_wall_shader(scene_, *base, camera.width(), camera.height())) return s;
+  return base;
 }
 
 }  // namespace colonray

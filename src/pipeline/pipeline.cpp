@@ -9,6 +9,7 @@
 #include "features/mesh_curvature.h"
 #include "features/shape_index.h"
 #include "render/attribute_tracer.h"
+#include "src/pipeline/behind_wall_shading.h"
 #include "render/curvature_shader.h"
 #include "render/lesion_shader.h"
 #include "features/dilation.h"
@@ -496,6 +497,18 @@ std::unique_ptr<Camera> Pipeline::make_camera() {
 }
 
 std::unique_ptr<Shader> Pipeline::make_shader() const {
+  const CameraSpec& c = scene_.camera;
+  const int w = c.type == CameraType::kUnfoldedCube ? 4 * c.face_size : c.type == CameraType::kFlattenedWall ? c.flattened.columns : c.pinhole.width;
+  return make_shader(w, c.type == CameraType::kUnfoldedCube ? 3 * c.face_size : c.pinhole.height);
+}
+
+std::unique_ptr<Shader> Pipeline::make_shader(int width, int height) const {
+  // Behind-the-wall models and candidate visualization (wall task, issue 9), on the
+  // ordinary look's lighting.
+  if (std::unique_ptr<Shader> s = make_behind_wall_shader(scene_, *make_viewforum_shader(scene_.shading.viewforum),
+                                                          width, height)) {
+    return s;
+  }
   if (scene_.shading.model == "curvature") {
     return make_viewforum_curvature_shader(scene_.shading.curvature, scene_.shading.viewforum);
   }
@@ -503,6 +516,14 @@ std::unique_ptr<Shader> Pipeline::make_shader() const {
     return make_viewforum_lesion_shader(scene_.shading.lesion, scene_.shading.viewforum);
   }
   return make_viewforum_shader(scene_.shading.viewforum);
+}
+
+std::optional<ShaderLegend> Pipeline::legend() const {
+  if (std::optional<ShaderLegend> l = make_shader()->legend()) return l;
+  if (std::optional<BehindWallLegend> b = behind_wall_legend(scene_)) {
+    return ShaderLegend{b->colormap, b->ticks, b->colormap.name()};
+  }
+  return std::nullopt;
 }
 
 Film Pipeline::render() { return render(scene_.render.path); }
@@ -521,6 +542,9 @@ Film Pipeline::render(const Camera& camera, RenderPath path, RenderStats* stats)
   ShadingServices services;
   services.tracer = surface_tracer.get();
   services.seed = scene_.render.seed;
+  // Behind-the-wall shaders read the HU volume at the hit, on either path.
+  const std::shared_ptr<const Volume> hu_volume = volume();
+  services.volume = hu_volume.get();
   RenderSettings settings;
   ScopedTiming timing(timings_, std::string(stage::kRender));
   timing.note(concat(film.width(), " x ", film.height(), ", ", to_string(path), " path"));

@@ -120,6 +120,12 @@ class Pipeline {
   // The shader of [shading] with the ViewForum light only (no [lighting], [shadows] or
   // [ao]); renders use make_shader(camera).
   std::unique_ptr<Shader> make_shader() const;
+  // The legend of the wall colour map when the shading colours the wall by a value
+  // (curvature, lesion, threshold-projection and wall-thickness models), else empty.
+  std::optional<ShaderLegend> legend() const;
+  // The same for an image of width × height pixels (a screen-space magic lens centres on
+  // it); make_shader() uses the [camera] size.
+  std::unique_ptr<Shader> make_shader(int width, int height) const;
 
   // --- lighting, shadows, ambient occlusion (lighting task; lighting_stage.cpp) ---
   // The shader of [shading] lit by [lighting] (model, rim), with [shadows] and [ao], for

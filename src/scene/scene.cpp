@@ -7,6 +7,7 @@
 #include "src/scene/lighting_scene.h"
 #include "src/scene/table_reader.h"
 #include "src/scene/lesion_scene.h"
+#include "src/scene/behind_wall_scene.h"
 
 namespace colonray {
 
@@ -160,7 +161,9 @@ void read_range(TableReader& t, std::string_view key, double& lo, double& hi) {
 }
 
 void read_shading(TableReader& t, ShadingSpec& s) {
-  s.model = t.string("model", s.model, {"viewforum", "curvature", "dilation", "contrast"});
+  s.model = t.string("model", s.model,
+                     {"viewforum", "curvature", "dilation", "contrast", "threshold_projection", "transparency",
+                      "transparency_color", "wall_thickness"});
   scene_detail::read_lesion_shading(t, s.model, s.lesion);
   CurvatureShaderParams& c = s.curvature;
   const std::string coloring = t.string("coloring", "shape_index", {"shape_index", "curvedness", "polyp"});
@@ -266,8 +269,10 @@ Scene build_scene(const toml::table& doc, const std::string& name, const fs::pat
   }
   if (std::optional<TableReader> t = root.table("lesions")) scene_detail::read_lesions(*t, scene.surface.iso, scene.lesions);
   read_lighting_sections(root, scene);
+  scene_detail::read_behind_wall_sections(root, directory, scene.shading.model, scene.behind_wall);
   root.finish({"volume", "surface", "camera", "shading", "curvature", "render", "implicit", "centerline",
-               "flythrough", "output", "lesions", "lighting", "shadows", "ao"});
+               "flythrough", "output", "lesions", "lighting", "shadows", "ao", "threshold_projection",
+               "transparency", "wall_thickness", "magic_lens", "candidates"});
   return scene;
 }
 

@@ -25,6 +25,7 @@
 #include "src/scene/lesion_spec.h"
 #include "render/ambient_occlusion.h"
 #include "src/phantom/phantom.h"
+#include "src/scene/behind_wall_spec.h"
 
 namespace colonray {
 
@@ -108,7 +109,7 @@ struct CurvatureSpec {
 
 // [shading]
 struct ShadingSpec {
-  std::string model = "viewforum";  // "viewforum" | "curvature" | "dilation" | "contrast"
+  std::string model = "viewforum";  // "viewforum" | "curvature" | "dilation" | "contrast" | kBehindWallModels (behind_wall_spec.h)
   ViewForumParams viewforum;
   CurvatureShaderParams curvature;  // model = "curvature"
   LesionShaderParams lesion;        // model = "dilation" | "contrast"
@@ -163,6 +164,7 @@ struct Scene {
   ShadowSpec shadows;
   AoSpec ao;
   OutputSpec output;
+  BehindWallSpec behind_wall;  // [threshold_projection] [transparency] [wall_thickness] [magic_lens] [candidates]
   // "section.key" -> where its value was set; keys left at their default are absent.
   std::map<std::string, SourceLocation> locations;
 
