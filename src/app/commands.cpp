@@ -34,7 +34,7 @@ Scene load(const std::string& scene_file, const std::vector<std::string>& sets, 
 }
 
 void print_timings(const Timings& timings, const CommonArgs& common) {
-  if (!common.quiet) timings.print(std::cerr, "timing summary");
+  if (!common.quiet) timings.print(std::cerr, "timing summary", /*merge=*/true);
 }
 
 // `<stem>.exr` beside the image.
