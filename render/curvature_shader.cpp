@@ -113,14 +113,9 @@ glm::vec3 CurvatureShader::shade(const ShadingPoint& point, const ShadingService
 }
 
 void CurvatureShader::shade_block(std::span<const ShadingPoint* const> points, const ShadingServices& services,
-                                  std::span<glm::vec3> colors) const {
-  std::array<glm::vec3, PhongShader::kMaxBlockPoints> walls;
-  for (std::size_t first = 0; first < points.size(); first += PhongShader::kMaxBlockPoints) {
-    const std::size_t n = std::min(PhongShader::kMaxBlockPoints, points.size() - first);
-    for (std::size_t i = 0; i < n; ++i) walls[i] = surface_color(points[first + i]->hit.attributes);
-    phong_->shade_block_with_colors(points.subspan(first, n), services, std::span<const glm::vec3>(walls.data(), n),
-                                    colors.subspan(first, n));
-  }
+                                 std::span<glm::vec3> colors) const {
+  phong_->shade_block_with(points, services, colors,
+                           [this](const ShadingPoint& p) { return surface_color(p.hit.attributes); });
 }
 
 std::unique_ptr<CurvatureShader> make_viewforum_curvature_shader(

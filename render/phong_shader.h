@@ -27,6 +27,8 @@
 // secondary_ray_offset().
 #pragma once
 
+#include <algorithm>
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -92,6 +94,19 @@ class PhongShader final : public Shader {
   void shade_block_with_colors(std::span<const ShadingPoint* const> points, const ShadingServices& services,
                                std::span<const glm::vec3> walls, std::span<glm::vec3> colors) const;
   static constexpr std::size_t kMaxBlockPoints = 16;
+  // Any number of points, each with the wall colour wall_of(point): what a shader that
+  // only changes the wall colour (curvature, lesions) does in its shade_block.
+  template <typename WallOf>
+  void shade_block_with(std::span<const ShadingPoint* const> points, const ShadingServices& services,
+                        std::span<glm::vec3> colors, const WallOf& wall_of) const {
+    std::array<glm::vec3, kMaxBlockPoints> walls;
+    for (std::size_t first = 0; first < points.size(); first += kMaxBlockPoints) {
+      const std::size_t n = std::min(kMaxBlockPoints, points.size() - first);
+      for (std::size_t i = 0; i < n; ++i) walls[i] = wall_of(*points[first + i]);
+      shade_block_with_colors(points.subspan(first, n), services, std::span<const glm::vec3>(walls.data(), n),
+                              colors.subspan(first, n));
+    }
+  }
   // Attribute::kAmbientOcclusion when the AO is baked.
   std::uint32_t required_attributes() const override;
   const PhongOcclusion& occlusion() const { return occlusion_; }

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include <gtest/gtest.h>
+#include "tests/cli_runner.h"
 
 #include "render/camera.h"
 #include "render/candidate_shader.h"
@@ -763,23 +764,6 @@ TEST(BehindWallPipeline, EveryModelRendersOnBothPathsAndEveryCamera) {
 }
 
 // --- the command line: legend beside the image, bad input leaves nothing --------------------
-
-struct CliResult {
-  int exit_code = -1;
-  std::string output;
-};
-
-CliResult run_colonray(const std::string& args, const std::filesystem::path& dir) {
-  const std::string command = "cd '" + dir.string() + "' && '" + COLONRAY_BINARY + "' " + args + " 2>&1";
-  CliResult r;
-  FILE* pipe = ::popen(command.c_str(), "r");
-  if (!pipe) return r;
-  std::array<char, 4096> buffer{};
-  while (std::fgets(buffer.data(), static_cast<int>(buffer.size()), pipe)) r.output += buffer.data();
-  const int status = ::pclose(pipe);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
 
 TEST(BehindWallCli, RenderWritesTheLegendAndRejectsBadSections) {
   TempDir dir;

@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "src/io/image_io.h"
+#include "tests/cli_runner.h"
 #include "tests/temp_dir.h"
 
 namespace colonray {
@@ -23,23 +24,10 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct Result {
-  int exit_code = -1;
-  std::string output;  // stdout and stderr together
-};
+using Result = CliResult;
 
 // Runs `colonray <args>` in `dir` through the shell.
-Result run(const std::string& args, const fs::path& dir = fs::temp_directory_path()) {
-  const std::string command = "cd '" + dir.string() + "' && '" + COLONRAY_BINARY + "' " + args + " 2>&1";
-  Result r;
-  FILE* pipe = ::popen(command.c_str(), "r");
-  if (!pipe) return r;
-  std::array<char, 4096> buffer{};
-  while (std::fgets(buffer.data(), static_cast<int>(buffer.size()), pipe)) r.output += buffer.data();
-  const int status = ::pclose(pipe);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
+Result run(const std::string& args, const fs::path& dir = fs::temp_directory_path()) { return run_colonray(args, dir); }
 
 constexpr const char* kSmallScene = R"(
 [volume.phantom]

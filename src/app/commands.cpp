@@ -191,4 +191,26 @@ int run_info(const InfoArgs& args, const CommonArgs&) {
   return 0;
 }
 
+namespace {
+
+// A TOML basic string holding `text`.
+std::string toml_string(const std::string& text) {
+  std::string out = "\"";
+  for (char c : text) {
+    if (c == '"' || c == '\\') out += '\\';
+    out += c;
+  }
+  return out + "\"";
+}
+
+}  // namespace
+
+Scene scene_for_input(const std::string& input, const std::vector<std::string>& sets) {
+  if (fs::path(input).extension() == ".toml") return load_scene(input, sets);
+  std::error_code ec;
+  if (!fs::exists(input, ec)) throw IoError(concat(input, ": no such volume file or DICOM folder"));
+  const fs::path abs = fs::absolute(input, ec);
+  return parse_scene(concat("[volume]\npath = ", toml_string(abs.string()), "\n"), input, fs::current_path(), sets);
+}
+
 }  // namespace colonray::app

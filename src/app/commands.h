@@ -19,6 +19,11 @@ struct CommonArgs {
   bool quiet = false;   // no timing summary
 };
 
+// The scene of a command input that is a scene file (.toml), or else a volume file or
+// DICOM folder (a scene holding just that volume, with the defaults), with --set overrides.
+// Throws IoError if a volume input does not exist.
+Scene scene_for_input(const std::string& input, const std::vector<std::string>& sets);
+
 struct RenderArgs {
   std::string scene;                  // empty: the built-in default scene
   std::string output;                 // overrides output.image

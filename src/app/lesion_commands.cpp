@@ -21,25 +21,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// A TOML basic string holding `text`.
-std::string toml_string(const std::string& text) {
-  std::string out = "\"";
-  for (char c : text) {
-    if (c == '"' || c == '\\') out += '\\';
-    out += c;
-  }
-  return out + "\"";
-}
-
-// The scene for an input that is a scene (.toml) or a volume file / DICOM folder.
-Scene lesion_scene_for(const std::string& input, const std::vector<std::string>& sets) {
-  if (fs::path(input).extension() == ".toml") return load_scene(input, sets);
-  std::error_code ec;
-  if (!fs::exists(input, ec)) throw IoError(concat(input, ": no such volume file or DICOM folder"));
-  const fs::path abs = fs::absolute(input, ec);
-  return parse_scene(concat("[volume]\npath = ", toml_string(abs.string()), "\n"), input, fs::current_path(), sets);
-}
-
 std::optional<CandidateKind> kind_filter(const std::string& kind, const char* option) {
   if (kind.empty() || kind == "all") return std::nullopt;
   try {
@@ -63,7 +44,7 @@ int run_candidates(const CandidatesArgs& args, const CommonArgs& common) {
   const std::optional<CandidateKind> only = kind_filter(args.kind, "--kind");
   Timings timings;
   StageCache cache;
-  Pipeline pipeline(lesion_scene_for(args.input, args.sets), cache, timings);
+  Pipeline pipeline(scene_for_input(args.input, args.sets), cache, timings);
   std::vector<Candidate> candidates;
   std::size_t cluster_count = 0;
   {

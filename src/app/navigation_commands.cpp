@@ -19,27 +19,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// A TOML basic string holding `text`.
-std::string toml_string(const std::string& text) {
-  std::string out = "\"";
-  for (char c : text) {
-    if (c == '"' || c == '\\') out += '\\';
-    out += c;
-  }
-  return out + "\"";
-}
-
-bool is_scene_file(const std::string& path) { return fs::path(path).extension() == ".toml"; }
-
-// The scene for a centerline input: the scene file itself, or a scene holding just the
-// volume.
-Scene scene_for(const std::string& input, const std::vector<std::string>& sets) {
-  if (is_scene_file(input)) return load_scene(input, sets);
-  std::error_code ec;
-  const fs::path abs = fs::absolute(input, ec);
-  return parse_scene(concat("[volume]\npath = ", toml_string(abs.string()), "\n"), input, fs::current_path(), sets);
-}
-
 bool have_ffmpeg() { return std::system("command -v ffmpeg >/dev/null 2>&1") == 0; }
 
 // Assembles DIR/frame_%05d.png into DIR/flythrough.mp4 (atomically); false if ffmpeg fails.
@@ -71,12 +50,9 @@ Film side_by_side(const Film& left, const Film& right) {
 }  // namespace
 
 int run_centerline(const CenterlineArgs& args, const CommonArgs& common) {
-  if (!is_scene_file(args.input) && !args.sets.empty()) {
-    throw InvalidInput("--set applies only when the input is a scene (.toml)");
-  }
   Timings timings;
   StageCache cache;
-  Pipeline pipeline(scene_for(args.input, args.sets), cache, timings);
+  Pipeline pipeline(scene_for_input(args.input, args.sets), cache, timings);
   const std::shared_ptr<const Centerline> c = pipeline.centerline();
   {
     ScopedTiming t(timings, "write");
