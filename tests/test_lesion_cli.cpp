@@ -103,7 +103,8 @@ TEST_F(LesionCli, KindFilterAndSceneInputWithOverrides) {
   Result r = run("-q candidates s.toml -o e.json --kind contrast-elevated --set lesions.min_score=0.5", dir());
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_FALSE(contains(r.output, "timing summary")) << "-q silences it";
-  for (const json& c : read_json(dir() / "e.json")["candidates"]) EXPECT_EQ(c["kind"], "contrast-elevated");
+  const json elevated = read_json(dir() / "e.json");  // named: a range-for would not keep a temporary alive
+  for (const json& c : elevated["candidates"]) EXPECT_EQ(c["kind"], "contrast-elevated");
   // A size window nothing fits: no cluster, no candidate, still a valid file.
   r = run("-q candidates s.toml -o none.json --set lesions.cluster_min_voxels=5000 --set lesions.cluster_max_voxels=6000",
           dir());
