@@ -59,20 +59,30 @@ PointLight::PointLight(const PointLightParams& params)
   }
 }
 
-LightSample PointLight::sample(const ShadingPoint& point) const {
-  const glm::dvec3 light = position_ ? *position_ : point.ray.origin;
-  const glm::dvec3 to_light = light - point.hit.position;
-  const double d = glm::length(to_light);
+namespace {
+
+// A light at `to_light` (d = its length) from the shading point: unit direction, distance
+// and the intensity with the inverse-square falloff (none when falloff_distance_mm is 0).
+// A light exactly at the point lights it head-on.
+LightSample sample_at_distance(const ShadingPoint& point, const glm::dvec3& to_light, double d,
+                               const glm::vec3& intensity, double falloff_distance_mm) {
   LightSample s;
-  // A light exactly at the shading point lights it head-on.
   s.direction = d > 0.0 ? to_light / d : -point.ray.direction;
   s.distance = d;
-  s.intensity = intensity_;
-  if (falloff_distance_mm_ > 0.0) {
-    const double ratio = falloff_distance_mm_ / std::max(d, 1e-6);
+  s.intensity = intensity;
+  if (falloff_distance_mm > 0.0) {
+    const double ratio = falloff_distance_mm / std::max(d, 1e-6);
     s.intensity *= static_cast<float>(ratio * ratio);
   }
   return s;
+}
+
+}  // namespace
+
+LightSample PointLight::sample(const ShadingPoint& point) const {
+  const glm::dvec3 light = position_ ? *position_ : point.ray.origin;
+  const glm::dvec3 to_light = light - point.hit.position;
+  return sample_at_distance(point, to_light, glm::length(to_light), intensity_, falloff_distance_mm_);
 }
 
 TubeLight::TubeLight(std::shared_ptr<const PolylineNearest> centerline, const glm::vec3& intensity,
@@ -88,18 +98,8 @@ TubeLight::TubeLight(std::shared_ptr<const PolylineNearest> centerline, const gl
 
 LightSample TubeLight::sample(const ShadingPoint& point) const {
   const PolylinePoint nearest = centerline_->nearest(point.hit.position);
-  const glm::dvec3 to_light = nearest.position - point.hit.position;
-  const double d = nearest.distance_mm;
-  LightSample s;
-  // A point on the centerline itself is lit head-on, like PointLight.
-  s.direction = d > 0.0 ? to_light / d : -point.ray.direction;
-  s.distance = d;
-  s.intensity = intensity_;
-  if (falloff_distance_mm_ > 0.0) {
-    const double ratio = falloff_distance_mm_ / std::max(d, 1e-6);
-    s.intensity *= static_cast<float>(ratio * ratio);
-  }
-  return s;
+  return sample_at_distance(point, nearest.position - point.hit.position, nearest.distance_mm, intensity_,
+                            falloff_distance_mm_);
 }
 
 std::vector<std::shared_ptr<const Light>> make_three_point_lights(const ThreePointParams& p) {
