@@ -90,3 +90,6 @@ colonray_add_test(test_lighting_pipeline SOURCES test_lighting_pipeline.cpp LIBS
 colonray_add_test(test_perlin SOURCES test_perlin.cpp LIBS colonray_render)
 colonray_add_test(test_behind_wall SOURCES test_behind_wall.cpp LIBS colonray_pipeline)
 add_dependencies(test_behind_wall colonray)
+
+# Tests against the outside world: volume geometry of files made by hand or by pydicom.
+colonray_add_test(test_volume_geometry_external SOURCES test_volume_geometry_external.cpp LIBS colonray_io)
