@@ -714,7 +714,7 @@ std::vector<Candidate> read_candidates_json(const std::filesystem::path& path) {
   try {
     doc = nlohmann::json::parse(file);
   } catch (const nlohmann::json::parse_error& e) {
-    throw IoError(concat(path.string(), ": not valid JSON: ", e.what()));
+    throw InvalidInput(concat(path.string(), ": not valid JSON: ", e.what()));
   }
   try {
     return candidates_from_json(doc);

@@ -157,8 +157,8 @@ nlohmann::json candidates_to_json(const std::vector<Candidate>& candidates);
 // non-finite number, a negative size or a score outside [0, 1].
 std::vector<Candidate> candidates_from_json(const nlohmann::json& json);
 
-// File forms (written atomically; IoError if a file cannot be read or written or is not
-// JSON, InvalidInput, naming the file, for malformed content).
+// File forms (written atomically; IoError if a file cannot be read or written,
+// InvalidInput, naming the file, if it is not JSON or its content is malformed).
 void write_candidates_json(const std::vector<Candidate>& candidates, const std::filesystem::path& path);
 std::vector<Candidate> read_candidates_json(const std::filesystem::path& path);
 

@@ -641,7 +641,7 @@ Centerline read_centerline_json(const std::filesystem::path& path) {
   try {
     doc = nlohmann::json::parse(file);
   } catch (const nlohmann::json::parse_error& e) {
-    throw IoError(concat(path.string(), ": not valid JSON: ", e.what()));
+    throw InvalidInput(concat(path.string(), ": not valid JSON: ", e.what()));
   }
   const std::string where = path.string();
   auto fail = [&](const std::string& key, const std::string& expected) -> void {

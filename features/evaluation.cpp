@@ -108,7 +108,7 @@ EvaluationTruth read_evaluation_truth_json(const std::filesystem::path& path) {
   try {
     doc = nlohmann::json::parse(file);
   } catch (const nlohmann::json::parse_error& e) {
-    throw IoError(concat(path.string(), ": not valid JSON: ", e.what()));
+    throw InvalidInput(concat(path.string(), ": not valid JSON: ", e.what()));
   }
   try {
     return evaluation_truth_from_json(doc);

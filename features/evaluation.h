@@ -51,8 +51,8 @@ struct EvaluationTruth {
 // without contrast); other keys are ignored. Throws InvalidInput naming the key path
 // ("lesions[2].center") for anything missing, mistyped or not finite.
 EvaluationTruth evaluation_truth_from_json(const nlohmann::json& json);
-// The same from a file: IoError if it cannot be read or is not JSON, InvalidInput naming
-// the file for malformed content.
+// The same from a file: IoError if it cannot be read, InvalidInput naming the file if it
+// is not JSON or its content is malformed.
 EvaluationTruth read_evaluation_truth_json(const std::filesystem::path& path);
 
 struct Sensitivity {

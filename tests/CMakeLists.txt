@@ -93,3 +93,7 @@ add_dependencies(test_behind_wall colonray)
 
 # Tests against the outside world: volume geometry of files made by hand or by pydicom.
 colonray_add_test(test_volume_geometry_external SOURCES test_volume_geometry_external.cpp LIBS colonray_io)
+# The command line's failure contract: exact exit codes, messages, nothing written.
+colonray_add_test(test_cli_contract SOURCES test_cli_contract.cpp LIBS colonray_core)
+add_dependencies(test_cli_contract colonray)
+colonray_add_test(test_output_transaction SOURCES test_output_transaction.cpp LIBS colonray_core)

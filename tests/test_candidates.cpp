@@ -343,7 +343,7 @@ TEST(CandidatesJson, RejectsMalformedInputNamingTheKey) {
   EXPECT_THROW(read_candidates_json(dir.path() / "missing.json"), IoError);
   const auto broken = dir.path() / "broken.json";
   std::ofstream(broken) << "{\"candidates\": [";
-  EXPECT_THROW(read_candidates_json(broken), IoError);
+  EXPECT_THROW(read_candidates_json(broken), InvalidInput);  // malformed data: exit 2
 }
 
 // ---- evaluation ---------------------------------------------------------------------------

@@ -469,7 +469,7 @@ TEST(CenterlineJson, RejectsMalformedFilesNamingTheKey) {
   expect_invalid(head + R"([{"position": [1, 2, 3], "radius": 1, "arc_length": 2},
                             {"position": [1, 2, 4], "radius": 1, "arc_length": 1}]})",
                  "points[1].arc_length");
-  EXPECT_THROW((void)read_centerline_json(write("broken.json", "{\"space\": ")), IoError);
+  EXPECT_THROW((void)read_centerline_json(write("broken.json", "{\"space\": ")), InvalidInput);  // malformed data: exit 2
   EXPECT_THROW((void)read_centerline_json(dir.path() / "missing.json"), IoError);
 }
 

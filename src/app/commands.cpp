@@ -71,12 +71,30 @@ int run_render(const RenderArgs& args, const CommonArgs& common) {
   const Film film = pipeline.render();
   const fs::path image = pipeline.scene().output.image;
   const bool exr = !pipeline.scene().output.aovs.empty();
-  const fs::path ao_image = pipeline.scene().output.ao_image;  // lighting task: the AO factor alone
+  const fs::path ao_image = pipeline.scene().output.ao_image;  // the AO factor alone
+  fs::path legend_path;
+  if (legend) {
+    legend_path = pipeline.scene().output.legend;
+    if (legend_path.empty()) legend_path = fs::path(image).replace_extension().concat(".legend.png");
+  }
+  std::vector<LegendTick> ticks;
   {
     ScopedTiming t(timings, "write");
-    write_color_image(image, film);
-    if (exr) write_aov_exr(aov_path_for(image), film);
-    if (!ao_image.empty()) write_gray_image(ao_image, film.width(), film.height(), film.channel(film.find_channel("ao")).data);
+    // Image, AOVs, AO image and legend appear together or not at all.
+    OutputTransaction out;
+    const fs::path image_temp = out.add(image);
+    const fs::path exr_temp = exr ? out.add(aov_path_for(image)) : fs::path();
+    const fs::path ao_temp = ao_image.empty() ? fs::path() : out.add(ao_image);
+    const fs::path legend_temp = legend ? out.add(legend_path) : fs::path();
+    write_color_image(image_temp, film);
+    if (exr) write_aov_exr(exr_temp, film);
+    if (!ao_image.empty()) write_gray_image(ao_temp, film.width(), film.height(), film.channel(film.find_channel("ao")).data);
+    if (legend) {
+      const LegendImage legend_image = make_legend(legend->map, legend->ticks);
+      write_legend_png(legend_temp, legend_image, legend->title);
+      ticks = legend_image.ticks;
+    }
+    out.commit();
   }
   std::cout << "wrote " << image.string();
   if (exr) std::cout << " and " << aov_path_for(image).string();
@@ -84,12 +102,8 @@ int run_render(const RenderArgs& args, const CommonArgs& common) {
   std::cout << " (" << film.width() << " x " << film.height() << ", "
             << to_string(pipeline.scene().render.path) << " path)\n";
   if (legend) {
-    fs::path legend_path = pipeline.scene().output.legend;
-    if (legend_path.empty()) legend_path = fs::path(image).replace_extension().concat(".legend.png");
-    const LegendImage legend_image = make_legend(legend->map, legend->ticks);
-    write_legend_png(legend_path, legend_image, legend->title);
     std::cout << "legend " << legend_path.string() << ": " << legend->title << ", ticks";
-    for (const LegendTick& t : legend_image.ticks) std::cout << ' ' << t.label;
+    for (const LegendTick& t : ticks) std::cout << ' ' << t.label;
     std::cout << '\n';
   }
   print_timings(timings, common);
@@ -125,6 +139,7 @@ int run_phantom(const PhantomArgs& args, const CommonArgs& common) {
   params.position = parse_patient_position(args.position);
   VolumeWriteOptions write_options;
   write_options.type = parse_sample_type(args.type);
+  if (!args.dicom) (void)volume_format_of(args.output);  // a bad extension is refused before the work
   Timings timings;
   Phantom phantom;
   {
@@ -134,21 +149,25 @@ int run_phantom(const PhantomArgs& args, const CommonArgs& common) {
   }
   {
     ScopedTiming t(timings, "write");
+    // The volume and its truth appear together or not at all.
+    OutputTransaction out;
+    const fs::path volume_temp =
+        out.add(args.output, args.dicom ? OutputTransaction::Kind::kFolder : OutputTransaction::Kind::kFile);
+    const fs::path truth_temp = args.truth.empty() ? fs::path() : out.add(args.truth);
     if (args.dicom) {
       DicomWriteOptions dicom;
       dicom.description = concat("colonray phantom ", args.size, " seed ", args.seed, " ", args.position);
-      write_dicom_series(phantom.volume, args.output, dicom);
+      write_dicom_series(phantom.volume, volume_temp, dicom);
     } else {
-      write_volume(phantom.volume, args.output, write_options);
+      write_volume(phantom.volume, volume_temp, write_options);
     }
     if (!args.truth.empty()) {
-      AtomicOutput out(args.truth);
-      std::ofstream file(out.temp_path());
+      std::ofstream file(truth_temp);
       file << std::setw(2) << truth_to_json(phantom.truth) << '\n';
       file.close();
       if (!file) throw IoError(concat(args.truth, ": write failed"));
-      out.commit();
     }
+    out.commit();
   }
   const glm::ivec3 d = phantom.volume.dims();
   std::cout << "wrote " << args.output << " (" << d.x << " x " << d.y << " x " << d.z << " voxels, "

@@ -1,5 +1,6 @@
 // colonray's command line. CLI11 is confined to this file (it costs ~8 s and 350 MB
 // per including translation unit); the commands live in commands.cpp.
+#include <algorithm>
 #include <cstdlib>
 #include <iostream>
 
@@ -38,7 +39,7 @@ int main(int argc, char** argv) {
 
   app::RenderArgs render;
   CLI::App* render_cmd = cli.add_subcommand("render", "Render a scene (default: the built-in scene) to an image");
-  render_cmd->add_option("scene", render.scene, "Scene file (TOML)")->check(CLI::ExistingFile);
+  render_cmd->add_option("scene", render.scene, "Scene file (TOML)");
   render_cmd->add_option("-o,--output", render.output, "Output image (overrides output.image)");
   render_cmd->add_option("--path", render.path, "Ray path (overrides render.path)")
       ->check(CLI::IsMember({"mesh", "implicit"}));
@@ -47,7 +48,7 @@ int main(int argc, char** argv) {
 
   app::MeshArgs mesh;
   CLI::App* mesh_cmd = cli.add_subcommand("mesh", "Export the surface a scene renders");
-  mesh_cmd->add_option("scene", mesh.scene, "Scene file (TOML)")->required()->check(CLI::ExistingFile);
+  mesh_cmd->add_option("scene", mesh.scene, "Scene file (TOML)")->required();
   mesh_cmd->add_option("-o,--output", mesh.output, "Output mesh (.ply, .vtp, .obj, .stl)")->required();
   mesh_cmd->add_flag("--ascii", mesh.ascii, "Write ASCII PLY instead of binary");
   mesh_cmd->add_option("--attributes", mesh.attributes, "Vertex attributes to export, comma-separated")
@@ -84,7 +85,7 @@ int main(int argc, char** argv) {
 
   app::FlythroughArgs fly;
   CLI::App* fly_cmd = cli.add_subcommand("flythrough", "Render frames along the centerline (and an MP4 when ffmpeg is present)");
-  fly_cmd->add_option("scene", fly.scene, "Scene file (TOML)")->required()->check(CLI::ExistingFile);
+  fly_cmd->add_option("scene", fly.scene, "Scene file (TOML)")->required();
   fly_cmd->add_option("-o,--output", fly.output, "Output folder")->required();
   CLI::Option* frames_opt = fly_cmd->add_option("--frames", fly.frames, "Number of frames (overrides flythrough.frames)")
                                 ->check(CLI::Range(1, 100000));
@@ -92,13 +93,13 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber)
       ->excludes(frames_opt);
   fly_cmd->add_option("--side-by-side", fly.side_by_side, "Second scene rendered beside each frame")
-      ->check(CLI::ExistingFile);
+      ;
   fly_cmd->add_flag("--no-video", fly.no_video, "Do not assemble an MP4");
   add_set_option(fly_cmd, fly.sets);
 
   app::CompareArgs compare;
   CLI::App* compare_cmd = cli.add_subcommand("compare", "Render a scene on both ray paths and measure the mesh path against the implicit reference");
-  compare_cmd->add_option("scene", compare.scene, "Scene file (TOML; default: the built-in scene)")->check(CLI::ExistingFile);
+  compare_cmd->add_option("scene", compare.scene, "Scene file (TOML; default: the built-in scene)");
   compare_cmd->add_option("--report", compare.report, "Folder for report.html, metrics.json and the images");
   compare_cmd->add_option("--sweep", compare.sweep, "Repeat for each value of one scene key")->type_name("KEY=V1,V2,...");
   add_set_option(compare_cmd, compare.sets);
@@ -123,10 +124,29 @@ int main(int argc, char** argv) {
   evaluate_cmd->add_option("--kind", evaluate.kind, "contrast-cluster | contrast-elevated | all")->capture_default_str();
   evaluate_cmd->add_option("--json", evaluate.json, "Also write the evaluation as JSON");
 
+  // CLI11 reports a mistyped command as "a subcommand is required"; name the word instead.
+  for (int a = 1; a < argc; ++a) {
+    const std::string word = argv[a];
+    if (word == "--threads") {
+      ++a;
+      continue;
+    }
+    if (word.empty() || word[0] == '-') continue;
+    const auto commands = cli.get_subcommands([](const CLI::App*) { return true; });
+    if (std::none_of(commands.begin(), commands.end(), [&](const CLI::App* c) { return c->get_name() == word; })) {
+      std::cerr << "colonray: error: unknown command '" << word << "'; expected one of:";
+      for (const CLI::App* c : commands) std::cerr << ' ' << c->get_name();
+      std::cerr << '\n';
+      return kExitBadInput;
+    }
+    break;
+  }
   try {
     cli.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return cli.exit(e);
+    // cli.exit prints the help, the version or the error; CLI11's own codes (100 and up)
+    // would break the documented contract, so every usage error is bad input.
+    return cli.exit(e) == 0 ? 0 : kExitBadInput;
   }
 
   try {
