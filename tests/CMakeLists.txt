@@ -97,3 +97,6 @@ colonray_add_test(test_volume_geometry_external SOURCES test_volume_geometry_ext
 colonray_add_test(test_cli_contract SOURCES test_cli_contract.cpp LIBS colonray_core)
 add_dependencies(test_cli_contract colonray)
 colonray_add_test(test_output_transaction SOURCES test_output_transaction.cpp LIBS colonray_core)
+# Results do not depend on --threads, through the command line.
+colonray_add_test(test_cli_threads SOURCES test_cli_threads.cpp LIBS colonray_io)
+add_dependencies(test_cli_threads colonray)

@@ -150,16 +150,19 @@ int main(int argc, char** argv) {
   }
 
   try {
-    const ThreadLimit threads(common.threads);
-    if (*render_cmd) return app::run_render(render, common);
-    if (*mesh_cmd) return app::run_mesh(mesh, common);
-    if (*phantom_cmd) return app::run_phantom(phantom, common);
-    if (*info_cmd) return app::run_info(info, common);
-    if (*centerline_cmd) return app::run_centerline(centerline, common);
-    if (*fly_cmd) return app::run_flythrough(fly, common);
-    if (*candidates_cmd) return app::run_candidates(candidates, common);
-    if (*evaluate_cmd) return app::run_evaluate(evaluate, common);
-    if (*compare_cmd) return app::run_compare(compare, common);
+    ThreadLimit threads(common.threads);
+    return threads.run([&]() -> int {
+      if (*render_cmd) return app::run_render(render, common);
+      if (*mesh_cmd) return app::run_mesh(mesh, common);
+      if (*phantom_cmd) return app::run_phantom(phantom, common);
+      if (*info_cmd) return app::run_info(info, common);
+      if (*centerline_cmd) return app::run_centerline(centerline, common);
+      if (*fly_cmd) return app::run_flythrough(fly, common);
+      if (*candidates_cmd) return app::run_candidates(candidates, common);
+      if (*evaluate_cmd) return app::run_evaluate(evaluate, common);
+      if (*compare_cmd) return app::run_compare(compare, common);
+      return kExitFailure;
+    });
   } catch (const InvalidInput& e) {
     std::cerr << "colonray: error: " << e.what() << '\n';
     return kExitBadInput;

@@ -11,6 +11,7 @@ ThreadLimit::ThreadLimit(int threads) {
   if (threads > 0) {
     control_ = std::make_unique<tbb::global_control>(
         tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(threads));
+    arena_ = std::make_unique<tbb::task_arena>(threads);
   }
 }
 

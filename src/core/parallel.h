@@ -3,8 +3,10 @@
 #pragma once
 
 #include <memory>
+#include <utility>
 
 #include <tbb/global_control.h>
+#include <tbb/task_arena.h>
 
 namespace colonray {
 
@@ -12,6 +14,8 @@ namespace colonray {
 int hardware_threads();
 
 // Limits TBB to `threads` worker threads while alive; threads <= 0 means no limit.
+// run() executes work in an arena of exactly `threads` slots, so `--threads 2` really
+// runs two threads even where the hardware has one (results must not depend on it).
 class ThreadLimit {
  public:
   explicit ThreadLimit(int threads);
@@ -19,8 +23,15 @@ class ThreadLimit {
   ThreadLimit(const ThreadLimit&) = delete;
   ThreadLimit& operator=(const ThreadLimit&) = delete;
 
+  template <typename F>
+  auto run(F&& work) {
+    if (!arena_) return work();
+    return arena_->execute(std::forward<F>(work));
+  }
+
  private:
   std::unique_ptr<tbb::global_control> control_;
+  std::unique_ptr<tbb::task_arena> arena_;
 };
 
 }  // namespace colonray
