@@ -176,21 +176,30 @@ TEST(LumenMask, ConnectivitySixKeepsDiagonalNeighboursApart) {
 }
 
 TEST(LumenMask, MatchesFloodFillOnRandomVolumes) {
-  // Random air at 40 % and 55 %: many components of every shape, some touching the border.
-  for (const double fraction : {0.40, 0.55}) {
-    for (const bool full : {false, true}) {
+  // Random air: many components of every shape, some touching the border. The fractions
+  // sit below each connectivity's percolation threshold (site percolation: about 0.31 for
+  // 6-, 0.10 for 26-connectivity), so inside components exist in every case; at 40 % and
+  // 55 % air the 26-connected air is one border component and the comparison below never
+  // ran. A plausible bug caught here (and missed before): one diagonal neighbour row,
+  // (j + 1, k - 1), left out of the 26-connected union.
+  struct Case {
+    double fraction;
+    bool full;
+  };
+  for (const Case tc : {Case{0.25, false}, Case{0.30, false}, Case{0.06, true}, Case{0.09, true}}) {
+    const double fraction = tc.fraction;
+    const bool full = tc.full;
+    {
       Volume v(geometry({23, 19, 17}), kTissue);
-      Rng rng(42, fraction > 0.5 ? 2 : 1, full ? 1 : 0);
+      Rng rng(42, static_cast<std::uint64_t>(fraction * 100.0), full ? 1 : 0);
       for (float& s : v.samples()) s = rng.uniform() < fraction ? kAir : kTissue;
       // NaN is never air.
       v.at(5, 5, 5) = std::numeric_limits<float>::quiet_NaN();
       const ReferenceComponents ref = flood_fill(v, -650.0f, full);
       LumenMaskOptions o;
       o.connectivity = full ? VoxelConnectivity::k26 : VoxelConnectivity::k6;
-      if (ref.inside_sizes.empty()) {
-        EXPECT_THROW((void)extract_lumen_mask(v, o), InvalidInput);
-        continue;
-      }
+      ASSERT_GE(ref.inside_sizes.size(), 2u) << "air fraction " << fraction << ", 26-connected " << full
+                                             << ": the fixture must have inside components to compare";
       const LumenMask m = extract_lumen_mask(v, o);
       std::vector<std::size_t> sizes;
       for (const AirComponent& c : m.components) sizes.push_back(c.voxels);
