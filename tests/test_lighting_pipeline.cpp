@@ -70,6 +70,40 @@ TEST(LightingPipeline, ShadowsAndAoDarkenTheFrameAndAoImageChannelIsAdded) {
   EXPECT_GT(sum, 0.0);
 }
 
+// Per pixel, with one point light 30 mm ahead of the camera (about 1 % of the frame lies
+// behind folds as seen from it): a shadow never brightens, some pixels are
+// in shadow, and a shadowed pixel is exactly the ambient-only colour (§5.2.1: shadowed
+// points get ambient only). A plausible bug a mean > 0 check missed: shadow rays that
+// start inside the surface (every pixel dark), or a shadowed point that keeps the
+// specular term.
+TEST(LightingPipeline, ShadowedPixelsAreExactlyTheAmbientOnlyColour) {
+  StageCache cache;
+  Timings timings;
+  const std::vector<std::string> light = {"lighting.model=\"point\"", "lighting.position=[0.0, 0.0, 10.0]",
+                                          "camera.width=48", "camera.height=48"};
+  auto with = [&](std::vector<std::string> extra) {
+    std::vector<std::string> all = light;
+    all.insert(all.end(), extra.begin(), extra.end());
+    return Pipeline(small_scene(all), cache, timings).render();
+  };
+  const Film lit = with({});
+  const Film shadowed = with({"shadows.light=\"model\""});
+  const Film ambient = with({"lighting.intensity=0"});
+  ASSERT_EQ(lit.pixel_count(), shadowed.pixel_count());
+  std::size_t dark = 0, hits = 0;
+  for (std::size_t i = 0; i < lit.pixel_count(); ++i) {
+    const glm::vec3 l = lit.color()[i], s = shadowed.color()[i], a = ambient.color()[i];
+    for (int c = 0; c < 3; ++c) ASSERT_LE(s[c], l[c] + 1e-6f) << "pixel " << i << ": a shadow brightened it";
+    if (l != a) ++hits;  // lit by the light at all
+    if (s != l) {
+      ++dark;
+      for (int c = 0; c < 3; ++c) EXPECT_NEAR(s[c], a[c], 1e-6f) << "pixel " << i << ": shadowed but not ambient only";
+    }
+  }
+  EXPECT_GE(dark, 10u) << dark << " of " << hits << " lit pixels in shadow";
+  EXPECT_LT(dark, hits / 2) << dark << " of " << hits << " lit pixels in shadow: self-shadowing?";
+}
+
 TEST(LightingPipeline, BakedAoIsItsOwnStageThatLightingChangesReuse) {
   StageCache cache;
   Timings timings;
