@@ -39,6 +39,14 @@ TEST(Pipeline, RenderPullsOnlyTheStagesOfItsPath) {
   EXPECT_EQ(cache.computed(stage::kMeshBuild), 1);
   EXPECT_EQ(cache.computed(stage::kBvh), 1);
   EXPECT_TRUE(film.channels().empty()) << "no AOV was asked for";
+  // And nothing else: a plausible bug is a stage pulled by every render (curvature or
+  // masks computed "in case", bricks built for the mesh path, AO baked without AO).
+  for (const std::string_view unneeded :
+       {stage::kDecimate, stage::kBricks, stage::kAnnotate, stage::kCenterline, stage::kWallMasks,
+        stage::kWallFilter, stage::kContrastClusters, stage::kDilatedVolume, stage::kDilatedSurface,
+        stage::kCandidates, stage::kAoBake, stage::kCenterlineIndex}) {
+    EXPECT_EQ(cache.requested(unneeded), 0) << unneeded << " was requested by a plain mesh-path render";
+  }
 }
 
 TEST(Pipeline, MeshExportNeverBuildsTheBvh) {
@@ -288,7 +296,10 @@ TEST(Pipeline, ContrastLabelsOfTheMeshAreKeptClusters) {
     // within the first bracketing step.
     EXPECT_NEAR(mesh->property(*disp, vh), 0.0f, 1e-3f) << "the original surface is not displaced";
   }
-  EXPECT_EQ(labelled > 0, !clusters->clusters.empty());
+  // The small phantom of seed 2 has contrast-covered lesions: without clusters the loop
+  // above would check nothing.
+  ASSERT_FALSE(clusters->clusters.empty()) << "the fixture must have contrast clusters";
+  EXPECT_GT(labelled, 0u);
   EXPECT_EQ(cache.requested(stage::kWallFilter), 0);
   EXPECT_EQ(cache.requested(stage::kDilatedVolume), 0);
 }
