@@ -128,6 +128,11 @@ TEST(MeshCurvature, TissueSphereSeenFromAirIsACap) {
   ASSERT_GT(a.vertices, 1000u) << what;
   EXPECT_LT(a.median_si_error, 0.02) << what;
   EXPECT_LT(a.median_cv_error, 0.05) << what;
+  // The 90th percentile too (a median passes with a wrong region of up to half the
+  // vertices). Jet fitting is noisier than the volumetric estimator: measured p90 SI
+  // error 0.018-0.026, CV relative error 0.06-0.11.
+  EXPECT_LT(a.p90_si_error, 0.05) << what;
+  EXPECT_LT(a.p90_cv_error, 0.15) << what;
   RecordProperty("sphere", a.text());
 }
 
@@ -141,6 +146,11 @@ TEST(MeshCurvature, AirSphereSeenFromInsideIsACup) {
   ASSERT_GT(a.vertices, 1000u) << what;
   EXPECT_LT(a.median_si_error, 0.02) << what;
   EXPECT_LT(a.median_cv_error, 0.05) << what;
+  // The 90th percentile too (a median passes with a wrong region of up to half the
+  // vertices). Jet fitting is noisier than the volumetric estimator: measured p90 SI
+  // error 0.018-0.026, CV relative error 0.06-0.11.
+  EXPECT_LT(a.p90_si_error, 0.05) << what;
+  EXPECT_LT(a.p90_cv_error, 0.15) << what;
   RecordProperty("air_sphere", a.text());
 }
 
@@ -155,6 +165,11 @@ TEST(MeshCurvature, ObliqueAirCylinderIsARut) {
   ASSERT_GT(a.vertices, 500u) << what;
   EXPECT_LT(a.median_si_error, 0.02) << what;
   EXPECT_LT(a.median_cv_error, 0.05) << what;
+  // The 90th percentile too (a median passes with a wrong region of up to half the
+  // vertices). Jet fitting is noisier than the volumetric estimator: measured p90 SI
+  // error 0.018-0.026, CV relative error 0.06-0.11.
+  EXPECT_LT(a.p90_si_error, 0.05) << what;
+  EXPECT_LT(a.p90_cv_error, 0.15) << what;
   RecordProperty("cylinder", a.text());
 
   SurfaceMesh mesh = testing::extract_surface(v);
@@ -183,6 +198,11 @@ TEST(MeshCurvature, TorusPerPointCurvatures) {
   ASSERT_GT(a.vertices, 5000u) << what;
   EXPECT_LT(a.median_si_error, 0.02) << what;
   EXPECT_LT(a.median_cv_error, 0.05) << what;
+  // The 90th percentile too (a median passes with a wrong region of up to half the
+  // vertices). Jet fitting is noisier than the volumetric estimator: measured p90 SI
+  // error 0.018-0.026, CV relative error 0.06-0.11, the torus 0.34 (its saddle side).
+  EXPECT_LT(a.p90_si_error, 0.05) << what;
+  EXPECT_LT(a.p90_cv_error, 0.5) << what;
   RecordProperty("torus", a.text());
 }
 
@@ -196,6 +216,11 @@ TEST(MeshCurvature, EllipsoidPerPointCurvatures) {
   ASSERT_GT(a.vertices, 3000u) << what;
   EXPECT_LT(a.median_si_error, 0.02) << what;
   EXPECT_LT(a.median_cv_error, 0.05) << what;
+  // The 90th percentile too (a median passes with a wrong region of up to half the
+  // vertices). Jet fitting is noisier than the volumetric estimator: measured p90 SI
+  // error 0.018-0.026, CV relative error 0.06-0.11.
+  EXPECT_LT(a.p90_si_error, 0.05) << what;
+  EXPECT_LT(a.p90_cv_error, 0.2) << what;
   RecordProperty("ellipsoid", a.text());
 }
 

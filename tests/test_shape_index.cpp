@@ -213,6 +213,10 @@ TEST(VolumetricCurvature, AirSphereSeenFromInsideIsACup) {
   ASSERT_GT(a.vertices, 1000u) << what;
   EXPECT_LT(a.median_si_error, 0.02) << what;
   EXPECT_LT(a.median_cv_error, 0.05) << what;
+  // The 90th percentile too: a median passes with a wrong region (a saddle side, a
+  // flipped rut) of up to half the vertices.
+  EXPECT_LT(a.p90_si_error, 0.02) << what;
+  EXPECT_LT(a.p90_cv_error, 0.05) << what;
   RecordProperty("air_sphere", a.text());
 }
 
@@ -227,6 +231,10 @@ TEST(VolumetricCurvature, ObliqueAirCylinderIsARut) {
   ASSERT_GT(a.vertices, 500u) << what;
   EXPECT_LT(a.median_si_error, 0.02) << what;
   EXPECT_LT(a.median_cv_error, 0.05) << what;
+  // The 90th percentile too: a median passes with a wrong region (a saddle side, a
+  // flipped rut) of up to half the vertices.
+  EXPECT_LT(a.p90_si_error, 0.02) << what;
+  EXPECT_LT(a.p90_cv_error, 0.05) << what;
   RecordProperty("cylinder", a.text());
 
   // The principal directions: k1 (= 0) along the axis, k2 around it.
@@ -265,6 +273,10 @@ TEST(VolumetricCurvature, TorusPerPointCurvatures) {
   ASSERT_GT(a.vertices, 5000u) << what;
   EXPECT_LT(a.median_si_error, 0.02) << what;
   EXPECT_LT(a.median_cv_error, 0.05) << what;
+  // The 90th percentile too: a median passes with a wrong region (a saddle side, a
+  // flipped rut) of up to half the vertices.
+  EXPECT_LT(a.p90_si_error, 0.02) << what;
+  EXPECT_LT(a.p90_cv_error, 0.05) << what;
   RecordProperty("torus", a.text());
 }
 
@@ -278,6 +290,10 @@ TEST(VolumetricCurvature, EllipsoidPerPointCurvatures) {
   ASSERT_GT(a.vertices, 3000u) << what;
   EXPECT_LT(a.median_si_error, 0.02) << what;
   EXPECT_LT(a.median_cv_error, 0.05) << what;
+  // The 90th percentile too: a median passes with a wrong region (a saddle side, a
+  // flipped rut) of up to half the vertices.
+  EXPECT_LT(a.p90_si_error, 0.02) << what;
+  EXPECT_LT(a.p90_cv_error, 0.05) << what;
   RecordProperty("ellipsoid", a.text());
 }
 
