@@ -86,15 +86,25 @@ ImageErrorMetrics compare_images(const Film& a, const Film& b) {
   const std::vector<double> mx = blur(x, w, h, kernel), my = blur(y, w, h, kernel);
   const std::vector<double> sxx = blur(xx, w, h, kernel), syy = blur(yy, w, h, kernel), sxy = blur(xy, w, h, kernel);
   constexpr double kC1 = 0.01 * 0.01, kC2 = 0.03 * 0.03;
+  // The mean over the pixels whose whole window lies inside the image, as Wang et al. and
+  // scikit-image (which crops (11 - 1) / 2 pixels at every edge); images narrower than the
+  // window average every pixel, with the window cut at the border and renormalised.
+  constexpr int kPad = 5;
+  const bool crop = w > 2 * kPad && h > 2 * kPad;
+  const int x0 = crop ? kPad : 0, x1 = crop ? w - kPad : w;
+  const int y0 = crop ? kPad : 0, y1 = crop ? h - kPad : h;
   double ssim_sum = 0.0;
-  for (std::size_t p = 0; p < x.size(); ++p) {
-    const double vx = std::max(0.0, sxx[p] - mx[p] * mx[p]);
-    const double vy = std::max(0.0, syy[p] - my[p] * my[p]);
-    const double cov = sxy[p] - mx[p] * my[p];
-    ssim_sum += ((2.0 * mx[p] * my[p] + kC1) * (2.0 * cov + kC2)) /
-                ((mx[p] * mx[p] + my[p] * my[p] + kC1) * (vx + vy + kC2));
+  for (int row = y0; row < y1; ++row) {
+    for (int col = x0; col < x1; ++col) {
+      const std::size_t p = static_cast<std::size_t>(row) * static_cast<std::size_t>(w) + static_cast<std::size_t>(col);
+      const double vx = std::max(0.0, sxx[p] - mx[p] * mx[p]);
+      const double vy = std::max(0.0, syy[p] - my[p] * my[p]);
+      const double cov = sxy[p] - mx[p] * my[p];
+      ssim_sum += ((2.0 * mx[p] * my[p] + kC1) * (2.0 * cov + kC2)) /
+                  ((mx[p] * mx[p] + my[p] * my[p] + kC1) * (vx + vy + kC2));
+    }
   }
-  m.ssim = ssim_sum / static_cast<double>(x.size());
+  m.ssim = ssim_sum / (static_cast<double>(x1 - x0) * static_cast<double>(y1 - y0));
   return m;
 }
 

@@ -18,7 +18,10 @@ struct ImageErrorMetrics {
   double rmse = 0.0;     // over all pixels and the 3 channels, display values in [0, 1]
   double psnr_db = 0.0;  // 20·log10(1 / rmse); +inf for identical images
   double ssim = 1.0;     // mean SSIM of the luma, Wang et al. 2004: 11 x 11 Gaussian window (σ 1.5),
-                         // K1 = 0.01, K2 = 0.03, dynamic range 1
+                         // K1 = 0.01, K2 = 0.03, dynamic range 1, population covariances, the
+                         // mean over pixels 5 or more from the edge (scikit-image's
+                         // structural_similarity with gaussian_weights, sigma 1.5,
+                         // use_sample_covariance False, data_range 1; tested against it)
 };
 
 // Throws InvalidInput if the films differ in size.

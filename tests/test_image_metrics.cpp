@@ -1,11 +1,16 @@
 #include "render/image_metrics.h"
 
 #include <cmath>
+#include <cstdio>
+#include <fstream>
 #include <limits>
+#include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
 #include "src/core/errors.h"
+#include "tests/temp_dir.h"
 
 namespace colonray {
 namespace {
@@ -36,6 +41,57 @@ TEST(ImageMetrics, RmseAndPsnrOfAConstantDisplayOffset) {
   EXPECT_NEAR(m.rmse, 1.0, 1e-6);  // the float sRGB curve gives 1 - 6e-8 at 1.0
   EXPECT_NEAR(m.psnr_db, 0.0, 1e-5);
   EXPECT_LT(m.ssim, 0.01);
+}
+
+// SSIM against scikit-image's structural_similarity (Debian's python3-skimage) on a fixed
+// pair: a structured image and a blurred, darkened, partly overwritten copy. Inequalities
+// alone passed with a wrong window, wrong constants or a border treated differently.
+TEST(ImageMetrics, SsimEqualsScikitImageOnAFixedPair) {
+  const int w = 48, h = 37;
+  Film a(w, h), b(w, h);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const float u = 0.5f + 0.4f * std::sin(0.37f * static_cast<float>(x)) * std::cos(0.23f * static_cast<float>(y));
+      a.color()[a.pixel_index(x, y)] = glm::vec3(u, 0.8f * u, 0.3f + 0.5f * u);
+      const float v = (x > 30 && y < 12) ? 0.9f : 0.85f * u + 0.05f * static_cast<float>((x + 2 * y) % 5) / 5.0f;
+      b.color()[b.pixel_index(x, y)] = glm::vec3(v, 0.75f * v, 0.35f + 0.45f * v);
+    }
+  const double ours = compare_images(a, b).ssim;
+
+  // The luma both sides see: Rec. 709 of the sRGB display values, as image_metrics.h says.
+  TempDir dir;
+  const auto write_luma = [&](const Film& f, const std::string& name) {
+    std::vector<double> y(f.pixel_count());
+    for (std::size_t p = 0; p < y.size(); ++p) {
+      const glm::vec3& c = f.color()[p];
+      y[p] = 0.2126 * linear_to_srgb(c.r) + 0.7152 * linear_to_srgb(c.g) + 0.0722 * linear_to_srgb(c.b);
+    }
+    std::ofstream(dir.path() / name, std::ios::binary)
+        .write(reinterpret_cast<const char*>(y.data()), static_cast<std::streamsize>(y.size() * sizeof(double)));
+  };
+  write_luma(a, "a.f64");
+  write_luma(b, "b.f64");
+  const std::string script =
+      "import numpy as np, sys\n"
+      "from skimage.metrics import structural_similarity\n"
+      "a = np.fromfile(sys.argv[1], dtype='<f8').reshape(" + std::to_string(h) + ", " + std::to_string(w) + ")\n"
+      "b = np.fromfile(sys.argv[2], dtype='<f8').reshape(a.shape)\n"
+      "print(repr(structural_similarity(a, b, gaussian_weights=True, sigma=1.5, use_sample_covariance=False,"
+      " data_range=1.0)))\n";
+  std::ofstream(dir.path() / "ssim.py") << script;
+  const std::string command = "/usr/bin/python3 '" + (dir.path() / "ssim.py").string() + "' '" +
+                              (dir.path() / "a.f64").string() + "' '" + (dir.path() / "b.f64").string() + "' 2>&1";
+  FILE* pipe = ::popen(command.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::string out;
+  char buffer[256];
+  while (std::fgets(buffer, sizeof buffer, pipe)) out += buffer;
+  ASSERT_EQ(::pclose(pipe), 0) << command << ":\n" << out << "(python3-skimage is a declared dependency, see "
+                               << "scripts/lib/common.sh)";
+  const double reference = std::stod(out);
+  EXPECT_GT(reference, 0.3);
+  EXPECT_LT(reference, 0.95) << "the pair must be neither identical nor unrelated";
+  EXPECT_NEAR(ours, reference, 1e-9) << "scikit-image " << out;
 }
 
 TEST(ImageMetrics, SsimDropsWithStructureNotWithBrightnessAlone) {

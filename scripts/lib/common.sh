@@ -9,7 +9,7 @@ COLONRAY_PACKAGES=(
   libinsighttoolkit5-dev libgdcm-tools
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  python3 python3-vtk9 python3-numpy python3-pydicom ffmpeg
+  python3 python3-vtk9 python3-numpy python3-pydicom python3-skimage ffmpeg
 )
 
 # Installs the packages that are missing; silent when nothing is missing.
