@@ -8,6 +8,9 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <map>
+#include <regex>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -229,6 +232,68 @@ TEST(Cli, FlythroughWritesNumberedFramesAndSideBySideDoublesTheWidth) {
   for (int y = 0; y < pair.height; ++y) {
     for (int x = 0; x < 24; ++x) EXPECT_EQ(pair.at(x, y, 1), pair.at(x + 24, y, 1));
   }
+}
+
+// The timing summary's stage lines: "  <stage>  <seconds> s  (<runs> runs, <reused> reused)",
+// the parenthesis absent for one run that nothing reused.
+struct StageLine {
+  int runs = 1;
+  int reused = 0;
+};
+std::map<std::string, StageLine> stage_lines(const std::string& output) {
+  std::map<std::string, StageLine> stages;
+  std::istringstream in(output.substr(output.find("timing summary:")));
+  std::string line;
+  std::getline(in, line);
+  const std::regex pattern(R"(^  (\S.*\S)\s+[0-9.]+ s(?:  \((\d+) runs?(?:, (\d+) reused)?\))?$)");
+  while (std::getline(in, line)) {
+    std::smatch m;
+    if (!std::regex_match(line, m, pattern)) continue;
+    StageLine s;
+    if (m[2].matched) s.runs = std::stoi(m[2]);
+    if (m[3].matched) s.reused = std::stoi(m[3]);
+    stages[m[1]] = s;
+  }
+  return stages;
+}
+
+// The promises of docs/cli.md for flythrough: --step spaces the frames by arc length, the
+// volume, mesh and BVH are built once for all frames (read from the stage lines, not a
+// substring anywhere), and the MP4 holds every frame. A plausible bug: a Pipeline per frame,
+// which rebuilds the BVH every frame and still writes the right images.
+TEST(Cli, FlythroughStepBuildsEveryStageOnceAndWritesTheVideo) {
+  TempDir dir;
+  std::ofstream(dir.path() / "s.toml") << kFlyScene;
+  const Result r = run("flythrough s.toml -o f --step 20", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(r.output, m, std::regex(R"(wrote (\d+) frames to f \(([0-9.]+) mm of centerline\))")))
+      << r.output;
+  const int frames = std::stoi(m[1]);
+  const double length = std::stod(m[2]);
+  EXPECT_EQ(frames, static_cast<int>(std::floor(length / 20.0 + 1e-9)) + 1) << "one frame every 20 mm from 0";
+  EXPECT_GE(frames, 3);
+  for (int i = 0; i < frames; ++i) EXPECT_TRUE(fs::exists(dir.path() / ("f/frame_0000" + std::to_string(i) + ".png")));
+  const auto stages = stage_lines(r.output);
+  for (const char* stage : {"volume", "marching cubes", "mesh build", "bvh build", "centerline"}) {
+    ASSERT_TRUE(stages.count(stage)) << stage << " missing from\n" << r.output;
+    EXPECT_EQ(stages.at(stage).runs, 1) << stage << " was built more than once\n" << r.output;
+  }
+  EXPECT_EQ(stages.at("bvh build").reused, frames - 1) << r.output;
+  ASSERT_TRUE(stages.count("trace + shade"));
+  EXPECT_EQ(stages.at("trace + shade").runs, frames);
+  // The MP4 (ffmpeg is a declared dependency): every frame, at the frame size.
+  ASSERT_TRUE(fs::exists(dir.path() / "f/flythrough.mp4")) << r.output;
+  const std::string probe = "ffprobe -v error -count_frames -select_streams v:0 -show_entries "
+                            "stream=nb_read_frames,width,height -of csv=p=0 '" +
+                            (dir.path() / "f/flythrough.mp4").string() + "'";
+  FILE* pipe = ::popen(probe.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::array<char, 256> buffer{};
+  std::string info;
+  while (std::fgets(buffer.data(), static_cast<int>(buffer.size()), pipe)) info += buffer.data();
+  ASSERT_EQ(::pclose(pipe), 0) << probe;
+  EXPECT_EQ(info, "24,16," + std::to_string(frames) + "\n") << probe;
 }
 
 TEST(Cli, FlythroughRefusesTheFlattenedWallNamingTheKey) {

@@ -13,6 +13,7 @@
 
 #include <gtest/gtest.h>
 
+#include "src/core/errors.h"
 #include "tests/cli_runner.h"
 #include "tests/temp_dir.h"
 
@@ -146,6 +147,23 @@ std::string row_name(const testing::TestParamInfo<Failure>& info) {
 }
 
 INSTANTIATE_TEST_SUITE_P(DocumentedFailures, CliContract, testing::ValuesIn(kFailures), row_name);
+
+// Exit code 3 belongs to bugs, which no input can trigger on purpose: the mapping main()
+// applies to whatever ends a command is checked here. A plausible bug: InternalError
+// derives from std::logic_error, not from colonray's Error, and a catch ordered by base
+// class turns it into 1.
+TEST(CliExitReport, EveryExceptionKindMapsToItsDocumentedCode) {
+  EXPECT_EQ(exit_report(InvalidInput("x")).code, 2);
+  EXPECT_EQ(exit_report(SceneError("s.toml:1:1: y")).code, 2);
+  EXPECT_EQ(exit_report(IoError("f.png: cannot write")).code, 1);
+  EXPECT_EQ(exit_report(std::bad_alloc()).code, 1);
+  EXPECT_EQ(exit_report(std::runtime_error("z")).code, 1);
+  const ExitReport bug = exit_report(InternalError("invariant"));
+  EXPECT_EQ(bug.code, 3);
+  EXPECT_EQ(bug.message, "colonray: internal error (please report): invariant");
+  EXPECT_EQ(exit_report(std::bad_alloc()).message, "colonray: error: out of memory");
+  EXPECT_EQ(exit_report(IoError("f.png: cannot write")).message, "colonray: error: f.png: cannot write");
+}
 
 }  // namespace
 }  // namespace colonray

@@ -14,12 +14,6 @@ namespace {
 
 using namespace colonray;
 
-// Exit codes: 0 success, 1 runtime or I/O failure, 2 bad input (arguments, scene,
-// data), 3 internal error (a bug).
-constexpr int kExitFailure = 1;
-constexpr int kExitBadInput = 2;
-constexpr int kExitInternal = 3;
-
 void add_set_option(CLI::App* command, std::vector<std::string>& sets) {
   command->add_option("--set", sets, "Override a scene value: section.key=value (repeatable)")
       ->allow_extra_args(false)
@@ -163,18 +157,9 @@ int main(int argc, char** argv) {
       if (*compare_cmd) return app::run_compare(compare, common);
       return kExitFailure;
     });
-  } catch (const InvalidInput& e) {
-    std::cerr << "colonray: error: " << e.what() << '\n';
-    return kExitBadInput;
-  } catch (const InternalError& e) {
-    std::cerr << "colonray: internal error (please report): " << e.what() << '\n';
-    return kExitInternal;
-  } catch (const std::bad_alloc&) {
-    std::cerr << "colonray: error: out of memory\n";
-    return kExitFailure;
   } catch (const std::exception& e) {
-    std::cerr << "colonray: error: " << e.what() << '\n';
-    return kExitFailure;
+    const ExitReport report = exit_report(e);
+    std::cerr << report.message << '\n';
+    return report.code;
   }
-  return kExitFailure;
 }

@@ -1,5 +1,6 @@
 colonray_add_library(colonray_core SOURCES
   atomic_file.cpp
+  errors.cpp
   parallel.cpp
   progress.cpp
   volume.cpp

@@ -6,6 +6,8 @@
 // Nothing fails quietly.
 #pragma once
 
+#include <exception>
+#include <new>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -42,6 +44,19 @@ class InternalError : public std::logic_error {
  public:
   using std::logic_error::logic_error;
 };
+
+// The command line's exit codes (docs/cli.md) and the one line it prints for an exception
+// that ends a command: InvalidInput (SceneError too) is bad input, InternalError a bug,
+// everything else (IoError, std::bad_alloc, ...) a runtime or I/O failure.
+inline constexpr int kExitSuccess = 0;
+inline constexpr int kExitFailure = 1;
+inline constexpr int kExitBadInput = 2;
+inline constexpr int kExitInternal = 3;
+struct ExitReport {
+  int code = kExitFailure;
+  std::string message;  // "colonray: error: ..." or "colonray: internal error (please report): ..."
+};
+ExitReport exit_report(const std::exception& e);
 
 // Concatenates any streamable values into a string: concat("got ", n, " voxels").
 template <typename... Args>
