@@ -44,6 +44,11 @@ double rim_factor(RimVariant variant, const glm::dvec3& to_camera, const glm::dv
     case RimVariant::kR: return 1.0 - std::abs(glm::dot(to_camera, normal));
     case RimVariant::kRPrime: return 1.0 - std::abs(glm::dot(inverted_view_normal, normal));
     case RimVariant::kRDoublePrime:
+      // r − (1 − |I·V|): the pixel-position term 1 − |I·V| taken off, so a surface
+      // facing the view plane gets the same rim at the border as at the centre.
+      return std::clamp(std::abs(glm::dot(to_camera, inverted_view_normal)) - std::abs(glm::dot(to_camera, normal)),
+                        0.0, 1.0);
+    case RimVariant::kRDoublePrimePrinted:
       return 1.0 - std::abs(glm::dot(to_camera, normal)) + 1.0 - std::abs(glm::dot(to_camera, inverted_view_normal));
   }
   return 0.0;

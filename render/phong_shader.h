@@ -15,7 +15,13 @@
 //  - rim light (§5.1.5): + strength · r^exponent · C, with r one of
 //      r   = 1 − |I·N|          I the unit vector from the point to the camera (−ray dir)
 //      r′  = 1 − |V·N|          V the inverted view plane normal
-//      r″  = r + 1 − |I·V|
+//      r″  = clamp(r − (1 − |I·V|), 0, 1) = clamp(|I·V| − |I·N|, 0, 1)
+//      r″ printed = r + 1 − |I·V|
+//    The thesis's text says the last term of r″ removes the view-plane bias of r "by
+//    subtracting"; the printed formula adds 1 − |I·V|, which grows towards the image
+//    border and doubles the bias on a surface facing the camera. The default r″ is the
+//    subtracting form (it removes that bias exactly); the printed one stays selectable
+//    (docs/lighting.md works both through on a tube and a facing disc).
 //  - hard shadows (§5.2.1): a light's diffuse and specular terms count only if a shadow
 //    ray from p + offset·Ng towards the light (to its distance minus twice the offset)
 //    meets no surface; the rays of all lights of a whole block of points (shade_block)
@@ -42,7 +48,7 @@
 
 namespace colonray {
 
-enum class RimVariant : std::uint8_t { kR, kRPrime, kRDoublePrime };
+enum class RimVariant : std::uint8_t { kR, kRPrime, kRDoublePrime, kRDoublePrimePrinted };
 
 struct RimParams {
   bool enabled = false;
@@ -51,7 +57,7 @@ struct RimParams {
   double exponent = 1.0;   // > 0; 1 is the thesis's linear term
 };
 
-// r, r′ or r″ for unit I (to the camera), N (normal) and V (inverted view plane normal).
+// r, r′, r″ or the printed r″ for unit I (to the camera), N (normal) and V (inverted view plane normal).
 double rim_factor(RimVariant variant, const glm::dvec3& to_camera, const glm::dvec3& normal,
                   const glm::dvec3& inverted_view_normal);
 
