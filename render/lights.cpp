@@ -108,10 +108,17 @@ std::vector<std::shared_ptr<const Light>> make_three_point_lights(const ThreePoi
     throw InvalidInput(concat("three-point lighting: light distance ", p.light_distance_mm,
                               " mm must be positive and finite"));
   }
-  const double total = p.key_share + p.fill_share + p.back_share;
-  if (!(p.key_share >= 0.0 && p.fill_share >= 0.0 && p.back_share >= 0.0 && total > 0.0 && std::isfinite(total))) {
-    throw InvalidInput(concat("three-point lighting: shares (key ", p.key_share, ", fill ", p.fill_share, ", back ",
-                              p.back_share, ") must be >= 0 and not all 0"));
+  const double total = p.key_share + p.fill_share;
+  if (!(p.key_share >= 0.0 && p.fill_share >= 0.0 && total > 0.0 && std::isfinite(total))) {
+    throw InvalidInput(concat("three-point lighting: key share ", p.key_share, " and fill share ", p.fill_share,
+                              " must be >= 0 and not both 0"));
+  }
+  if (!(std::isfinite(p.back_intensity) && p.back_intensity >= 0.0)) {
+    throw InvalidInput(concat("three-point lighting: back intensity ", p.back_intensity, " must be finite and >= 0"));
+  }
+  if (p.back_light == BackLight::kPoint && !(std::isfinite(p.back_distance_mm) && p.back_distance_mm > 0.0)) {
+    throw InvalidInput(concat("three-point lighting: back light distance ", p.back_distance_mm,
+                              " mm must be positive and finite"));
   }
   const double f_len = glm::length(p.forward);
   if (!finite3(p.camera_position) || !finite3(p.forward) || !finite3(p.up) || !(f_len > 0.0)) {
@@ -130,11 +137,20 @@ std::vector<std::shared_ptr<const Light>> make_three_point_lights(const ThreePoi
   PointLightParams fill;
   fill.position = p.camera_position - key_offset;  // opposite the key across the camera
   fill.intensity = share(p.fill_share);
-  DirectionalLightParams back;
-  back.direction = -forward;  // from ahead, towards the camera
-  back.intensity = share(p.back_share);
-  return {std::make_shared<PointLight>(key), std::make_shared<PointLight>(fill),
-          std::make_shared<DirectionalLight>(back)};
+  const glm::vec3 back_intensity = p.intensity * static_cast<float>(p.back_intensity);
+  std::shared_ptr<const Light> back;
+  if (p.back_light == BackLight::kPoint) {
+    PointLightParams point;
+    point.position = p.camera_position + p.back_distance_mm * forward;
+    point.intensity = back_intensity;
+    back = std::make_shared<PointLight>(point);
+  } else {
+    DirectionalLightParams directional;
+    directional.direction = -forward;  // from ahead, towards the camera
+    directional.intensity = back_intensity;
+    back = std::make_shared<DirectionalLight>(directional);
+  }
+  return {std::make_shared<PointLight>(key), std::make_shared<PointLight>(fill), std::move(back)};
 }
 
 }  // namespace colonray

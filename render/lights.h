@@ -1,6 +1,7 @@
 // Light variants (the interface is render/light.h).
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -79,23 +80,30 @@ class TubeLight final : public Light {
 // Three-point lighting fixed to the camera (thesis §5.1.4): a key light up and to the
 // left of the camera and a fill light opposite it (down and to the right), both point
 // lights at distance `light_distance_mm` from the camera (the thesis: a quarter of the
-// wall distance), and a directional back light shining from ahead towards the camera
-// (travelling along -forward), which lights the rims of surfaces turned away from the
-// viewer. The shares split one light's intensity, so the three add up to it:
-// key = key_share · I, fill = fill_share · I, back = back_share · I with the shares
-// normalised to sum 1.
+// wall distance), and a back light that lights the rims of surfaces turned away from the
+// viewer. The thesis made "the total intensity of the two lights" (key and fill) equal
+// the single light's: key = key_share · I, fill = fill_share · I with the two shares
+// normalised to sum 1. The back light is separate, back_intensity · I:
+//  - kDirectional (the thesis's first back light): shining from ahead towards the camera,
+//    travelling along −forward;
+//  - kPoint (the thesis's second try, "replacing it with a point light"): a point light
+//    on the view axis `back_distance_mm` ahead of the camera, no falloff.
+enum class BackLight : std::uint8_t { kDirectional, kPoint };
 struct ThreePointParams {
   glm::dvec3 camera_position{0.0};
   glm::dvec3 forward{0.0, 0.0, 1.0};  // unit view direction
   glm::dvec3 up{0.0, -1.0, 0.0};      // unit, orthogonal to forward
   double light_distance_mm = 5.0;     // > 0
   glm::vec3 intensity{1.0f};          // the single light's, linear RGB
-  double key_share = 0.5;
-  double fill_share = 0.3;
-  double back_share = 0.2;
+  double key_share = 0.6;
+  double fill_share = 0.4;
+  double back_intensity = 0.2;        // × intensity, >= 0
+  BackLight back_light = BackLight::kDirectional;
+  double back_distance_mm = 20.0;     // kPoint: > 0
 };
 // The key, fill and back lights, in that order. Throws InvalidInput for a non-positive
-// distance, a negative share or shares summing to 0, or an invalid frame.
+// distance, a negative share, key and fill shares summing to 0, a negative or non-finite
+// back intensity, or an invalid frame.
 std::vector<std::shared_ptr<const Light>> make_three_point_lights(const ThreePointParams& params);
 
 }  // namespace colonray

@@ -135,7 +135,8 @@ std::unique_ptr<Shader> Pipeline::make_shader(const Camera& camera, RenderPath p
       t.intensity = intensity;
       t.key_share = l.key_share;
       t.fill_share = l.fill_share;
-      t.back_share = l.back_share;
+      t.back_intensity = l.back_intensity;
+      t.back_light = l.back_light;
       if (l.light_distance_mm) {
         t.light_distance_mm = *l.light_distance_mm;
       } else {
@@ -148,6 +149,10 @@ std::unique_ptr<Shader> Pipeline::make_shader(const Camera& camera, RenderPath p
         t.light_distance_mm = l.wall_distance_fraction * (radius > 0.0 ? radius : near.distance_mm);
         if (!(t.light_distance_mm > 0.0)) t.light_distance_mm = 1.0;  // camera on a zero-radius axis
       }
+      // The point back light ahead on the view axis: by default 4 × the key/fill distance
+      // (the wall distance at the default fraction ¼), inside the lumen of a camera that
+      // looks along it.
+      t.back_distance_mm = l.back_distance_mm.value_or(4.0 * t.light_distance_mm);
       lights = make_three_point_lights(t);
       break;
     }
