@@ -1,5 +1,6 @@
 // Lighting models (rim, three-point, tube light), hard shadows and their determinism,
 // on both ray paths where a tracer is involved.
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <vector>
@@ -38,7 +39,8 @@ TEST(RimLight, VariantsMatchTheirFormulasOnASphere) {
   cp.width = cp.height = 24;
   const PinholeCamera camera(cp);
   const glm::vec3 wall(0.8f, 0.6f, 0.4f);
-  for (RimVariant variant : {RimVariant::kR, RimVariant::kRPrime, RimVariant::kRDoublePrime}) {
+  for (RimVariant variant :
+       {RimVariant::kR, RimVariant::kRPrime, RimVariant::kRDoublePrime, RimVariant::kRDoublePrimePrinted}) {
     for (double exponent : {1.0, 2.5}) {
       PhongParams p;
       p.wall_color = wall;
@@ -63,7 +65,12 @@ TEST(RimLight, VariantsMatchTheirFormulasOnASphere) {
             double r = 0.0;
             if (variant == RimVariant::kR) r = 1.0 - std::abs(glm::dot(i, n));
             if (variant == RimVariant::kRPrime) r = 1.0 - std::abs(glm::dot(v, n));
-            if (variant == RimVariant::kRDoublePrime) r = 1.0 - std::abs(glm::dot(i, n)) + 1.0 - std::abs(glm::dot(i, v));
+            if (variant == RimVariant::kRDoublePrime) {
+              r = std::clamp(std::abs(glm::dot(i, v)) - std::abs(glm::dot(i, n)), 0.0, 1.0);
+            }
+            if (variant == RimVariant::kRDoublePrimePrinted) {
+              r = 1.0 - std::abs(glm::dot(i, n)) + 1.0 - std::abs(glm::dot(i, v));
+            }
             for (int ch = 0; ch < 3; ++ch) {
               const double expected = std::min(1.0, 0.3 * std::pow(r, exponent) * wall[ch]);
               ASSERT_NEAR(c[ch], expected, 1e-6) << path_name(path) << " pixel " << x << "," << y << " r=" << r;
@@ -76,22 +83,133 @@ TEST(RimLight, VariantsMatchTheirFormulasOnASphere) {
   }
 }
 
+// The rim of each variant against the angle α between the pixel's ray and the view plane
+// normal (thesis §5.1.5, figures 5.12/5.13), on the two fixtures of docs/lighting.md:
+//  - a capped cylinder seen from outside along its axis: the visible cap is a disc facing
+//    the camera (N = V, |I·N| = |I·V| = cos α): r = 1 − cos α brightens towards the
+//    border, the printed r″ = 2(1 − cos α) doubles that, r″ = 0 removes it;
+//  - a tube seen from inside along its axis (N ⊥ V, |I·N| = sin α): r = 1 − sin α, the
+//    printed r″ = 2 − sin α − cos α, r″ = max(cos α − sin α, 0).
+// The aim of r″ is a rim that does not brighten towards the border more than r does:
+// r″ − r = −(1 − cos α) ≤ 0 on both (the printed form adds +(1 − cos α)).
+struct RimSample {
+  double alpha = 0.0;  // radians
+  double rim = 0.0;    // the shader's rim term, strength 1
+};
+
+std::vector<RimSample> rim_along_axis(const SurfaceTracer& tracer, const PinholeCamera& camera, RimVariant variant) {
+  PhongParams p;
+  p.wall_color = glm::vec3(0.5f);  // rim · 0.5 stays below the colour clamp (printed r″ reaches 2)
+  p.ambient_light = glm::vec3(0.0f);
+  p.kd = glm::vec3(0.0f);
+  p.rim = RimParams{true, variant, 1.0f, 1.0};
+  const PhongShader shader(p, {});
+  std::vector<RimSample> out;
+  const int w = camera.width(), h = camera.height();
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      Ray ray;
+      if (!camera.generate_ray(x + 0.5, y + 0.5, ray)) continue;
+      SurfaceHit hit;
+      tracer.intersect(std::span<const Ray>(&ray, 1), std::span<SurfaceHit>(&hit, 1));
+      if (!hit.hit) continue;
+      const ShadingPoint point{ray, hit, camera.view_plane_normal(ray), x, y};
+      const double alpha = std::acos(std::clamp(glm::dot(ray.direction, camera.forward()), -1.0, 1.0));
+      out.push_back({alpha, shader.shade(point, ShadingServices{}).g / 0.5});
+    }
+  }
+  return out;
+}
+
+PinholeCamera axis_camera(const glm::dvec3& position, const glm::dvec3& look_at) {
+  PinholeCameraParams cp;
+  cp.position = position;
+  cp.look_at = look_at;
+  cp.up = glm::dvec3(0.0, 1.0, 0.0);
+  cp.fov_degrees = 60.0;
+  cp.width = cp.height = 32;
+  return PinholeCamera(cp);
+}
+
+TEST(RimLight, DoublePrimeRemovesTheBorderBiasOnADiscFacingTheCamera) {
+  // Solid cylinder of radius 12 mm along z, capped at z = 0 (tissue below), seen from
+  // z = 16 along −z: the cap fills the view (its rim at α = 36.9°, the 60° fov's corner
+  // at 39.2° just misses the disc).
+  const double radius = 12.0;
+  const BothPaths cylinder = testing::make_both_paths(
+      glm::dvec3(-14.0, -14.0, -6.0), glm::dvec3(14.0, 14.0, 3.0), 0.5,
+      [&](const glm::dvec3& p) { return std::min(radius - std::hypot(p.x, p.y), -p.z); });
+  const PinholeCamera camera = axis_camera(glm::dvec3(0.0, 0.0, 16.0), glm::dvec3(0.0));
+  for (int path = 0; path < 2; ++path) {
+    const auto r = rim_along_axis(cylinder.path(path), camera, RimVariant::kR);
+    const auto r2 = rim_along_axis(cylinder.path(path), camera, RimVariant::kRDoublePrime);
+    const auto printed = rim_along_axis(cylinder.path(path), camera, RimVariant::kRDoublePrimePrinted);
+    ASSERT_EQ(r.size(), r2.size());
+    ASSERT_GT(r.size(), 600u) << path_name(path);
+    double max_alpha = 0.0, r_at_max = 0.0, r2_max = 0.0;
+    for (std::size_t i = 0; i < r.size(); ++i) {
+      const double a = r[i].alpha;
+      if (std::tan(a) * 16.0 > radius - 1.0) continue;  // off the cap's rounded edge
+      ASSERT_NEAR(r[i].rim, 1.0 - std::cos(a), 2e-3) << path_name(path) << " alpha " << a;
+      ASSERT_NEAR(printed[i].rim, 2.0 * (1.0 - std::cos(a)), 4e-3) << path_name(path) << " alpha " << a;
+      ASSERT_NEAR(r2[i].rim, 0.0, 2e-3) << path_name(path) << " alpha " << a;
+      r2_max = std::max(r2_max, r2[i].rim);
+      if (a > max_alpha) {
+        max_alpha = a;
+        r_at_max = r[i].rim;
+      }
+    }
+    // r brightens towards the border by 1 − cos α (0.12 at the disc's usable edge); r″ not at all.
+    EXPECT_GT(r_at_max, 0.1) << path_name(path);
+    EXPECT_LT(r2_max, 2e-3) << path_name(path);
+  }
+}
+
+TEST(RimLight, DoublePrimeAddsNoBorderBrighteningInATubeSeenAlongItsAxis) {
+  // Air tube of radius 8 mm along z (tissue outside), camera on the axis looking along +z.
+  const double radius = 8.0;
+  const BothPaths tube = testing::make_both_paths(glm::dvec3(-11.0, -11.0, -3.0), glm::dvec3(11.0, 11.0, 70.0), 0.5,
+                                                  [&](const glm::dvec3& p) { return std::hypot(p.x, p.y) - radius; });
+  const PinholeCamera camera = axis_camera(glm::dvec3(0.0, 0.0, 2.0), glm::dvec3(0.0, 0.0, 50.0));
+  for (int path = 0; path < 2; ++path) {
+    const auto r = rim_along_axis(tube.path(path), camera, RimVariant::kR);
+    const auto r1 = rim_along_axis(tube.path(path), camera, RimVariant::kRPrime);
+    const auto r2 = rim_along_axis(tube.path(path), camera, RimVariant::kRDoublePrime);
+    const auto printed = rim_along_axis(tube.path(path), camera, RimVariant::kRDoublePrimePrinted);
+    ASSERT_EQ(r.size(), printed.size());
+    ASSERT_GT(r.size(), 600u) << path_name(path);
+    for (std::size_t i = 0; i < r.size(); ++i) {
+      const double a = r[i].alpha, s = std::sin(a), c = std::cos(a);
+      ASSERT_NEAR(r[i].rim, 1.0 - s, 5e-3) << path_name(path) << " alpha " << a;
+      ASSERT_NEAR(r1[i].rim, 1.0, 5e-3) << path_name(path) << " alpha " << a;
+      ASSERT_NEAR(r2[i].rim, std::max(c - s, 0.0), 5e-3) << path_name(path) << " alpha " << a;
+      ASSERT_NEAR(printed[i].rim, 2.0 - s - c, 5e-3) << path_name(path) << " alpha " << a;
+      // The aim: no more brightening towards the border than r; the printed form adds 1 − cos α.
+      ASSERT_LE(r2[i].rim, r[i].rim + 5e-3) << path_name(path) << " alpha " << a;
+      if (a > 0.3) {
+        ASSERT_GT(printed[i].rim - r[i].rim, 0.04) << path_name(path) << " alpha " << a;
+      }
+    }
+  }
+}
+
 // ---- three-point lighting -----------------------------------------------------------
 
-TEST(ThreePointLighting, TotalIntensityEqualsTheSingleLightAndLightsFollowTheCamera) {
+TEST(ThreePointLighting, KeyAndFillCarryTheSingleLightAndTheBackLightIsSeparate) {
   ThreePointParams p;
   p.camera_position = glm::dvec3(10.0, -5.0, 3.0);
   p.forward = glm::normalize(glm::dvec3(1.0, 1.0, 0.0));
   p.up = glm::dvec3(0.0, 0.0, 1.0);
   p.light_distance_mm = 4.0;
   p.intensity = glm::vec3(1.0f, 0.95f, 0.8f) * 1.1f;
-  p.key_share = 2.0;  // shares are normalised
+  p.key_share = 2.0;  // the key and fill shares are normalised
   p.fill_share = 1.0;
-  p.back_share = 1.0;
+  p.back_intensity = 0.3;
   const auto lights = make_three_point_lights(p);
   ASSERT_EQ(lights.size(), 3u);
-  // A point in front of the camera; every light's sample intensity (no falloff) sums to
-  // the single light.
+  // A point in front of the camera; the key and fill sample intensities (no falloff) sum
+  // to the single light (§5.1.4: "the total intensity of the two lights equals the light
+  // emitted by the single light"), the back light adds back_intensity on top.
   Ray ray;
   ray.origin = p.camera_position;
   ray.direction = p.forward;
@@ -100,14 +218,13 @@ TEST(ThreePointLighting, TotalIntensityEqualsTheSingleLightAndLightsFollowTheCam
   hit.position = p.camera_position + 20.0 * p.forward;
   hit.normal = -p.forward;
   const ShadingPoint point{ray, hit, p.forward, 0, 0};
-  glm::vec3 total(0.0f);
   std::vector<LightSample> s;
-  for (const auto& l : lights) {
-    s.push_back(l->sample(point));
-    total += s.back().intensity;
+  for (const auto& l : lights) s.push_back(l->sample(point));
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_NEAR(s[0].intensity[c] + s[1].intensity[c], p.intensity[c], 1e-6);
+    EXPECT_NEAR(s[0].intensity[c], 2.0 / 3.0 * p.intensity[c], 1e-6);
+    EXPECT_NEAR(s[2].intensity[c], 0.3 * p.intensity[c], 1e-6);
   }
-  for (int c = 0; c < 3; ++c) EXPECT_NEAR(total[c], p.intensity[c], 1e-6);
-  EXPECT_NEAR(s[0].intensity.r, 0.5 * p.intensity.r, 1e-6);
   // Key and fill at the light distance from the camera, on opposite sides of it.
   const glm::dvec3 key = hit.position + s[0].direction * s[0].distance;
   const glm::dvec3 fill = hit.position + s[1].direction * s[1].distance;
@@ -117,9 +234,26 @@ TEST(ThreePointLighting, TotalIntensityEqualsTheSingleLightAndLightsFollowTheCam
   const glm::dvec3 right = glm::normalize(glm::cross(p.forward, p.up));
   EXPECT_LT(glm::dot(key - p.camera_position, right), 0.0) << "key on the left";
   EXPECT_GT(glm::dot(key - p.camera_position, p.up), 0.0) << "key above";
-  // The back light shines from ahead towards the camera.
+  // The directional back light shines from ahead towards the camera.
   EXPECT_NEAR(glm::dot(s[2].direction, p.forward), 1.0, 1e-12);
   EXPECT_TRUE(std::isinf(s[2].distance));
+
+  // The point back light: on the view axis back_distance ahead, same intensity.
+  p.back_light = BackLight::kPoint;
+  p.back_distance_mm = 30.0;
+  const auto with_point = make_three_point_lights(p);
+  const LightSample b = with_point[2]->sample(point);
+  const glm::dvec3 back = hit.position + b.direction * b.distance;
+  EXPECT_NEAR(glm::length(back - (p.camera_position + 30.0 * p.forward)), 0.0, 1e-9);
+  EXPECT_NEAR(b.distance, 10.0, 1e-9);
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(b.intensity[c], 0.3 * p.intensity[c], 1e-6);
+
+  p.back_distance_mm = 0.0;
+  EXPECT_THROW(make_three_point_lights(p), InvalidInput);
+  p.back_distance_mm = 30.0;
+  p.back_intensity = -1.0;
+  EXPECT_THROW(make_three_point_lights(p), InvalidInput);
+  p.back_intensity = 0.2;
   p.light_distance_mm = 0.0;
   EXPECT_THROW(make_three_point_lights(p), InvalidInput);
 }

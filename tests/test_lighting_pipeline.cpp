@@ -175,12 +175,16 @@ TEST(LightingPipeline, BakedAoOnTheImplicitPathIsASceneErrorNamingTheKey) {
 
 TEST(LightingScene, KeysParseAndBadValuesNameTheirPlace) {
   const Scene s = small_scene({"lighting.model=\"three_point\"", "lighting.light_distance=3", "lighting.rim.variant=\"r1\"",
-                               "lighting.rim.strength=0.6", "shadows.distance_ahead=12", "ao.sequence=\"halton\"",
+                               "lighting.rim.strength=0.6", "lighting.back_light=\"point\"", "lighting.back_distance=9",
+                               "lighting.back_intensity=0.5", "shadows.distance_ahead=12", "ao.sequence=\"halton\"",
                                "ao.cone_angle=60", "ao.compensate=true", "ao.distribution=\"cosine\""});
   EXPECT_EQ(s.lighting.model, LightingModel::kThreePoint);
   EXPECT_EQ(*s.lighting.light_distance_mm, 3.0);
   EXPECT_TRUE(s.lighting.rim.enabled);
   EXPECT_EQ(s.lighting.rim.variant, RimVariant::kRPrime);
+  EXPECT_EQ(s.lighting.back_light, BackLight::kPoint);
+  EXPECT_EQ(*s.lighting.back_distance_mm, 9.0);
+  EXPECT_EQ(s.lighting.back_intensity, 0.5);
   EXPECT_FLOAT_EQ(s.lighting.rim.strength, 0.6f);
   EXPECT_TRUE(s.shadows.enabled);
   EXPECT_EQ(s.shadows.distance_ahead_mm, 12.0);
@@ -190,7 +194,7 @@ TEST(LightingScene, KeysParseAndBadValuesNameTheirPlace) {
   EXPECT_TRUE(s.ao.compensate);
   for (const char* bad : {"lighting.model=\"spot\"", "ao.samples=0", "ao.cone_angle=120", "ao.unit=\"cm\"",
                           "lighting.rim.variant=\"r3\"", "lighting.direction=[0,0,1]", "shadows.light=\"sun\"",
-                          "ao.bogus=1"}) {
+                          "ao.bogus=1", "lighting.back_share=0.2"}) {
     try {
       small_scene({bad});
       FAIL() << bad << " was accepted";
@@ -203,7 +207,7 @@ TEST(LightingScene, KeysParseAndBadValuesNameTheirPlace) {
 
 TEST(LightingScene, EveryLightingShadowAndAoSceneFileParses) {
   for (const char* name : {"lighting_point", "lighting_directional", "lighting_tube", "lighting_three_point",
-                           "lighting_rim_r", "lighting_rim_r1", "lighting_rim_r2", "shadows", "ao_4rays_10vox",
+                           "lighting_rim_r", "lighting_rim_r1", "lighting_rim_r2", "lighting_rim_r2_printed", "shadows", "ao_4rays_10vox",
                            "ao_128rays_3vox", "ao_30mm", "ao_dome_compensated", "ao_baked"}) {
     const std::string file = concat(COLONRAY_SOURCE_DIR, "/scenes/", name, ".toml");
     const Scene s = load_scene(file);

@@ -21,8 +21,11 @@ namespace {
 
 void read_rim(TableReader& t, RimParams& rim) {
   rim.enabled = t.boolean("enabled", true);
-  const std::string variant = t.string("variant", "r", {"r", "r1", "r2"});
-  rim.variant = variant == "r1" ? RimVariant::kRPrime : variant == "r2" ? RimVariant::kRDoublePrime : RimVariant::kR;
+  const std::string variant = t.string("variant", "r", {"r", "r1", "r2", "r2_printed"});
+  rim.variant = variant == "r1"           ? RimVariant::kRPrime
+                : variant == "r2"         ? RimVariant::kRDoublePrime
+                : variant == "r2_printed" ? RimVariant::kRDoublePrimePrinted
+                                          : RimVariant::kR;
   rim.strength = static_cast<float>(t.number("strength", rim.strength, Range::closed(0.0, 10.0)));
   rim.exponent = t.number("exponent", rim.exponent, Range{0.0, 100.0, true, false});
   t.finish({"enabled", "variant", "strength", "exponent"});
@@ -44,7 +47,8 @@ void read_lighting(TableReader& t, LightingSpec& l) {
   };
   only_for("direction", LightingModel::kDirectional, "directional");
   only_for("position", LightingModel::kPoint, "point");
-  for (const char* key : {"wall_distance_fraction", "light_distance", "key_share", "fill_share", "back_share"}) {
+  for (const char* key : {"wall_distance_fraction", "light_distance", "key_share", "fill_share", "back_intensity",
+                          "back_light", "back_distance"}) {
     only_for(key, LightingModel::kThreePoint, "three_point");
   }
   if (t.has("falloff_distance") && l.model != LightingModel::kPoint && l.model != LightingModel::kTube) {
@@ -61,11 +65,18 @@ void read_lighting(TableReader& t, LightingSpec& l) {
   if (t.has("light_distance")) l.light_distance_mm = t.number("light_distance", 1.0, Range{0.0, 1e6, true, false});
   l.key_share = t.number("key_share", l.key_share, Range::closed(0.0, 1.0));
   l.fill_share = t.number("fill_share", l.fill_share, Range::closed(0.0, 1.0));
-  l.back_share = t.number("back_share", l.back_share, Range::closed(0.0, 1.0));
-  if (l.key_share + l.fill_share + l.back_share <= 0.0) t.fail("key_share", "key, fill and back shares are all 0");
+  if (l.key_share + l.fill_share <= 0.0) t.fail("key_share", "key and fill shares are both 0");
+  l.back_intensity = t.number("back_intensity", l.back_intensity, Range::closed(0.0, 10.0));
+  l.back_light = t.string("back_light", "directional", {"directional", "point"}) == "point" ? BackLight::kPoint
+                                                                                          : BackLight::kDirectional;
+  if (t.has("back_distance")) {
+    if (l.back_light != BackLight::kPoint) t.fail("back_distance", "applies only to lighting.back_light = \"point\"");
+    l.back_distance_mm = t.number("back_distance", 1.0, Range{0.0, 1e6, true, false});
+  }
   if (std::optional<TableReader> rim = t.table("rim")) read_rim(*rim, l.rim);
   t.finish({"model", "color", "intensity", "shininess", "direction", "position", "falloff_distance",
-            "wall_distance_fraction", "light_distance", "key_share", "fill_share", "back_share", "rim"});
+            "wall_distance_fraction", "light_distance", "key_share", "fill_share", "back_intensity", "back_light",
+            "back_distance", "rim"});
 }
 
 void read_shadows(TableReader& t, ShadowSpec& s) {

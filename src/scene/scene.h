@@ -20,11 +20,13 @@
 #include "render/flattened_wall_camera.h"
 #include "render/curvature_shader.h"
 #include "render/implicit_tracer.h"
+#include "render/lights.h"
 #include "render/phong_shader.h"
 #include "render/lesion_shader.h"
 #include "src/scene/lesion_spec.h"
 #include "render/ambient_occlusion.h"
 #include "src/phantom/phantom.h"
+#include "src/prefilter/anisotropic_diffusion.h"
 #include "src/scene/behind_wall_spec.h"
 
 namespace colonray {
@@ -44,6 +46,9 @@ struct VolumeSpec {
   std::string series;                    // DICOM: series UID when the folder holds several
   bool resample_uneven_slices = false;   // DICOM: resample missing/uneven slices instead of refusing
   std::optional<float> replace_non_finite;  // HU written over NaN/inf voxels instead of refusing
+  // [volume.prefilter]: anisotropic diffusion of the HU volume before every stage that
+  // reads it (§2.2.2); unset: none.
+  std::optional<AnisotropicDiffusionParams> prefilter;
 };
 
 // [surface]: the iso-surface both ray paths render.
@@ -129,7 +134,10 @@ struct LightingSpec {
   double falloff_distance_mm = 0.0;      // point, tube: 0 = no falloff
   double wall_distance_fraction = 0.25;  // three_point: key/fill distance / lumen radius
   std::optional<double> light_distance_mm;  // three_point: explicit key/fill distance
-  double key_share = 0.5, fill_share = 0.3, back_share = 0.2;  // three_point
+  double key_share = 0.6, fill_share = 0.4;  // three_point: split of the intensity (key + fill = 1)
+  double back_intensity = 0.2;               // three_point: back light, × the intensity
+  BackLight back_light = BackLight::kDirectional;  // three_point
+  std::optional<double> back_distance_mm;    // three_point, point back light; unset: 4 × key distance
   RimParams rim;                         // [lighting.rim]
 };
 struct ShadowSpec {
