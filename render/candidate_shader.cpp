@@ -75,7 +75,8 @@ WallLook CandidateShader::look(const ShadingPoint& point, const ShadingServices&
   switch (params_.style) {
     case CandidateStyle::kVeins: {
       const double p = noise_.fractal(point.hit.position, params_.octaves, params_.frequency);
-      const double c = std::pow(vein_intensity(p), params_.vein_sharpness);
+      const double c = params_.vein_sharpness == 1.0 ? vein_intensity(p)
+                                                     : std::pow(vein_intensity(p), params_.vein_sharpness);
       l.color = glm::mix(glm::mix(l.color, params_.polyp_color, wf), params_.vein_color, static_cast<float>(w * c));
       break;
     }

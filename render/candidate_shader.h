@@ -9,8 +9,9 @@
 // exactly 0 at and beyond the radius; over several candidates the largest weight wins.
 // Styles (C the wall colour of the inner shader, W = strength · w):
 //   kVeins:    c = 1 − |p| with p the fractal Perlin noise at the hit (octaves, frequency
-//              per mm), sharpened as c^vein_sharpness; C' = mix(mix(C, color, W),
-//              vein_color, W·c^k): a reddish polyp with darker veins.
+//              per mm), optionally sharpened as c^k, k = vein_sharpness (1, the thesis's
+//              c of figure 6.3, by default); C' = mix(mix(C, color, W), vein_color, W·c^k):
+//              a reddish polyp with darker veins.
 //   kMeta:     C' = mix(C, meta_color, W).
 //   kLighting: C unchanged, light gain 1 + lighting_gain·W (the base lights brighten).
 // Composes with any WallColorShader (the plain wall, threshold projection, wall
@@ -45,7 +46,7 @@ struct CandidateVisualParams {
   float lighting_gain = 0.35f;                 // lighting: +35 % light at full weight
   int octaves = 4;
   double frequency = 0.8;                      // per mm, first octave
-  double vein_sharpness = 3.0;                 // exponent on c, >= 1
+  double vein_sharpness = 1.0;                 // exponent k on c, >= 1; 1: the thesis
   std::uint64_t seed = 1;                      // Perlin permutation
 };
 
