@@ -175,11 +175,14 @@ const TransferRange* TransferFunction::find(double hu) const {
 }
 
 TransferFunction TransferFunction::default_scale() {
+  // Figure 5.27 from the text around it (§5.3.2), the choices the text leaves open in
+  // docs/behind-the-wall.md. Air (below the lumen threshold of −650 HU, §6.4.2) and the
+  // partial-volume layer down to −150 HU lie outside every range: transparent.
   return TransferFunction({
-      {-250.0, -30.0, {0.85f, 0.70f, 0.20f}, 0.04},  // fat: faint yellow
-      {-30.0, 50.0, {0.85f, 0.55f, 0.48f}, 0.12},    // colon wall, soft tissue: partly transparent pink
-      {50.0, 150.0, {0.90f, 0.06f, 0.04f}, 0.60},    // raised tissue (muscle, lesion, blood): red
-      {150.0, 4000.0, {1.00f, 1.00f, 1.00f}, 0.95},  // contrast, bone: opaque white
+      {-150.0, -30.0, {0.85f, 0.70f, 0.20f}, 0.05},  // fat: visualized ("all blood and fat"), faint yellow
+      {-30.0, 40.0, {0.85f, 0.55f, 0.48f}, 0.12},    // colon wall: "partly transparent", pink
+      {40.0, 100.0, {0.90f, 0.06f, 0.04f}, 0.30},    // muscle (40 HU, §5.3.1), blood: "slightly opaque", red
+      {100.0, 4000.0, {1.00f, 1.00f, 1.00f}, 0.95},  // contrast (> 100 HU, §6.5), bone: white as on the scan
   });
 }
 

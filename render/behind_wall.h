@@ -176,10 +176,10 @@ class TransferFunction {
   const TransferRange* find(double hu) const;
   std::span<const TransferRange> ranges() const { return ranges_; }
 
-  // The default scale in the spirit of figure 5.27, for the phantom's and CT's HU: air
-  // and the partial-volume layer transparent, fat faint yellow, the wall partly
-  // transparent pink, raised tissue (muscle, lesions, blood: 50-150 HU) slightly opaque
-  // red, contrast and bone opaque white. See docs/behind-the-wall.md for the table.
+  // The scale of figure 5.27 as its text describes it: air transparent, fat faint
+  // yellow, the colon wall partly transparent pink, muscle (from its 40 HU of §5.3.1) and
+  // blood slightly opaque red, contrast (from the 100 HU of §6.5) and bone opaque white.
+  // The table and each choice the text leaves open: docs/behind-the-wall.md.
   static TransferFunction default_scale();
 
  private:

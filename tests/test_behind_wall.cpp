@@ -106,6 +106,32 @@ TEST(TransferFunction, FindsHalfOpenRangesAndRejectsOverlaps) {
   EXPECT_NO_THROW(TransferFunction::default_scale());
 }
 
+// Figure 5.27 as the text describes it (§5.3.2): air transparent, fat and blood shown,
+// the wall partly transparent, muscle (40 HU, §5.3.1) slightly opaque — more than the
+// wall, well short of opaque — and contrast (above 100 HU, §6.5) opaque white.
+TEST(TransferFunction, DefaultScaleFollowsTheTextOfFigure527) {
+  const TransferFunction tf = TransferFunction::default_scale();
+  for (double air : {-1000.0, -800.0, -650.0, -400.0}) EXPECT_EQ(tf.find(air), nullptr) << air << " HU";
+  const TransferRange* fat = tf.find(-100.0);
+  const TransferRange* wall = tf.find(20.0);
+  const TransferRange* muscle = tf.find(40.0);
+  const TransferRange* blood = tf.find(60.0);
+  const TransferRange* contrast = tf.find(100.0);
+  ASSERT_TRUE(fat && wall && muscle && blood && contrast);
+  EXPECT_NE(fat, wall);
+  EXPECT_NE(wall, muscle);
+  EXPECT_EQ(muscle, blood) << "blood and muscle are too close in HU to separate (§5.3.2)";
+  EXPECT_NE(blood, contrast);
+  EXPECT_GT(fat->opacity, 0.0);
+  EXPECT_LT(fat->opacity, wall->opacity);
+  EXPECT_GT(muscle->opacity, wall->opacity);
+  EXPECT_LE(muscle->opacity, 0.5);
+  EXPECT_GE(contrast->opacity, 0.9);
+  EXPECT_GT(muscle->color.r, 2.0f * muscle->color.g) << "muscle red";
+  EXPECT_EQ(contrast->color, glm::vec3(1.0f)) << "contrast white, as on the scan (§2.2.1)";
+  EXPECT_GT(fat->color.r, fat->color.b) << "fat yellow";
+}
+
 // Without falloff: T1 = (1 − α1)^L1 over the first slab (L1 = 4 mm), T2 = (1 − α2)^(D − L1)
 // over the second up to the max depth D; C = c1(1 − T1) + T1 c2 (1 − T2), A = 1 − T1 T2,
 // for every step dividing 4 mm.
@@ -619,6 +645,26 @@ TEST(CandidateShader, VeinsAndLightingStyles) {
                   1.0f + 0.5f * p.lighting_gain);
   p.edge_mm = 6.0;  // wider than the radius
   EXPECT_THROW(CandidateShader(p, two_candidates(), std::make_unique<WallColorShader>(base), base), InvalidInput);
+}
+
+TEST(CandidateShader, DefaultVeinsAreTheThesisOneMinusAbsP) {
+  // §6.1.1: the vein intensity is c = 1 − |p| itself (exponent 1), so at a full-weight
+  // point the colour is mix(polyp, vein, 1 − |p|) exactly, with p the fractal noise there.
+  const PhongShader base = test_base();
+  const ShadingServices services;
+  const CandidateVisualParams p;
+  EXPECT_EQ(p.vein_sharpness, 1.0);
+  const CandidateShader veins(p, two_candidates(), std::make_unique<WallColorShader>(base), base);
+  const PerlinNoise noise(p.seed);
+  int mid_veins = 0;
+  for (int i = 0; i < 40; ++i) {
+    const glm::dvec3 q(0.06 * i - 1.2, 0.04 * i - 0.8, 0.3);
+    const double c = 1.0 - std::abs(noise.fractal(q, p.octaves, p.frequency));
+    const glm::vec3 expected = glm::mix(p.polyp_color, p.vein_color, static_cast<float>(c));
+    expect_rgb_near(veins.look(make_hit(q, {-1, 0, 0}, {1, 0, 0}).point(), services).color, expected, 1e-5f, "veins");
+    mid_veins += c - c * c * c > 0.1;  // where the old default c³ differs by more than 0.1
+  }
+  EXPECT_GT(mid_veins, 5);
 }
 
 TEST(CandidateShader, MinScoreDropsWeakCandidates) {
