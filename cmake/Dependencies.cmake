@@ -13,7 +13,8 @@ find_package(OpenMesh CONFIG REQUIRED)
 find_package(Eigen3 CONFIG REQUIRED)
 find_package(CGAL CONFIG REQUIRED)
 find_package(OpenImageIO CONFIG REQUIRED)
-find_package(ITK 5.2 REQUIRED COMPONENTS ITKIOImageBase ITKIONIFTI ITKIONRRD ITKIOMeta ITKIOGDCM ITKIORAW)
+find_package(ITK 5.2 REQUIRED COMPONENTS ITKIOImageBase ITKIONIFTI ITKIONRRD ITKIOMeta ITKIOGDCM ITKIORAW
+  ITKAnisotropicSmoothing)
 
 # Debian's OpenImageIO target names /usr/include/opencv4, which does not exist
 # without libopencv-core-dev; drop that entry so the generate step succeeds.

@@ -84,6 +84,8 @@ colonray_add_test(test_compare SOURCES test_compare.cpp LIBS colonray_pipeline)
 colonray_add_test(test_ao SOURCES test_ao.cpp LIBS colonray_render)
 colonray_add_test(test_lighting SOURCES test_lighting.cpp LIBS colonray_render)
 colonray_add_test(test_lighting_pipeline SOURCES test_lighting_pipeline.cpp LIBS colonray_pipeline)
+# anisotropic diffusion pre-filter (thesis §2.2.2)
+colonray_add_test(test_prefilter SOURCES test_prefilter.cpp LIBS colonray_pipeline)
 
 # behind the wall: threshold projection, transparency, wall-parallel filters, wall thickness,
 # magic lens, candidate visualization, Perlin noise (wall task, issue 9)

@@ -5,5 +5,5 @@ colonray_add_library(colonray_pipeline SOURCES
   compare.cpp
   behind_wall_shading.cpp  # wall task, issue 9
 )
-target_link_libraries(colonray_pipeline PUBLIC colonray_scene colonray_io colonray_phantom
+target_link_libraries(colonray_pipeline PUBLIC colonray_scene colonray_io colonray_prefilter colonray_phantom
   colonray_meshing colonray_render colonray_features)

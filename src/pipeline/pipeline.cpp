@@ -49,6 +49,13 @@ Pipeline::Pipeline(Scene scene, StageCache& cache, Timings& timings)
     : scene_(std::move(scene)), cache_(cache), timings_(timings) {}
 
 std::string Pipeline::volume_key() const {
+  const std::optional<AnisotropicDiffusionParams>& f = scene_.volume.prefilter;
+  if (!f) return source_volume_key();
+  return concat(source_volume_key(), " | prefilter ", to_string(f->method), " iterations=", f->iterations,
+                " conductance=", key_number(f->conductance), " time_step=", key_number(f->time_step_mm));
+}
+
+std::string Pipeline::source_volume_key() const {
   const VolumeSpec& v = scene_.volume;
   if (v.phantom) {
     const PhantomParams& p = *v.phantom;
@@ -214,7 +221,7 @@ std::shared_ptr<const std::vector<Candidate>> Pipeline::candidates() {
 
 std::shared_ptr<const VolumeStage> Pipeline::volume_stage() {
   return cache_.get<VolumeStage>(
-      stage::kVolume, volume_key(),
+      stage::kVolume, source_volume_key(),
       [this]() -> std::shared_ptr<const VolumeStage> {
         auto result = std::make_shared<VolumeStage>();
         if (scene_.volume.phantom) {
@@ -235,7 +242,24 @@ std::shared_ptr<const VolumeStage> Pipeline::volume_stage() {
       &timings_);
 }
 
-std::shared_ptr<const Volume> Pipeline::volume() { return volume_stage()->volume; }
+std::shared_ptr<const Volume> Pipeline::volume() {
+  const std::optional<AnisotropicDiffusionParams>& f = scene_.volume.prefilter;
+  if (!f) return volume_stage()->volume;
+  return cache_.get<Volume>(
+      stage::kPrefilter, volume_key(),
+      [this, &f]() -> std::shared_ptr<const Volume> {
+        const std::shared_ptr<const Volume> source = volume_stage()->volume;
+        const double limit = source->geometry().min_spacing() / 16.0;
+        if (f->time_step_mm > limit) {
+          throw SceneError(concat(scene_.where("volume.prefilter.time_step").str(), ": time step ", f->time_step_mm,
+                                  " is above the stable limit ", limit, " (the smallest voxel spacing / 16)"));
+        }
+        Progress progress("anisotropic diffusion", static_cast<std::size_t>(f->iterations),
+                          progress_lines_ && stderr_is_terminal());
+        return std::make_shared<const Volume>(anisotropic_diffusion(*source, *f, &progress));
+      },
+      &timings_);
+}
 
 std::shared_ptr<const PhantomTruth> Pipeline::phantom_truth() { return volume_stage()->truth; }
 

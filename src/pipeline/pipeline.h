@@ -39,6 +39,7 @@ struct VolumeStage {
 // Stage names as they appear in timing summaries and StageCache::runs().
 namespace stage {
 inline constexpr std::string_view kVolume = "volume";
+inline constexpr std::string_view kPrefilter = "prefilter";  // [volume.prefilter]
 inline constexpr std::string_view kMarchingCubes = "marching cubes";
 inline constexpr std::string_view kMeshBuild = "mesh build";
 inline constexpr std::string_view kDecimate = "decimate";
@@ -69,7 +70,8 @@ class Pipeline {
   // draws its own).
   void set_progress_lines(bool on) { progress_lines_ = on; }
 
-  // The HU volume: the phantom of [volume.phantom] or the file of [volume.path].
+  // The HU volume: the phantom of [volume.phantom] or the file of [volume.path], after
+  // the [volume.prefilter] when the scene has one.
   std::shared_ptr<const Volume> volume();
   // Ground truth when the volume is a phantom, else null.
   std::shared_ptr<const PhantomTruth> phantom_truth();
@@ -153,6 +155,9 @@ class Pipeline {
 
  private:
   std::shared_ptr<const VolumeStage> volume_stage();
+  // The volume as read or generated (source), and after [volume.prefilter] (everything
+  // downstream is keyed by the latter).
+  std::string source_volume_key() const;
   std::string volume_key() const;
   std::string mesh_key() const;
   // mesh_key() plus the decimation: the key of everything built on the surface mesh.

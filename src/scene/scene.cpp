@@ -76,10 +76,21 @@ void read_volume(TableReader& t, const fs::path& directory, VolumeSpec& out) {
     ph->finish({"size", "seed", "noise", "blur", "spacing", "position"});
     out.phantom = params;
   }
+  if (std::optional<TableReader> f = t.table("prefilter")) {
+    AnisotropicDiffusionParams d;
+    const std::string method =
+        f->string("method", std::string(to_string(d.method)), {"gradient_anisotropic", "curvature_anisotropic"});
+    d.method = method == "curvature_anisotropic" ? DiffusionMethod::kCurvature : DiffusionMethod::kGradient;
+    d.iterations = f->integer("iterations", d.iterations, 1, 1000);
+    d.conductance = f->number("conductance", d.conductance, Range{0.0, 100.0, true, false});
+    d.time_step_mm = f->number("time_step", d.time_step_mm, Range::closed(0.0, 10.0));
+    f->finish({"method", "iterations", "conductance", "time_step"});
+    out.prefilter = d;
+  }
   for (const char* key : {"series", "resample_uneven_slices", "replace_non_finite"}) {
     if (!has_path && t.has(key)) t.fail(key, "applies only to a volume read from volume.path");
   }
-  t.finish({"path", "phantom", "series", "resample_uneven_slices", "replace_non_finite"});
+  t.finish({"path", "phantom", "series", "resample_uneven_slices", "replace_non_finite", "prefilter"});
 }
 
 void read_camera(TableReader& t, CameraSpec& spec) {
