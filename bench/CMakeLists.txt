@@ -59,3 +59,7 @@ target_link_libraries(bench_behind_wall PRIVATE colonray_pipeline colonray_build
 target_include_directories(bench_behind_wall PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(bench_behind_wall PRIVATE COLONRAY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(colonray_bench bench_behind_wall)
+# volume pre-filter: curvature noise on the phantom with and without anisotropic diffusion (thesis §2.2.2)
+add_executable(bench_prefilter bench_prefilter.cpp)
+target_link_libraries(bench_prefilter PRIVATE colonray_prefilter colonray_features colonray_meshing colonray_phantom TBB::tbb colonray_build_flags)
+add_dependencies(colonray_bench bench_prefilter)

@@ -503,7 +503,11 @@ CameraPath Pipeline::camera_path() {
 std::unique_ptr<Camera> Pipeline::make_camera() {
   const CameraSpec& c = scene_.camera;
   if (c.type == CameraType::kFlattenedWall) {
-    return std::make_unique<FlattenedWallCamera>(camera_path(), c.flattened);
+    if (!c.flattened.bent_rays && !c.flattened.area_scaling) {
+      return std::make_unique<FlattenedWallCamera>(camera_path(), c.flattened);
+    }
+    return std::make_unique<FlattenedWallCamera>(camera_path(), c.flattened,
+                                                 FlattenedWallVolume{volume(), scene_.surface.iso});
   }
   if (!c.has_pose) {
     throw SceneError(concat(scene_.where("camera").str(), ": camera.position and camera.look_at are required for a ",

@@ -119,8 +119,13 @@ void read_camera(TableReader& t, CameraSpec& spec) {
   f.s_begin_mm = t.number("arc_begin", f.s_begin_mm, Range::non_negative());
   if (t.has("arc_end")) f.s_end_mm = t.number("arc_end", 0.0, Range::non_negative());
   f.angle_offset_deg = t.number("angle_offset", f.angle_offset_deg, Range::closed(-360.0, 360.0));
+  // The thesis's flattening by default: bent rays and the 2D area scaling (§3.3.2).
+  f.bent_rays = t.string("rays", "bent", {"bent", "straight"}) == "bent";
+  f.area_scaling = t.boolean("area_scaling", true);
+  f.pixel_mm = t.number("pixel_size", f.pixel_mm, Range::closed(0.0, 100.0));
+  if (t.has("pixel_size") && !f.area_scaling) t.fail("pixel_size", "applies only to camera.area_scaling = true");
   t.finish({"type", "position", "look_at", "up", "fov", "width", "height", "face_size", "columns", "row_step",
-            "arc_begin", "arc_end", "angle_offset"});
+            "arc_begin", "arc_end", "angle_offset", "rays", "area_scaling", "pixel_size"});
 }
 
 void read_centerline(TableReader& t, const fs::path& directory, CenterlineSpec& c) {
