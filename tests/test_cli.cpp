@@ -246,8 +246,15 @@ TEST(Cli, FlattenedWallAndUnfoldedCubeRender) {
   Result r = run("render s.toml -o wall.png --set camera.type='flattened_wall' --set camera.columns=90", dir.path());
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const Image wall = read_image(dir.path() / "wall.png");
-  EXPECT_EQ(wall.width, 90);
-  EXPECT_GT(wall.height, 20) << "one row per mm of the small phantom's centerline";
+  // The scene default scales the grid to square pixels of wall (about as many pixels as
+  // the 90-column grid has nodes); straight, unscaled rays keep one column per angle.
+  EXPECT_GT(wall.width, 20);
+  EXPECT_GT(wall.height, 20) << "the small phantom's centerline, one row per mm";
+  r = run("render s.toml -o straight.png --set camera.type='flattened_wall' --set camera.columns=90 "
+          "--set camera.rays='straight' --set camera.area_scaling=false",
+          dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(read_image(dir.path() / "straight.png").width, 90);
   r = run("render s.toml -o cube.png --set camera.type='unfolded_cube' --set camera.face_size=8 "
           "--set camera.position=[0,0,-25] --set camera.look_at=[0,0,20]",
           dir.path());

@@ -18,6 +18,7 @@
 #include "render/film.h"
 #include "render/integrator.h"
 #include "render/mesh_tracer.h"
+#include "render/polyline_nearest.h"
 #include "render/shading.h"
 #include "src/core/errors.h"
 #include "src/phantom/phantom.h"
@@ -170,6 +171,124 @@ TEST(FlattenedWall, DepthOfACylinderSeenFromAnOffAxisPath) {
   std::cout << "cylinder depth: worst error " << worst << " mm\n";
   // Column 0 looks along frame_u = +x: the wall at wall − dx.
   EXPECT_NEAR(depth[0], wall - dx, 0.1);
+}
+
+// ---------------------------------------------------------------------------------
+// Bent rays and area scaling (thesis §3.3.2)
+
+// Air where sdf(p) < 0 (tissue beyond), the phantom's blurred edge; spacing h, box lo..hi.
+template <typename Sdf>
+std::shared_ptr<const Volume> field_volume(const glm::dvec3& lo, const glm::dvec3& hi, double h, Sdf sdf) {
+  VolumeGeometry g;
+  g.dims = glm::ivec3(glm::ceil((hi - lo) / h)) + 1;
+  g.spacing = glm::dvec3(h);
+  g.origin = lo;
+  auto v = std::make_shared<Volume>(g, 40.0f);
+  for (int k = 0; k < g.dims.z; ++k)
+    for (int j = 0; j < g.dims.y; ++j)
+      for (int i = 0; i < g.dims.x; ++i) {
+        const double d = sdf(g.world_from_voxel(glm::dvec3(i, j, k)));
+        v->at(i, j, k) = static_cast<float>(-1000.0 + 1040.0 * 0.5 * std::erfc(-d / (0.6 * std::sqrt(2.0))));
+      }
+  return v;
+}
+
+TEST(FlattenedWall, BentRaysAreTheStraightRaysWithinThePathsReach) {
+  // An off-axis straight path in a cylinder: D's gradient is every ray's own direction,
+  // so the bent ray is the straight one.
+  auto v = std::make_shared<const Volume>(cylinder_volume(18.0));
+  const CameraPath path(straight_line(-20.0, 20.0, 1.0, {4.0, 0.0}), {1.0, 0.0, 0.0});
+  FlattenedWallCameraParams p;
+  p.columns = 36;
+  p.row_step_mm = 4.0;
+  const FlattenedWallCamera straight(path, p);
+  p.bent_rays = true;
+  const FlattenedWallCamera bent(path, p, {v, -650.0f});
+  ASSERT_EQ(bent.width(), straight.width());
+  ASSERT_EQ(bent.height(), straight.height());
+  for (int r = 0; r < bent.height(); ++r) {
+    for (int c = 0; c < bent.width(); ++c) {
+      Ray a, b;
+      ASSERT_TRUE(straight.generate_ray(c + 0.5, r + 0.5, a));
+      ASSERT_TRUE(bent.generate_ray(c + 0.5, r + 0.5, b)) << r << "," << c;
+      EXPECT_NEAR(glm::length(b.origin - a.origin), 0.0, 1e-12) << r << "," << c;
+      EXPECT_NEAR(glm::dot(a.direction, b.direction), 1.0, 1e-12) << r << "," << c;
+    }
+  }
+}
+
+TEST(FlattenedWall, BentRaysFollowTheRidgeOfTheDistanceWhereStraightRaysCross) {
+  // A 330° arc of radius 5 mm in z = 0 inside an air ball of radius 20 mm. A ray leaving
+  // the middle of the arc inwards, tilted 30° up, crosses the arc's axis (the ridge of D,
+  // equidistant to the whole arc) and then nears the far side of the arc: straight, it
+  // meets the ball there; bent, it turns up the axis and meets the ball near its pole.
+  auto v = field_volume(glm::dvec3(-23.0), glm::dvec3(23.0), 0.8, [](const glm::dvec3& q) { return glm::length(q) - 20.0; });
+  std::vector<glm::dvec3> arc;
+  for (double a = -165.0; a <= 165.0 + 1e-9; a += 2.0) {
+    arc.emplace_back(5.0 * std::cos(a * kPi / 180.0), 5.0 * std::sin(a * kPi / 180.0), 0.0);
+  }
+  const CameraPath path(arc, {0.0, 0.0, 1.0});
+  FlattenedWallCameraParams p;
+  p.columns = 72;
+  p.s_begin_mm = 0.5 * path.length_mm();
+  p.s_end_mm = p.s_begin_mm;
+  const FlattenedWallCamera straight(path, p);
+  p.bent_rays = true;
+  const FlattenedWallCamera bent(path, p, {v, -650.0f});
+  const glm::dvec3 want = glm::normalize(glm::dvec3(-std::cos(kPi / 6.0), 0.0, std::sin(kPi / 6.0)));
+  int column = 0;
+  double best = -2.0;
+  for (int c = 0; c < straight.width(); ++c) {
+    Ray ray;
+    ASSERT_TRUE(straight.generate_ray(c + 0.5, 0.5, ray));
+    if (glm::dot(ray.direction, want) > best) best = glm::dot(ray.direction, want), column = c;
+  }
+  ASSERT_GT(best, 0.99);
+  const IsoSurface iso = marching_cubes(*v, {});
+  const MeshTracer tracer(to_surface_mesh(iso));
+  const PolylineNearest nearest(path.vertices());
+  Ray a, b;
+  ASSERT_TRUE(straight.generate_ray(column + 0.5, 0.5, a));
+  ASSERT_TRUE(bent.generate_ray(column + 0.5, 0.5, b));
+  SurfaceHit ha, hb;
+  tracer.intersect(std::span<const Ray>(&a, 1), std::span<SurfaceHit>(&ha, 1));
+  tracer.intersect(std::span<const Ray>(&b, 1), std::span<SurfaceHit>(&hb, 1));
+  ASSERT_TRUE(ha.hit && hb.hit);
+  std::cout << "straight hit " << ha.position.x << " " << ha.position.y << " " << ha.position.z << ", bent hit "
+            << hb.position.x << " " << hb.position.y << " " << hb.position.z << "\n";
+  EXPECT_LT(std::hypot(hb.position.x, hb.position.y), 3.0) << "the bent ray climbed the axis";
+  EXPECT_GT(hb.position.z, 15.0);
+  EXPECT_GT(nearest.nearest(hb.position).distance_mm, nearest.nearest(ha.position).distance_mm + 3.0)
+      << "the bent ray ends farther from the path";
+}
+
+TEST(FlattenedWall, AreaScalingKeepsAreasComparableOnACone) {
+  // A cone whose radius doubles (6 to 12 mm) along a straight path: without scaling a
+  // pixel covers wall in proportion to the radius; with it every pixel covers about
+  // pixel_mm² of wall.
+  auto v = field_volume(glm::dvec3(-16.0, -16.0, -30.0), glm::dvec3(16.0, 16.0, 30.0), 0.6, [](const glm::dvec3& q) {
+    return std::max(std::hypot(q.x, q.y) - (9.0 + 0.15 * q.z), std::abs(q.z) - 26.0);
+  });
+  const CameraPath path(straight_line(-20.0, 20.0, 1.0), {1.0, 0.0, 0.0});
+  FlattenedWallCameraParams p;
+  p.columns = 120;
+  p.row_step_mm = 0.5;
+  const FlattenedWallCamera plain(path, p);
+  p.area_scaling = true;
+  const FlattenedWallCamera scaled(path, p, {v, -650.0f});
+  const IsoSurface iso = marching_cubes(*v, {});
+  const MeshTracer tracer(to_surface_mesh(iso));
+  const WallAreaStats a = wall_area_per_pixel(plain, tracer);
+  const WallAreaStats b = wall_area_per_pixel(scaled, tracer);
+  std::cout << "cone: unscaled p10/p50/p90 " << a.p10_mm2 << " " << a.median_mm2 << " " << a.p90_mm2 << " spread "
+            << a.spread << "; scaled " << b.p10_mm2 << " " << b.median_mm2 << " " << b.p90_mm2 << " spread " << b.spread
+            << " (pixel " << scaled.pixel_mm() << " mm, " << scaled.width() << " x " << scaled.height() << ")\n";
+  EXPECT_GT(a.spread, 1.6);
+  EXPECT_LT(b.spread, 1.25);
+  EXPECT_NEAR(b.median_mm2, scaled.pixel_mm() * scaled.pixel_mm(), 0.1 * scaled.pixel_mm() * scaled.pixel_mm());
+  // The widest row spans the wide end's circumference.
+  const double wall_radius = 12.0 - 0.25;
+  EXPECT_NEAR(scaled.width() * scaled.pixel_mm(), 2.0 * kPi * wall_radius, 0.1 * 2.0 * kPi * wall_radius);
 }
 
 // ---------------------------------------------------------------------------------
