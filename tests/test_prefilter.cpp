@@ -80,8 +80,10 @@ TEST(AnisotropicDiffusion, TissueNoiseDropsAndTheLumenEdgeStays) {
   const auto clean = noisy_sphere(0.0);
   const auto noisy = noisy_sphere(kNoiseHu);
   for (DiffusionMethod method : {DiffusionMethod::kGradient, DiffusionMethod::kCurvature}) {
-    AnisotropicDiffusionParams p;  // the defaults
+    AnisotropicDiffusionParams p;
     p.method = method;
+    p.iterations = 10;
+    p.conductance = 3.0;
     const Volume out = anisotropic_diffusion(*noisy, p);
     ASSERT_EQ(out.dims(), noisy->dims());
     EXPECT_EQ(out.geometry().spacing, noisy->geometry().spacing);
@@ -101,9 +103,13 @@ TEST(AnisotropicDiffusion, TissueNoiseDropsAndTheLumenEdgeStays) {
 
 TEST(AnisotropicDiffusion, CurvednessOfANoisySphereIsLessNoisy) {
   // σ = 0.7 mm: the finest curvature scale the spacing allows; there the noise shows.
-  // Measured: 0.0185 mm⁻¹ RMS raw, 0.0102 after the default gradient diffusion.
+  // Measured: 0.0185 mm⁻¹ RMS raw, 0.0102 after 10 iterations at conductance 3 (0.0173
+  // after the gentler defaults, 5 at 1).
   const auto noisy = noisy_sphere(kNoiseHu);
-  const Volume out = anisotropic_diffusion(*noisy, AnisotropicDiffusionParams{});
+  AnisotropicDiffusionParams p;
+  p.iterations = 10;
+  p.conductance = 3.0;
+  const Volume out = anisotropic_diffusion(*noisy, p);
   VolumetricCurvatureOptions o;
   o.sigma_mm = 0.7;
   const VolumetricCurvature raw(*noisy, o), filtered(out, o);

@@ -31,12 +31,12 @@ std::string_view to_string(DiffusionMethod method);
 
 struct AnisotropicDiffusionParams {
   DiffusionMethod method = DiffusionMethod::kGradient;
-  // Defaults measured on a noisy tissue sphere (tests/test_prefilter.cpp): 40 HU noise
-  // down to 8 HU inside the tissue, the −650 HU edge moved by 0.02 mm, the RMS
-  // curvedness error at σ 0.7 mm down by 45 %; fewer iterations or a lower conductance
-  // leave most of the curvature noise, more blur the edge.
-  int iterations = 10;           // [1, 1000]
-  double conductance = 3.0;      // K / mean |∇f|, > 0
+  // Defaults: ITK's usual values, a gentle filter that moves the phantom's curvature
+  // little either way (bench/README.md "Volume pre-filter"). Stronger settings (e.g. 10
+  // iterations at conductance 3) halve the curvature noise of a noisy sphere
+  // (tests/test_prefilter.cpp) but bias the curvature of the blurred phantom wall.
+  int iterations = 5;            // [1, 1000]
+  double conductance = 1.0;      // K / mean |∇f|, > 0
   double time_step_mm = 0.0;     // 0: min spacing / 16, the largest stable step
 };
 
