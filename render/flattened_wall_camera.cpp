@@ -276,7 +276,7 @@ bool FlattenedWallCamera::generate_ray(double x, double y, Ray& ray) const {
 WallAreaStats wall_area_per_pixel(const Camera& camera, const SurfaceTracer& tracer) {
   const int w = camera.width(), h = camera.height();
   const std::size_t n = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
-  std::vector<glm::dvec3> hit(n);
+  std::vector<glm::dvec3> hit(n), normal(n);
   std::vector<std::uint8_t> ok(n, 0);
   tbb::parallel_for(0, h, [&](int y) {
     std::vector<Ray> rays;
@@ -293,15 +293,20 @@ WallAreaStats wall_area_per_pixel(const Camera& camera, const SurfaceTracer& tra
       const std::size_t k = static_cast<std::size_t>(y) * w + xs[i];
       ok[k] = hits[i].hit ? 1 : 0;
       hit[k] = hits[i].position;
+      normal[k] = hits[i].normal;
     }
   });
   std::vector<double> areas;
+  std::size_t positive = 0, negative = 0;
   for (int y = 0; y + 1 < h; ++y) {
     for (int x = 0; x + 1 < w; ++x) {
       const std::size_t k = static_cast<std::size_t>(y) * w + x;
       if (!(ok[k] && ok[k + 1] && ok[k + w])) continue;
-      const double a = glm::length(glm::cross(hit[k + 1] - hit[k], hit[k + w] - hit[k]));
-      if (a > 0.0) areas.push_back(a);
+      const glm::dvec3 cross = glm::cross(hit[k + 1] - hit[k], hit[k + w] - hit[k]);
+      const double a = glm::length(cross);
+      if (!(a > 0.0)) continue;
+      areas.push_back(a);
+      (glm::dot(cross, normal[k]) >= 0.0 ? positive : negative) += 1;
     }
   }
   WallAreaStats s;
@@ -322,6 +327,7 @@ WallAreaStats wall_area_per_pixel(const Camera& camera, const SurfaceTracer& tra
   }
   s.mean_abs_log2 = log_sum / static_cast<double>(areas.size());
   s.within_factor_1_5 = static_cast<double>(within) / static_cast<double>(areas.size());
+  s.folded = static_cast<double>(std::min(positive, negative)) / static_cast<double>(areas.size());
   return s;
 }
 

@@ -135,6 +135,10 @@ struct WallAreaStats {
   double spread = 0.0;               // p90 / p10 (1: no distortion)
   double mean_abs_log2 = 0.0;        // mean |log2(area / median)| (0: no distortion)
   double within_factor_1_5 = 0.0;    // fraction of pixels within a factor 1.5 of the median
+  // Fraction of pixels whose patch is mirrored against the image's majority orientation
+  // (the sign of (P(x+1) − P) × (P(y+1) − P) · N): wall sampled backwards, i.e. seen
+  // twice where rays of neighbouring rows or columns cross.
+  double folded = 0.0;
 };
 WallAreaStats wall_area_per_pixel(const Camera& camera, const SurfaceTracer& tracer);
 

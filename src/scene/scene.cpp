@@ -123,7 +123,7 @@ void read_camera(TableReader& t, CameraSpec& spec) {
   f.bent_rays = t.string("rays", "bent", {"bent", "straight"}) == "bent";
   f.area_scaling = t.boolean("area_scaling", true);
   f.pixel_mm = t.number("pixel_size", f.pixel_mm, Range::closed(0.0, 100.0));
-  if (t.has("pixel_size") && !f.area_scaling) t.fail("pixel_size", "applies only to camera.area_scaling = true");
+  if (f.pixel_mm > 0.0 && !f.area_scaling) t.fail("pixel_size", "applies only to camera.area_scaling = true");
   t.finish({"type", "position", "look_at", "up", "fov", "width", "height", "face_size", "columns", "row_step",
             "arc_begin", "arc_end", "angle_offset", "rays", "area_scaling", "pixel_size"});
 }
