@@ -14,7 +14,6 @@
 // 2 M-face mesh takes about 35 s; --mesh-only: only the mesh frames, for a profiler).
 // A plain program rather than Google Benchmark: one frame is ~0.1–2 s, the build
 // stages are what they are once, and the figures need the two films for the errors.
-#include <sys/resource.h>
 
 #include <algorithm>
 #include <cmath>
@@ -24,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/process_cpu.h"
 #include "render/image_metrics.h"
 #include "src/core/errors.h"
 #include "src/core/parallel.h"
@@ -32,13 +32,6 @@
 
 namespace colonray {
 namespace {
-
-double process_cpu_seconds() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return static_cast<double>(usage.ru_utime.tv_sec + usage.ru_stime.tv_sec) +
-         1e-6 * static_cast<double>(usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
-}
 
 struct Frame {
   Film film{1, 1};

@@ -6,26 +6,19 @@
 // Also the wall and process CPU time of building the camera (the scaled variants march
 // every grid node once) and of tracing its rays. Run:
 //   bench_flattened [SCENE]
-#include <sys/resource.h>
 
 #include <chrono>
 #include <cstdio>
 #include <string>
 #include <vector>
 
+#include "bench/process_cpu.h"
 #include "render/flattened_wall_camera.h"
 #include "src/core/errors.h"
 #include "src/pipeline/pipeline.h"
 
 namespace colonray {
 namespace {
-
-double process_cpu_seconds() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return static_cast<double>(usage.ru_utime.tv_sec + usage.ru_stime.tv_sec) +
-         1e-6 * static_cast<double>(usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
-}
 
 double now_s() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();

@@ -9,7 +9,6 @@
 //   bench_prefilter [--size small|default] [--stride N] [--sigma MM] [--iterations N] [--conductance K]
 // (--stride: every N-th vertex is evaluated, default 4; --iterations, --conductance:
 // the diffusion's, default those of AnisotropicDiffusionParams.)
-#include <sys/resource.h>
 
 #include <chrono>
 #include <cmath>
@@ -20,6 +19,7 @@
 
 #include <tbb/parallel_for.h>
 
+#include "bench/process_cpu.h"
 #include "features/gaussian_smooth.h"
 #include "features/shape_index.h"
 #include "meshing/marching_cubes.h"
@@ -28,13 +28,6 @@
 
 namespace colonray {
 namespace {
-
-double process_cpu_seconds() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return static_cast<double>(usage.ru_utime.tv_sec + usage.ru_stime.tv_sec) +
-         1e-6 * static_cast<double>(usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
-}
 
 struct Timed {
   Volume volume;
