@@ -78,8 +78,9 @@ void read_volume(TableReader& t, const fs::path& directory, VolumeSpec& out) {
   }
   if (std::optional<TableReader> f = t.table("prefilter")) {
     AnisotropicDiffusionParams d;
-    const std::string method =
-        f->string("method", std::string(to_string(d.method)), {"gradient_anisotropic", "curvature_anisotropic"});
+    // The method names of to_string(DiffusionMethod), spelled out: src/scene does not
+    // link the ITK-based src/prefilter (it only needs the parameter struct).
+    const std::string method = f->string("method", "gradient_anisotropic", {"gradient_anisotropic", "curvature_anisotropic"});
     d.method = method == "curvature_anisotropic" ? DiffusionMethod::kCurvature : DiffusionMethod::kGradient;
     d.iterations = f->integer("iterations", d.iterations, 1, 1000);
     d.conductance = f->number("conductance", d.conductance, Range{0.0, 100.0, true, false});
