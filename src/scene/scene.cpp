@@ -76,10 +76,22 @@ void read_volume(TableReader& t, const fs::path& directory, VolumeSpec& out) {
     ph->finish({"size", "seed", "noise", "blur", "spacing", "position"});
     out.phantom = params;
   }
+  if (std::optional<TableReader> f = t.table("prefilter")) {
+    AnisotropicDiffusionParams d;
+    // The method names of to_string(DiffusionMethod), spelled out: src/scene does not
+    // link the ITK-based src/prefilter (it only needs the parameter struct).
+    const std::string method = f->string("method", "gradient_anisotropic", {"gradient_anisotropic", "curvature_anisotropic"});
+    d.method = method == "curvature_anisotropic" ? DiffusionMethod::kCurvature : DiffusionMethod::kGradient;
+    d.iterations = f->integer("iterations", d.iterations, 1, 1000);
+    d.conductance = f->number("conductance", d.conductance, Range{0.0, 100.0, true, false});
+    d.time_step_mm = f->number("time_step", d.time_step_mm, Range::closed(0.0, 10.0));
+    f->finish({"method", "iterations", "conductance", "time_step"});
+    out.prefilter = d;
+  }
   for (const char* key : {"series", "resample_uneven_slices", "replace_non_finite"}) {
     if (!has_path && t.has(key)) t.fail(key, "applies only to a volume read from volume.path");
   }
-  t.finish({"path", "phantom", "series", "resample_uneven_slices", "replace_non_finite"});
+  t.finish({"path", "phantom", "series", "resample_uneven_slices", "replace_non_finite", "prefilter"});
 }
 
 void read_camera(TableReader& t, CameraSpec& spec) {
@@ -108,8 +120,13 @@ void read_camera(TableReader& t, CameraSpec& spec) {
   f.s_begin_mm = t.number("arc_begin", f.s_begin_mm, Range::non_negative());
   if (t.has("arc_end")) f.s_end_mm = t.number("arc_end", 0.0, Range::non_negative());
   f.angle_offset_deg = t.number("angle_offset", f.angle_offset_deg, Range::closed(-360.0, 360.0));
+  // The thesis's flattening by default: bent rays and the 2D area scaling (§3.3.2).
+  f.bent_rays = t.string("rays", "bent", {"bent", "straight"}) == "bent";
+  f.area_scaling = t.boolean("area_scaling", true);
+  f.pixel_mm = t.number("pixel_size", f.pixel_mm, Range::closed(0.0, 100.0));
+  if (f.pixel_mm > 0.0 && !f.area_scaling) t.fail("pixel_size", "applies only to camera.area_scaling = true");
   t.finish({"type", "position", "look_at", "up", "fov", "width", "height", "face_size", "columns", "row_step",
-            "arc_begin", "arc_end", "angle_offset"});
+            "arc_begin", "arc_end", "angle_offset", "rays", "area_scaling", "pixel_size"});
 }
 
 void read_centerline(TableReader& t, const fs::path& directory, CenterlineSpec& c) {
