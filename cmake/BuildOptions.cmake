@@ -12,8 +12,13 @@ if(COLONRAY_SANITIZE)
   # standard library once the sanitizers instrument the code; it stays on in normal builds.
   target_compile_options(colonray_sanitizers INTERFACE
     -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
-    -Wno-maybe-uninitialized)
+    $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
   target_link_options(colonray_sanitizers INTERFACE -fsanitize=address,undefined)
+endif()
+if(COLONRAY_BUILD_FUZZ)
+  # Coverage instrumentation for libFuzzer in every colonray source the targets link;
+  # the fuzz executables link the fuzzer runtime themselves (tests/fuzz/CMakeLists.txt).
+  target_compile_options(colonray_sanitizers INTERFACE -fsanitize=fuzzer-no-link)
 endif()
 
 # Everything colonray compiles links these two.

@@ -90,3 +90,7 @@ colonray_add_test(test_lighting_pipeline SOURCES test_lighting_pipeline.cpp LIBS
 colonray_add_test(test_perlin SOURCES test_perlin.cpp LIBS colonray_render)
 colonray_add_test(test_behind_wall SOURCES test_behind_wall.cpp LIBS colonray_pipeline)
 add_dependencies(test_behind_wall colonray)
+
+# real-world input: third-party DICOM/NIfTI files, exported folders, NIfTI-2, header
+# transforms; replay of the fuzzers' regression inputs (tests/fuzz/)
+colonray_add_test(test_real_world_input SOURCES test_real_world_input.cpp LIBS colonray_io)

@@ -162,6 +162,7 @@ int run_phantom(const PhantomArgs& args, const CommonArgs& common) {
 int run_info(const InfoArgs& args, const CommonArgs&) {
   VolumeReadOptions options;
   options.series_uid = args.series;
+  options.max_bytes = args.max_memory_mib << 20;
   const VolumeInfo info = read_volume_info(args.path, options);
   // 7 significant digits: formats such as NIfTI store geometry as float32.
   std::cout << std::setprecision(7);

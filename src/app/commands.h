@@ -3,6 +3,7 @@
 // colonray exceptions for bad input, which main turns into a message and exit code.
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -77,6 +78,7 @@ int run_flythrough(const FlythroughArgs& args, const CommonArgs& common);
 struct InfoArgs {
   std::string path;
   std::string series;                 // DICOM: describe this series of a folder
+  std::uint64_t max_memory_mib = 0;   // read limit; 0: memory_limit_bytes()
 };
 int run_info(const InfoArgs& args, const CommonArgs& common);
 

@@ -107,6 +107,9 @@ int main(int argc, char** argv) {
   CLI::App* info_cmd = cli.add_subcommand("info", "Describe a volume file or DICOM folder");
   info_cmd->add_option("path", info.path, "Volume file or DICOM folder")->required();
   info_cmd->add_option("--series", info.series, "DICOM series UID to describe");
+  info_cmd->add_option("--max-memory", info.max_memory_mib,
+                       "Refuse volumes needing more MiB to read (default: half the physical memory)")
+      ->check(CLI::Range(std::uint64_t{1}, std::uint64_t{1} << 40));
 
   app::CandidatesArgs candidates;
   CLI::App* candidates_cmd = cli.add_subcommand("candidates", "Find flat-lesion candidates (contrast clusters, with elevation) to JSON");

@@ -26,7 +26,9 @@
 #include <gdcmImageWriter.h>
 #include <gdcmMediaStorage.h>
 #include <gdcmPixelFormat.h>
+#include <gdcmTrace.h>
 #include <gdcmUIDGenerator.h>
+#include <gdcmUIDs.h>
 
 #include <algorithm>
 #include <array>
@@ -109,7 +111,8 @@ std::string trim_value(std::string_view s) {
 // What one file says about itself.
 struct FileFacts {
   fs::path path;
-  bool dicom = false;   // has the "DICM" marker
+  bool dicom = false;   // has the "DICM" marker, or is an ACR-NEMA style image (no_meta)
+  bool no_meta = false;  // no preamble and no file meta information
   std::string error;    // why the file is damaged or unsupported; empty if sound
   bool little = true;   // dataset byte order
   bool has_pixel_data = false;
@@ -160,10 +163,9 @@ class DicomWalker {
     std::error_code ec;
     size_ = fs::file_size(path_, ec);
     if (ec) throw IoError(concat("cannot read its size: ", ec.message()));
-    if (size_ < 132) return false;
-    char magic[4];
-    read(128, magic, 4);
-    if (std::memcmp(magic, "DICM", 4) != 0) return false;
+    char magic[4] = {0, 0, 0, 0};
+    if (size_ >= 132) read(128, magic, 4);
+    if (std::memcmp(magic, "DICM", 4) != 0) return run_without_preamble();
     f_.dicom = true;
 
     // File meta information: group 0002, always explicit VR little endian.
@@ -202,6 +204,50 @@ class DicomWalker {
     std::uint64_t value_pos = 0;
     bool undefined = false;
   };
+
+  // ACR-NEMA files and DICOM data sets written without the file meta information start
+  // with their first data element. Recognised only by a plausible first element: a
+  // group 0008 tag (Identifying), or a group 0000-0008 length or tag with an even group,
+  // and for explicit VR an upper-case VR after it; anything else is not DICOM. Implicit
+  // VR little endian (ACR-NEMA's and DICOM's default), explicit VR little endian and
+  // explicit VR big endian are walked; the file counts as DICOM only if the walk
+  // succeeds, and as an image only if it carries Rows, Columns and pixel data.
+  bool run_without_preamble() {
+    if (size_ < 8) return false;
+    unsigned char b[8];
+    read(0, b, 8);
+    auto plausible_group = [](std::uint16_t g) { return g <= 0x0008 && g % 2 == 0; };
+    auto upper = [](unsigned char c) { return c >= 'A' && c <= 'Z'; };
+    const bool vr_letters = upper(b[4]) && upper(b[5]);
+    bool explicit_vr = false;
+    if (plausible_group(u16(b, true)) && u16(b + 2, true) <= 0x00FF) {
+      explicit_vr = vr_letters;
+    } else if (plausible_group(u16(b, false)) && u16(b + 2, false) <= 0x00FF && vr_letters) {
+      explicit_vr = true;
+      f_.little = false;
+    } else {
+      return false;
+    }
+    if (!explicit_vr && u32(b + 4, true) > size_) return false;  // an implicit-VR length beyond the file
+    native_ = true;
+    try {
+      dataset(0, size_, explicit_vr, false, 0, true);
+    } catch (const IoError&) {
+      // Not a damaged DICOM file but most likely no DICOM at all: a plausible first
+      // element is weak evidence.
+      f_.values.clear();
+      f_.has_pixel_data = false;
+      return false;
+    }
+    if (!f_.has_pixel_data || f_.values.count(kRows) == 0 || f_.values.count(kColumns) == 0) {
+      f_.values.clear();
+      f_.has_pixel_data = false;
+      return false;
+    }
+    f_.dicom = true;
+    f_.no_meta = true;
+    return true;
+  }
 
   [[noreturn]] void fail(std::uint32_t t, std::uint64_t pos, const std::string& what) const {
     throw IoError(concat("element ", tag_name(t), " at byte ", pos, " ", what));
@@ -403,7 +449,7 @@ FileFacts scan_file(const fs::path& path) {
     const std::uint64_t bits = static_cast<std::uint64_t>(facts.us(kBitsAllocated).value_or(0));
     std::uint64_t frames = 1;
     if (const auto n = parse_numbers(facts.text(kFrames)); n && !n->empty() && (*n)[0] >= 1) {
-      frames = static_cast<std::uint64_t>((*n)[0]);
+      frames = static_cast<std::uint64_t>(std::min((*n)[0], 1e9));  // a count beyond any file: no overflow
     }
     const std::uint64_t need = rows * columns * samples * frames * bits / 8;
     if (facts.pixel_bytes < need) {
@@ -414,14 +460,40 @@ FileFacts scan_file(const fs::path& path) {
   return facts;
 }
 
+// Why a file found in a folder is not part of any series; empty if it is.
+std::string skip_reason(const FileFacts& f) {
+  if (!f.dicom) return "not a DICOM file (no \"DICM\" marker and no ACR-NEMA image elements)";
+  const std::string sop = f.has(kSopClass) ? f.text(kSopClass) : f.text(kMediaStorageSop);
+  if (sop == "1.2.840.10008.1.3.10") {
+    return "a DICOMDIR (media directory): not followed; read the folder that holds the image files";
+  }
+  // A damaged file whose series is known stays with its series, which then cannot be
+  // read (dropping it would lose a slice silently); other series are not affected.
+  if (!f.error.empty()) return f.text(kSeriesUid).empty() ? f.error : std::string();
+  if (!f.has_pixel_data) {
+    gdcm::UIDs uids;
+    const char* name = !sop.empty() && uids.SetFromUID(sop.c_str()) ? uids.GetName() : nullptr;
+    return concat("not an image (SOP class ", sop.empty() ? "unknown" : sop,
+                  name && *name ? concat(", ", name) : std::string(), ")");
+  }
+  return {};
+}
+
+struct SkippedFile {
+  fs::path path;
+  std::string reason;
+};
+
 struct FolderScan {
   fs::path dir;
-  std::vector<FileFacts> images;  // DICOM files with pixel data (or damaged DICOM files)
+  std::vector<FileFacts> images;  // image files by series (damaged ones too, if their series is known)
+  std::vector<SkippedFile> skipped;  // everything else, with the reason
   std::size_t files = 0;          // regular files looked at
-  std::size_t dicom_without_pixels = 0;
   bool has_subfolders = false;
 };
 
+// Every regular file directly in `dir`, each parsed on its own: a file that is not
+// DICOM, not an image or damaged before its SeriesInstanceUID is skipped, never fatal.
 FolderScan scan_folder(const fs::path& dir) {
   FolderScan scan;
   scan.dir = dir;
@@ -441,24 +513,45 @@ FolderScan scan_folder(const fs::path& dir) {
   scan.files = paths.size();
   for (const fs::path& p : paths) {
     FileFacts f = scan_file(p);
-    if (!f.dicom) continue;
-    if (f.error.empty() && !f.has_pixel_data) {
-      ++scan.dicom_without_pixels;
-      continue;
+    std::string reason = skip_reason(f);
+    if (reason.empty()) {
+      scan.images.push_back(std::move(f));
+    } else {
+      scan.skipped.push_back({p, std::move(reason)});
     }
-    scan.images.push_back(std::move(f));
   }
   return scan;
 }
 
-// The series of a scan, ordered by UID; a damaged file without a UID fails the scan.
+// One warning line per skipped file, at most kWarnedFiles of them, then one line with
+// the count of the rest.
+void warn_skipped(const FolderScan& scan, const VolumeReadOptions& options) {
+  constexpr std::size_t kWarnedFiles = 8;
+  const std::size_t n = scan.skipped.size();
+  for (std::size_t i = 0; i < std::min(n, kWarnedFiles); ++i) {
+    io_detail::warn(options, concat(scan.skipped[i].path.string(), ": skipped: ", scan.skipped[i].reason));
+  }
+  if (n > kWarnedFiles) {
+    io_detail::warn(options, concat(scan.dir.string(), ": ", n - kWarnedFiles, " more files skipped (", n, " of ",
+                                    scan.files, " files in the folder are not DICOM images)"));
+  }
+}
+
+// " (N files of the folder were skipped: a.dcm: why; ...)", for errors a skipped file may explain.
+std::string skipped_note(const FolderScan& scan) {
+  std::string note = concat(" (", scan.skipped.size(), scan.skipped.size() == 1 ? " file" : " files",
+                            " of the folder skipped: ");
+  for (std::size_t i = 0; i < std::min<std::size_t>(scan.skipped.size(), 3); ++i) {
+    note += concat(i ? "; " : "", scan.skipped[i].path.filename().string(), ": ", scan.skipped[i].reason);
+  }
+  if (scan.skipped.size() > 3) note += concat("; and ", scan.skipped.size() - 3, " more");
+  return note + ")";
+}
+
+// The series of a scan, ordered by UID.
 std::map<std::string, std::vector<const FileFacts*>> group_series(const FolderScan& scan) {
   std::map<std::string, std::vector<const FileFacts*>> groups;
-  for (const FileFacts& f : scan.images) {
-    const std::string uid = f.text(kSeriesUid);
-    if (!f.error.empty() && uid.empty()) throw IoError(concat(f.path.string(), ": ", f.error));
-    groups[uid].push_back(&f);
-  }
+  for (const FileFacts& f : scan.images) groups[f.text(kSeriesUid)].push_back(&f);
   return groups;
 }
 
@@ -489,9 +582,13 @@ std::string list_for_message(const std::vector<DicomSeriesInfo>& series) {
 
 [[noreturn]] void no_images(const FolderScan& scan) {
   std::string detail = concat(scan.files, scan.files == 1 ? " file" : " files");
-  if (scan.dicom_without_pixels) detail += concat(", ", scan.dicom_without_pixels, " DICOM without pixel data");
   if (scan.has_subfolders) detail += "; subfolders are not searched";
-  throw IoError(concat(scan.dir.string(), ": no DICOM images in this folder (", detail, ")"));
+  std::string skipped;
+  for (std::size_t i = 0; i < std::min<std::size_t>(scan.skipped.size(), 4); ++i) {
+    skipped += concat("\n  ", scan.skipped[i].path.filename().string(), ": ", scan.skipped[i].reason);
+  }
+  if (scan.skipped.size() > 4) skipped += concat("\n  and ", scan.skipped.size() - 4, " more");
+  throw IoError(concat(scan.dir.string(), ": no DICOM images in this folder (", detail, ")", skipped));
 }
 
 // One slice's stored values turned into HU.
@@ -586,12 +683,8 @@ Volume read_series(const FolderScan& scan, const std::string& uid, const std::ve
     }
     return *v;
   };
-  const int rows = require_us(first, kRows, "Rows");
-  const int columns = require_us(first, kColumns, "Columns");
-  const int bits = require_us(first, kBitsAllocated, "BitsAllocated");
-  const std::vector<double> orientation = require_numbers(first, kOrientation, "ImageOrientationPatient", 6);
-  const std::vector<double> pixel_spacing = require_numbers(first, kPixelSpacing, "PixelSpacing", 2);
-  const int is_signed = first.us(kPixelRepresentation).value_or(0);
+  // What the files are (colour, multi-frame) before what they lack (geometry): the
+  // first is the better message for a secondary capture or an enhanced image.
   for (const FileFacts* f : files) {
     const int spp = f->us(kSamplesPerPixel).value_or(1);
     if (spp != 1) {
@@ -605,6 +698,14 @@ Volume read_series(const FolderScan& scan, const std::string& uid, const std::ve
       throw InvalidInput(concat(f->path.string(), ": is a multi-frame image (", (*n)[0],
                                 " frames); expected one slice per file (enhanced multi-frame DICOM is not supported)"));
     }
+  }
+  const int rows = require_us(first, kRows, "Rows");
+  const int columns = require_us(first, kColumns, "Columns");
+  const int bits = require_us(first, kBitsAllocated, "BitsAllocated");
+  const std::vector<double> orientation = require_numbers(first, kOrientation, "ImageOrientationPatient", 6);
+  const std::vector<double> pixel_spacing = require_numbers(first, kPixelSpacing, "PixelSpacing", 2);
+  const int is_signed = first.us(kPixelRepresentation).value_or(0);
+  for (const FileFacts* f : files) {
     if (require_us(*f, kRows, "Rows") != rows || require_us(*f, kColumns, "Columns") != columns ||
         require_us(*f, kBitsAllocated, "BitsAllocated") != bits || f->us(kPixelRepresentation).value_or(0) != is_signed) {
       throw InvalidInput(concat(series, ": mixes image sizes or pixel types (", first.path.filename().string(), " is ",
@@ -788,6 +889,9 @@ std::vector<DicomSeriesInfo> list_dicom_series(const fs::path& dir) {
 namespace io_detail {
 
 Volume read_dicom_volume(const fs::path& path, const VolumeReadOptions& options, VolumeInfo* info) {
+  // GDCM's own warnings (for example on every ACR-NEMA file) go to stderr unasked;
+  // colonray reports what matters itself.
+  gdcm::Trace::WarningOff();
   std::error_code ec;
   const bool is_dir = fs::is_directory(path, ec);
   fs::path dir = is_dir ? path : path.parent_path();
@@ -796,9 +900,11 @@ Volume read_dicom_volume(const fs::path& path, const VolumeReadOptions& options,
   if (!is_dir) {
     // A single .dcm names its series.
     const FileFacts f = scan_file(path);
-    if (!f.dicom) throw IoError(concat(path.string(), ": not a DICOM file (no \"DICM\" marker)"));
+    if (!f.dicom) {
+      throw IoError(concat(path.string(), ": not a DICOM file (no \"DICM\" marker and no ACR-NEMA image elements)"));
+    }
     if (!f.error.empty()) throw IoError(concat(path.string(), ": ", f.error));
-    if (!f.has_pixel_data) throw IoError(concat(path.string(), ": a DICOM file without pixel data"));
+    if (!f.has_pixel_data) throw IoError(concat(path.string(), ": ", skip_reason(f), "; expected a DICOM image"));
     const std::string uid = f.text(kSeriesUid);
     if (!wanted.empty() && wanted != uid) {
       throw InvalidInput(concat(path.string(), ": belongs to series ", uid, ", not to the requested series ", wanted));
@@ -807,6 +913,7 @@ Volume read_dicom_volume(const fs::path& path, const VolumeReadOptions& options,
   }
   const FolderScan scan = scan_folder(dir);
   if (scan.images.empty()) no_images(scan);
+  warn_skipped(scan, options);
   const auto groups = group_series(scan);
   const std::vector<DicomSeriesInfo> series = describe(groups);
   if (info) info->series = series;
@@ -823,7 +930,14 @@ Volume read_dicom_volume(const fs::path& path, const VolumeReadOptions& options,
     throw InvalidInput(concat(dir.string(), ": has no series ", wanted, "; it holds:", list_for_message(series)));
   }
   std::string component_type;
-  Volume volume = read_series(scan, it->first, it->second, options, component_type);
+  Volume volume;
+  try {
+    volume = read_series(scan, it->first, it->second, options, component_type);
+  } catch (const InvalidInput& e) {
+    // A gap may be a slice that was skipped as damaged: say so beside the gap.
+    if (scan.skipped.empty()) throw;
+    throw InvalidInput(concat(e.what(), skipped_note(scan)));
+  }
   if (info) {
     info->series_uid = it->first;
     info->component_type = component_type;

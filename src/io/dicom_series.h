@@ -28,10 +28,14 @@ struct DicomSeriesInfo {
   std::size_t files = 0;    // image files of this series in the folder
 };
 
-// The series of the DICOM image files directly in `dir` (subfolders are not searched;
-// files without the DICOM "DICM" marker are ignored), ordered by UID. Throws IoError if
-// `dir` is not a readable folder or a DICOM file in it is damaged before its
-// SeriesInstanceUID.
+// The series of the DICOM image files directly in `dir`, ordered by UID. Subfolders are
+// not searched and a DICOMDIR is not followed. Each file is parsed on its own: files
+// with the "DICM" marker and ACR-NEMA style files (no preamble, implicit or explicit VR)
+// that carry Rows, Columns and pixel data are images; non-DICOM files, non-image
+// objects (reports, presentation states, DICOMDIR) and files damaged before their
+// SeriesInstanceUID are skipped (read_volume warns about each). A damaged file whose
+// series is known stays in that series, which read_volume then refuses naming it.
+// Throws IoError only if `dir` is not a readable folder.
 std::vector<DicomSeriesInfo> list_dicom_series(const std::filesystem::path& dir);
 
 struct DicomWriteOptions {

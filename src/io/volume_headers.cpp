@@ -8,6 +8,7 @@
 #include <zlib.h>
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <cmath>
 #include <cstring>
@@ -115,6 +116,154 @@ std::optional<std::string> nifti_type_name(int datatype) {
 
 [[noreturn]] void header_error(const fs::path& file, const std::string& what) {
   throw IoError(concat(file.string(), ": ", what));
+}
+
+// A double as float32 for a NIfTI-1 field, clamped to the float range (finite input).
+float to_float(double v) {
+  if (!std::isfinite(v)) return static_cast<float>(v);
+  return static_cast<float>(std::clamp(v, -static_cast<double>(std::numeric_limits<float>::max()),
+                                       static_cast<double>(std::numeric_limits<float>::max())));
+}
+
+// True if the 3 x 3 matrix with these columns is far from singular: |det| against the
+// product of the column lengths (1 for an orthonormal matrix, 0 for a singular one).
+bool well_conditioned(const double (&m)[3][3]) {
+  const double det = m[0][0] * (m[1][1] * m[2][2] - m[2][1] * m[1][2]) - m[1][0] * (m[0][1] * m[2][2] - m[2][1] * m[0][2]) +
+                     m[2][0] * (m[0][1] * m[1][2] - m[1][1] * m[0][2]);
+  double product = 1.0;
+  for (const auto& column : m) product *= std::sqrt(column[0] * column[0] + column[1] * column[1] + column[2] * column[2]);
+  return std::isfinite(det) && std::isfinite(product) && product > 0.0 && std::abs(det) > 1e-6 * product;
+}
+
+// The transforms ITK would use: a non-finite value makes ITK 5.2 abort the process in
+// vnl ("matrix has non-finite elements"), a singular one gives a NaN direction. So
+// both are refused here, before ITK opens the file. Only the transforms a code selects
+// are checked (niftilib ignores the others).
+void check_nifti_transforms(const fs::path& path, int qform_code, int sform_code, double qfac, const double (&quatern)[3],
+                            const double (&qoffset)[3], const double (&srow)[3][4]) {
+  auto refuse = [&](const std::string& field, double v, const char* what) {
+    throw InvalidInput(concat(path.string(), ": ", field, " is ", v, "; expected ", what));
+  };
+  if (qform_code != 0) {
+    static constexpr const char* kQ[] = {"quatern_b", "quatern_c", "quatern_d"};
+    static constexpr const char* kO[] = {"qoffset_x", "qoffset_y", "qoffset_z"};
+    for (int i = 0; i < 3; ++i) {
+      if (!std::isfinite(quatern[i])) refuse(kQ[i], quatern[i], "a finite quaternion component (the qform rotation)");
+      if (!std::isfinite(qoffset[i]) || std::abs(qoffset[i]) > 1e9) refuse(kO[i], qoffset[i], "a finite origin in mm");
+    }
+    if (!std::isfinite(qfac)) refuse("pixdim[0] (qfac)", qfac, "-1 or 1");
+    // niftilib takes a = sqrt(1 - b² - c² - d²) and normalises (b, c, d) beyond 1.
+    if (quatern[0] * quatern[0] + quatern[1] * quatern[1] + quatern[2] * quatern[2] > 1.0 + 1e-3) {
+      throw InvalidInput(concat(path.string(), ": the qform quaternion (", quatern[0], ", ", quatern[1], ", ", quatern[2],
+                                ") is longer than 1; expected the b, c, d parts of a unit quaternion"));
+    }
+  }
+  if (sform_code != 0) {
+    static constexpr const char* kRow[] = {"srow_x", "srow_y", "srow_z"};
+    double m[3][3];
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 4; ++c) {
+        const double v = srow[r][c];
+        if (!std::isfinite(v) || std::abs(v) > 1e9) {
+          refuse(concat(kRow[r], "[", c, "]"), v, concat("a finite sform entry (sform_code ", sform_code, ")").c_str());
+        }
+        if (c < 3) m[c][r] = v;
+      }
+    }
+    if (!well_conditioned(m)) {
+      throw InvalidInput(concat(path.string(), ": the sform matrix (srow_x/y/z, sform_code ", sform_code,
+                                ") is singular; expected three independent axes"));
+    }
+  }
+}
+
+// Whitespace-separated numbers of a text header (strtod syntax, "nan" and "inf" too).
+std::optional<std::vector<double>> parse_number_list(std::string_view text) {
+  std::vector<double> out;
+  std::istringstream in{std::string(text)};
+  std::string item;
+  while (in >> item) {
+    char* stop = nullptr;
+    const double v = std::strtod(item.c_str(), &stop);
+    if (stop != item.c_str() + item.size()) return std::nullopt;
+    out.push_back(v);
+  }
+  return out;
+}
+
+// NRRD "space directions" (vectors or "none" per axis) and "space origin" (one vector):
+// each component finite, and the direction vectors of the spatial axes independent.
+// ITK turns them into a vnl matrix that aborts the process on a non-finite entry.
+void check_nrrd_vectors(const fs::path& path, const std::string& field, const std::string& value, bool directions) {
+  std::vector<std::array<double, 3>> vectors;
+  std::size_t pos = 0;
+  for (;;) {
+    while (pos < value.size() && (value[pos] == ' ' || value[pos] == '\t')) ++pos;
+    if (pos >= value.size()) break;
+    if (value.compare(pos, 4, "none") == 0) {
+      pos += 4;
+      continue;
+    }
+    const std::size_t close = value.find(')', pos);
+    if (value[pos] != '(' || close == std::string::npos) {
+      throw InvalidInput(concat(path.string(), ": NRRD ", field, " \"", value.substr(0, 120),
+                                "\" is malformed; expected vectors such as (1,0,0)"));
+    }
+    std::string inner = value.substr(pos + 1, close - pos - 1);
+    std::replace(inner.begin(), inner.end(), ',', ' ');
+    const auto numbers = parse_number_list(inner);
+    if (!numbers || numbers->empty() || numbers->size() > 3) {
+      throw InvalidInput(concat(path.string(), ": NRRD ", field, " vector (", value.substr(pos + 1, close - pos - 1),
+                                ") is malformed; expected 3 numbers"));
+    }
+    std::array<double, 3> v{0.0, 0.0, 0.0};
+    for (std::size_t i = 0; i < numbers->size(); ++i) {
+      v[i] = (*numbers)[i];
+      if (!std::isfinite(v[i]) || std::abs(v[i]) > 1e9) {
+        throw InvalidInput(concat(path.string(), ": NRRD ", field, " has the component ", v[i],
+                                  "; expected finite values in mm"));
+      }
+    }
+    vectors.push_back(v);
+    pos = close + 1;
+  }
+  if (!directions) return;
+  if (vectors.size() == 3) {
+    double m[3][3];
+    for (int c = 0; c < 3; ++c) {
+      for (int r = 0; r < 3; ++r) m[c][r] = vectors[static_cast<std::size_t>(c)][static_cast<std::size_t>(r)];
+    }
+    if (!well_conditioned(m)) {
+      throw InvalidInput(concat(path.string(), ": NRRD space directions \"", value.substr(0, 120),
+                                "\" are singular; expected three independent axes"));
+    }
+  }
+}
+
+// MetaImage TransformMatrix (or its synonyms Rotation, Orientation): 9 finite values of
+// an invertible matrix; Offset (Position, Origin) and CenterOfRotation: finite values.
+void check_metaimage_geometry(const fs::path& path, const std::string& key, const std::string& value) {
+  const bool matrix = key == "TransformMatrix" || key == "Rotation" || key == "Orientation";
+  const bool vector = key == "Offset" || key == "Position" || key == "Origin" || key == "CenterOfRotation";
+  if (!matrix && !vector) return;
+  const auto numbers = parse_number_list(value);
+  if (!numbers) {
+    throw InvalidInput(concat(path.string(), ": MetaImage ", key, " \"", value.substr(0, 120), "\" is not a list of numbers"));
+  }
+  for (double v : *numbers) {
+    if (!std::isfinite(v) || std::abs(v) > 1e9) {
+      throw InvalidInput(concat(path.string(), ": MetaImage ", key, " holds ", v, "; expected finite values"));
+    }
+  }
+  if (matrix && numbers->size() == 9) {
+    double m[3][3];
+    for (int c = 0; c < 3; ++c) {
+      for (int r = 0; r < 3; ++r) m[c][r] = (*numbers)[static_cast<std::size_t>(3 * c + r)];
+    }
+    if (!well_conditioned(m)) {
+      throw InvalidInput(concat(path.string(), ": MetaImage ", key, " ", value, " is singular; expected an invertible direction matrix"));
+    }
+  }
 }
 
 }  // namespace
@@ -274,6 +423,12 @@ NiftiHeaderFacts inspect_nifti_header(const fs::path& path) {
   double vox_offset = 0;
   double scl_slope = 0;
   double scl_inter = 0;
+  int qform_code = 0;
+  int sform_code = 0;
+  int xyzt_units = 0;
+  double quatern[3];  // b, c, d
+  double qoffset[3];
+  double srow[3][4];
   if (version == 1) {
     if (std::memcmp(h.data() + 344, "n+1", 4) != 0) {
       header_error(path, "is not a single-file NIfTI-1 image (magic is not \"n+1\"; Analyze and .hdr/.img pairs are not supported)");
@@ -285,6 +440,14 @@ NiftiHeaderFacts inspect_nifti_header(const fs::path& path) {
     vox_offset = load<float>(h.data() + 108, swap);
     scl_slope = load<float>(h.data() + 112, swap);
     scl_inter = load<float>(h.data() + 116, swap);
+    xyzt_units = h[123];
+    qform_code = load<std::int16_t>(h.data() + 252, swap);
+    sform_code = load<std::int16_t>(h.data() + 254, swap);
+    for (int i = 0; i < 3; ++i) quatern[i] = load<float>(h.data() + 256 + 4 * i, swap);
+    for (int i = 0; i < 3; ++i) qoffset[i] = load<float>(h.data() + 268 + 4 * i, swap);
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 4; ++c) srow[r][c] = load<float>(h.data() + 280 + 16 * r + 4 * c, swap);
+    }
   } else {
     if (std::memcmp(h.data() + 4, "n+2", 4) != 0) {
       header_error(path, "is not a single-file NIfTI-2 image (magic is not \"n+2\")");
@@ -296,6 +459,14 @@ NiftiHeaderFacts inspect_nifti_header(const fs::path& path) {
     vox_offset = static_cast<double>(load<std::int64_t>(h.data() + 168, swap));
     scl_slope = load<double>(h.data() + 176, swap);
     scl_inter = load<double>(h.data() + 184, swap);
+    qform_code = load<std::int32_t>(h.data() + 344, swap);
+    sform_code = load<std::int32_t>(h.data() + 348, swap);
+    for (int i = 0; i < 3; ++i) quatern[i] = load<double>(h.data() + 352 + 8 * i, swap);
+    for (int i = 0; i < 3; ++i) qoffset[i] = load<double>(h.data() + 376 + 8 * i, swap);
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 4; ++c) srow[r][c] = load<double>(h.data() + 400 + 32 * r + 8 * c, swap);
+    }
+    xyzt_units = load<std::int32_t>(h.data() + 500, swap);
   }
 
   if (dim[0] < 1 || dim[0] > 7) header_error(path, concat("dim[0] is ", dim[0], "; expected 1 to 7 dimensions"));
@@ -323,11 +494,46 @@ NiftiHeaderFacts inspect_nifti_header(const fs::path& path) {
                                 "; expected a positive, finite spacing in mm"));
     }
   }
-  const double min_offset = version == 1 ? 348.0 : 540.0;
-  if (!std::isfinite(vox_offset) || vox_offset < min_offset || vox_offset > 1e12) {
+  check_nifti_transforms(path, qform_code, sform_code, pixdim[0], quatern, qoffset, srow);
+  if (!std::isfinite(vox_offset) || vox_offset < 0.0 || vox_offset > 1e12) {
     header_error(path, concat("vox_offset is ", vox_offset, "; expected the samples after the header"));
   }
+  // niftilib's rule: samples of a single-file image never start inside the header and
+  // its 4 extension bytes (nibabel's standard.nii.gz has vox_offset 0).
+  vox_offset = std::max(vox_offset, version == 1 ? 352.0 : 544.0);
   facts.swapped = swap;
+  facts.version = version;
+  if (version == 2) {
+    // The NIfTI-1 header ITK reads in its place: the same fields (transforms rounded to
+    // float32, as NIfTI-1 stores them), so both versions follow one set of geometry rules.
+    for (int i = 0; i <= dim[0]; ++i) {
+      if (dim[i] > 32767) {
+        throw InvalidInput(concat(path.string(), ": NIfTI-2 dim[", i, "] is ", dim[i],
+                                  "; colonray reads NIfTI-2 images of at most 32767 voxels along each axis"));
+      }
+    }
+    std::array<unsigned char, 352>& n1 = facts.nifti1_header;
+    n1.fill(0);
+    auto put = [&](std::size_t at, auto value) { std::memcpy(n1.data() + at, &value, sizeof(value)); };
+    put(0, std::int32_t{348});
+    put(39, h[524]);  // dim_info
+    for (int i = 0; i < 8; ++i) put(40 + 2 * static_cast<std::size_t>(i), static_cast<std::int16_t>(i <= dim[0] ? dim[i] : 1));
+    put(70, static_cast<std::int16_t>(datatype));
+    put(72, static_cast<std::int16_t>(bitpix));
+    for (int i = 0; i < 8; ++i) put(76 + 4 * static_cast<std::size_t>(i), to_float(pixdim[i]));
+    put(108, 352.0f);
+    put(112, to_float(scl_slope));
+    put(116, to_float(scl_inter));
+    put(123, static_cast<unsigned char>(xyzt_units));
+    put(252, static_cast<std::int16_t>(std::clamp(qform_code, -32768, 32767)));
+    put(254, static_cast<std::int16_t>(std::clamp(sform_code, -32768, 32767)));
+    for (int i = 0; i < 3; ++i) put(256 + 4 * static_cast<std::size_t>(i), to_float(quatern[i]));
+    for (int i = 0; i < 3; ++i) put(268 + 4 * static_cast<std::size_t>(i), to_float(qoffset[i]));
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 4; ++c) put(280 + 16 * static_cast<std::size_t>(r) + 4 * static_cast<std::size_t>(c), to_float(srow[r][c]));
+    }
+    std::memcpy(n1.data() + 344, "n+1", 4);
+  }
   // niftilib's rule: a zero or non-finite scl_slope means no scaling at all.
   if (std::isfinite(scl_slope) && scl_slope != 0.0) {
     facts.scl_slope = scl_slope;
@@ -477,8 +683,13 @@ DataLayout inspect_nrrd_header(const fs::path& path, bool& has_spacing) {
       line_skip = parse_int(value);
     } else if (field == "byte skip" || field == "byteskip") {
       byte_skip = parse_int(value);
-    } else if (field == "spacings" || field == "space directions") {
+    } else if (field == "spacings") {
       has_spacing = true;
+    } else if (field == "space directions") {
+      has_spacing = true;
+      check_nrrd_vectors(path, field, value, true);
+    } else if (field == "space origin") {
+      check_nrrd_vectors(path, field, value, false);
     }
   }
 
@@ -560,6 +771,7 @@ DataLayout inspect_metaimage_header(const fs::path& path) {
         ++axis;
       }
     }
+    check_metaimage_geometry(path, key, value);
     if (key == "CompressedData") compressed = lower(value) == "true";
     if (key == "BinaryData") binary = lower(value) == "true";
     if (key == "HeaderSize") {

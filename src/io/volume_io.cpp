@@ -76,7 +76,8 @@ std::string_view to_string(VolumeFormat format) {
 namespace {
 
 constexpr const char* kSupportedExtensions =
-    "a DICOM folder or .dcm, .nii, .nii.gz, .nrrd, .nhdr, .mha, .mhd, .json or .raw";
+    "a DICOM folder or .dcm, .nii, .nii.gz, .nrrd, .nhdr, .mha, .mhd, .json or .raw "
+    "(or an existing DICOM file named without an extension, .ima, .dicom or a numeric one)";
 
 std::string lower(std::string s) {
   std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
@@ -106,6 +107,12 @@ VolumeFormat volume_format_of(const fs::path& path) {
   if (fs::is_directory(path, ec)) return VolumeFormat::kDicom;
   const std::string ext = format_extension(path);
   if (const auto format = format_for_extension(ext)) return *format;
+  // DICOM files as scanners and media exports name them: IM000001, 00000123.IMA,
+  // 1.2.840.113619.2.55.3.4 (a UID). Only for an existing file, so writing never guesses.
+  const bool numeric = ext.size() > 1 && std::all_of(ext.begin() + 1, ext.end(), [](char c) { return c >= '0' && c <= '9'; });
+  if ((ext.empty() || ext == ".ima" || ext == ".dicom" || numeric) && fs::is_regular_file(path, ec)) {
+    return VolumeFormat::kDicom;
+  }
   throw InvalidInput(concat(path.string(), ": unknown volume format '", ext, "'; expected ", kSupportedExtensions));
 }
 
@@ -127,7 +134,8 @@ std::uint64_t read_limit(const VolumeReadOptions& options) {
 void check_memory(const fs::path& what, const glm::ivec3& dims, std::uint64_t bytes, std::uint64_t limit) {
   if (bytes > limit) {
     throw IoError(concat(what.string(), ": ", dims.x, " x ", dims.y, " x ", dims.z, " voxels need ",
-                         bytes / (1 << 20), " MiB to read, more than the limit of ", limit / (1 << 20), " MiB"));
+                         bytes / (1 << 20), " MiB to read, more than the limit of ", limit / (1 << 20),
+                         " MiB (raise it with the scene key volume.max_memory_mib or info --max-memory)"));
   }
 }
 

@@ -4,6 +4,7 @@
 // dicom_series.cpp GDCM headers.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -89,6 +90,10 @@ struct NiftiHeaderFacts {
   bool swapped = false;             // header and samples in the other byte order
   double scl_slope = 1.0;           // as niftilib applies them (no scaling: 1 and 0)
   double scl_inter = 0.0;
+  int version = 1;                  // 1 or 2
+  // NIfTI-2 only: the equivalent NIfTI-1 header (vox_offset 352, no data) that ITK,
+  // which reads only NIfTI-1, takes the geometry from.
+  std::array<unsigned char, 352> nifti1_header{};
 };
 NiftiHeaderFacts inspect_nifti_header(const std::filesystem::path& path);
 

@@ -16,10 +16,15 @@
 #include <itkNiftiImageIO.h>
 #include <itkNrrdImageIO.h>
 
+#include <stdlib.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <optional>
+#include <span>
 
 #include "src/core/check.h"
 #include "src/core/errors.h"
@@ -95,6 +100,36 @@ itk::IOComponentEnum itk_component(SampleType type) {
   return E::UNKNOWNCOMPONENTTYPE;
 }
 
+// A header written to a temporary file of its own for ITK to read, removed on destruction.
+class HeaderFile {
+ public:
+  explicit HeaderFile(std::span<const unsigned char> bytes) {
+    std::error_code ec;
+    fs::path dir = fs::temp_directory_path(ec);
+    if (ec) dir = "/tmp";
+    std::string name = (dir / "colonray-nifti2-XXXXXX.nii").string();
+    const int fd = mkstemps(name.data(), 4);
+    if (fd < 0) throw IoError(concat(name, ": cannot create a temporary file: ", std::strerror(errno)));
+    path_ = name;
+    const bool written = ::write(fd, bytes.data(), bytes.size()) == static_cast<ssize_t>(bytes.size());
+    ::close(fd);
+    if (!written) {
+      fs::remove(path_, ec);
+      throw IoError(concat(name, ": cannot write a temporary file"));
+    }
+  }
+  ~HeaderFile() {
+    std::error_code ec;
+    fs::remove(path_, ec);
+  }
+  HeaderFile(const HeaderFile&) = delete;
+  HeaderFile& operator=(const HeaderFile&) = delete;
+  const fs::path& path() const { return path_; }
+
+ private:
+  fs::path path_;
+};
+
 template <typename T>
 void decode_int64(const unsigned char* bytes, std::size_t count, float* out) {
   for (std::size_t n = 0; n < count; ++n) {
@@ -122,13 +157,16 @@ Volume read_itk_volume(const fs::path& path, VolumeFormat format, const VolumeRe
     default: CHECK(false, "not an ITK format");
   }
 
-  // 2. ITK reads the header only.
+  // 2. ITK reads the header only (for NIfTI-2, the equivalent NIfTI-1 header).
+  std::optional<HeaderFile> nifti1;
+  if (nifti && nifti->version == 2) nifti1.emplace(nifti->nifti1_header);
+  const fs::path header = nifti1 ? nifti1->path() : path;
   itk::ImageIOBase::Pointer io = make_io(format);
   try {
-    if (!io->CanReadFile(path.c_str())) {
+    if (!io->CanReadFile(header.c_str())) {
       throw IoError(concat(path.string(), ": not a readable ", to_string(format), " file"));
     }
-    io->SetFileName(path.string());
+    io->SetFileName(header.string());
     io->ReadImageInformation();
   } catch (const itk::ExceptionObject& e) {
     throw IoError(concat(path.string(), ": cannot read the ", to_string(format), " header: ", describe(e)));

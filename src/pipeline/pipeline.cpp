@@ -64,7 +64,8 @@ std::string Pipeline::volume_key() const {
   const auto mtime = fs::last_write_time(v.path, ec).time_since_epoch().count();
   return concat("file ", abs.string(), " size=", size, " mtime=", mtime, " series=", v.series,
                 " resample=", v.resample_uneven_slices, " replace=",
-                v.replace_non_finite ? key_number(*v.replace_non_finite) : std::string("none"));
+                v.replace_non_finite ? key_number(*v.replace_non_finite) : std::string("none"),
+                " max_memory_mib=", v.max_memory_mib);
 }
 
 std::string Pipeline::implicit_key() const {
@@ -228,6 +229,7 @@ std::shared_ptr<const VolumeStage> Pipeline::volume_stage() {
           options.series_uid = scene_.volume.series;
           options.resample_uneven_slices = scene_.volume.resample_uneven_slices;
           options.replace_non_finite = scene_.volume.replace_non_finite;
+          options.max_bytes = scene_.volume.max_memory_mib << 20;
           result->volume = std::make_shared<const Volume>(read_volume(scene_.volume.path, options));
         }
         return result;

@@ -62,6 +62,7 @@ void read_volume(TableReader& t, const fs::path& directory, VolumeSpec& out) {
     if (t.has("replace_non_finite")) {
       out.replace_non_finite = static_cast<float>(t.number("replace_non_finite", 0.0, Range::closed(-1e5, 1e5)));
     }
+    out.max_memory_mib = static_cast<std::uint64_t>(t.integer64("max_memory_mib", 0, 0, std::int64_t{1} << 40));
   }
   if (std::optional<TableReader> ph = t.table("phantom")) {
     PhantomParams params;
@@ -76,10 +77,10 @@ void read_volume(TableReader& t, const fs::path& directory, VolumeSpec& out) {
     ph->finish({"size", "seed", "noise", "blur", "spacing", "position"});
     out.phantom = params;
   }
-  for (const char* key : {"series", "resample_uneven_slices", "replace_non_finite"}) {
+  for (const char* key : {"series", "resample_uneven_slices", "replace_non_finite", "max_memory_mib"}) {
     if (!has_path && t.has(key)) t.fail(key, "applies only to a volume read from volume.path");
   }
-  t.finish({"path", "phantom", "series", "resample_uneven_slices", "replace_non_finite"});
+  t.finish({"path", "phantom", "series", "resample_uneven_slices", "replace_non_finite", "max_memory_mib"});
 }
 
 void read_camera(TableReader& t, CameraSpec& spec) {

@@ -5,6 +5,7 @@
 // "file:line:column: section.key" and what was expected.
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
 #include <map>
 #include <optional>
@@ -44,6 +45,7 @@ struct VolumeSpec {
   std::string series;                    // DICOM: series UID when the folder holds several
   bool resample_uneven_slices = false;   // DICOM: resample missing/uneven slices instead of refusing
   std::optional<float> replace_non_finite;  // HU written over NaN/inf voxels instead of refusing
+  std::uint64_t max_memory_mib = 0;      // refuse volumes needing more to read; 0: half the physical memory
 };
 
 // [surface]: the iso-surface both ray paths render.

@@ -1,0 +1,529 @@
+// Real-world volume input: the third-party DICOM and NIfTI files Debian's python3-pydicom
+// and python3-nibabel install, folders as scanners and archives export them (junk,
+// reports, DICOMDIR, damaged files, several series), ACR-NEMA style files, NIfTI-2,
+// and header transforms that must be refused before ITK sees them.
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+#include <gtest/gtest.h>
+
+#include "src/core/errors.h"
+#include "src/io/dicom_series.h"
+#include "src/io/volume_io.h"
+#include "src/io/volume_io_internal.h"
+#include "tests/temp_dir.h"
+
+namespace colonray {
+namespace {
+
+namespace fs = std::filesystem;
+
+const fs::path kPydicom = "/usr/lib/python3/dist-packages/pydicom/data/test_files";
+const fs::path kNibabel = "/usr/lib/python3/dist-packages/nibabel/tests/data";
+
+#define REQUIRE_DATA(folder, package)                                                                     \
+  if (!fs::is_directory(folder)) GTEST_SKIP() << (folder).string() << " is missing: install Debian's " \
+                                               << package << " (scripts/lib/common.sh lists it)"
+
+bool contains(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), {});
+}
+
+void spit(const fs::path& p, const std::string& bytes) {
+  std::ofstream out(p, std::ios::binary | std::ios::trunc);
+  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+struct Read {
+  Volume volume;
+  std::vector<std::string> warnings;
+  std::string error;  // what() of the exception, empty if read
+  bool invalid_input = false;
+};
+
+Read read(const fs::path& p, const std::string& series = {}) {
+  Read r;
+  VolumeReadOptions o;
+  o.series_uid = series;
+  o.warn = [&](const std::string& w) { r.warnings.push_back(w); };
+  try {
+    r.volume = read_volume(p, o);
+  } catch (const InvalidInput& e) {
+    r.error = e.what();
+    r.invalid_input = true;
+  } catch (const Error& e) {
+    r.error = e.what();
+  }
+  return r;
+}
+
+// A small CT series written by colonray.
+void write_series(const fs::path& dir, const std::string& uid, float value = 40.0f, int slices = 4) {
+  VolumeGeometry g;
+  g.dims = {6, 5, slices};
+  g.spacing = {0.7, 0.8, 1.25};
+  g.origin = {-20.0, 10.0, -300.0};
+  Volume v(g, value);
+  DicomWriteOptions o;
+  o.series_uid = uid;
+  o.file_prefix = "s" + uid.substr(uid.size() - 1) + "_";
+  write_dicom_series(v, dir, o);
+}
+
+// --- pydicom's test files ---
+
+TEST(RealWorldDicom, OneFileOfPydicomsFolderReadsItsSeriesDespiteTheOthers) {
+  REQUIRE_DATA(kPydicom, "python3-pydicom");
+  const Read r = read(kPydicom / "CT_small.dcm");
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  const VolumeGeometry& g = r.volume.geometry();
+  EXPECT_EQ(g.dims, glm::ivec3(128, 128, 1));
+  EXPECT_NEAR(g.spacing.x, 0.661468, 1e-9);
+  EXPECT_NEAR(g.spacing.y, 0.661468, 1e-9);
+  EXPECT_NEAR(g.origin.x, -158.135803, 1e-9);
+  EXPECT_NEAR(g.origin.y, -179.035797, 1e-9);
+  EXPECT_NEAR(g.origin.z, -75.699997, 1e-9);
+  // Stored values (pydicom's pixel_array) with RescaleIntercept -1024, slope 1.
+  EXPECT_FLOAT_EQ(r.volume.at(0, 0, 0), 175.0f - 1024.0f);
+  EXPECT_FLOAT_EQ(r.volume.at(1, 0, 0), 180.0f - 1024.0f);
+  EXPECT_FLOAT_EQ(r.volume.at(20, 10, 0), 185.0f - 1024.0f);
+  EXPECT_FLOAT_EQ(r.volume.at(127, 127, 0), 909.0f - 1024.0f);
+  // Skipped files are named one per warning line, at most 8, then one summary line.
+  std::size_t named = 0;
+  bool summary = false;
+  for (const std::string& w : r.warnings) {
+    if (contains(w, ": skipped: ")) ++named;
+    if (contains(w, "more files skipped")) summary = true;
+  }
+  EXPECT_EQ(named, 8u);
+  EXPECT_TRUE(summary);
+  EXPECT_LE(r.warnings.size(), 10u);  // 8 files, the summary, the single-slice note
+}
+
+TEST(RealWorldDicom, PydicomsFolderListsEverySeriesWithoutFailing) {
+  REQUIRE_DATA(kPydicom, "python3-pydicom");
+  const std::vector<DicomSeriesInfo> series = list_dicom_series(kPydicom);
+  bool ct = false;
+  bool mr = false;
+  for (const DicomSeriesInfo& s : series) {
+    if (s.uid == "1.3.6.1.4.1.5962.1.3.1.1.20040119072730.12322") ct = s.files == 1 && s.modality == "CT";
+    if (s.uid == "1.3.6.1.4.1.5962.1.3.4.1.20040826185059.5457") mr = s.files == 9 && s.modality == "MR";
+  }
+  EXPECT_TRUE(ct);
+  EXPECT_TRUE(mr);  // its truncated file stays in it
+  // The folder itself holds many series: choosing is required, and the error lists them.
+  const Read r = read(kPydicom);
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "DICOM series; choose one")) << r.error;
+}
+
+TEST(RealWorldDicom, EveryTransferSyntaxOfTheSameSliceGivesTheSameValues) {
+  REQUIRE_DATA(kPydicom, "python3-pydicom");
+  // pydicom's MR_small in native, big-endian, implicit, RLE, JPEG-LS and JPEG 2000 lossless
+  // encodings: all the same 64 x 64 slice (pixel_array values: 905 at (0,0), 316 at row 10
+  // column 20, 862 at (63,63)).
+  for (const char* name : {"MR_small.dcm", "MR_small_bigendian.dcm", "MR_small_implicit.dcm", "MR_small_RLE.dcm",
+                           "MR_small_jpeg_ls_lossless.dcm", "MR_small_jp2klossless.dcm", "MR_small_padded.dcm"}) {
+    TempDir dir;
+    fs::copy_file(kPydicom / name, dir.path() / name);
+    const Read r = read(dir.path() / name);
+    ASSERT_TRUE(r.error.empty()) << name << ": " << r.error;
+    EXPECT_EQ(r.volume.dims(), glm::ivec3(64, 64, 1)) << name;
+    EXPECT_EQ(r.volume.at(0, 0, 0), 905.0f) << name;
+    EXPECT_EQ(r.volume.at(20, 10, 0), 316.0f) << name;
+    EXPECT_EQ(r.volume.at(63, 63, 0), 862.0f) << name;
+    EXPECT_NEAR(r.volume.geometry().spacing.x, 0.3125, 1e-12) << name;
+  }
+}
+
+TEST(RealWorldDicom, DuplicatesAndDamagedSlicesOfASeriesAreRefusedNamingThem) {
+  REQUIRE_DATA(kPydicom, "python3-pydicom");
+  TempDir dir;
+  for (const char* name : {"MR_small.dcm", "MR_small_implicit.dcm"}) fs::copy_file(kPydicom / name, dir.path() / name);
+  Read r = read(dir.path());
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "two slices at the same position") &&
+              contains(r.error, "MR_small.dcm") && contains(r.error, "MR_small_implicit.dcm"))
+      << r.error;
+  // A damaged file of the series stays in it (dropping it would lose a slice silently).
+  fs::copy_file(kPydicom / "MR_truncated.dcm", dir.path() / "MR_truncated.dcm");
+  r = read(dir.path() / "MR_small.dcm");
+  EXPECT_TRUE(contains(r.error, "MR_truncated.dcm") && contains(r.error, "truncated")) << r.error;
+}
+
+TEST(RealWorldDicom, ColourMultiFrameAndSegmentationsAreRefusedAsBadInput) {
+  REQUIRE_DATA(kPydicom, "python3-pydicom");
+  struct Case {
+    const char* file;
+    const char* says;
+  };
+  for (const Case& c : {Case{"SC_rgb_rle.dcm", "3 samples per pixel"}, Case{"rtdose.dcm", "multi-frame image (15 frames)"},
+                        Case{"image_dfl.dcm", "deflated"}}) {
+    TempDir dir;
+    fs::copy_file(kPydicom / c.file, dir.path() / c.file);
+    const Read r = read(dir.path() / c.file);
+    EXPECT_TRUE(contains(r.error, c.file) && contains(r.error, c.says)) << c.file << ": " << r.error;
+  }
+  TempDir dir;
+  fs::copy_file(kPydicom / "test-SR.dcm", dir.path() / "test-SR.dcm");
+  const Read r = read(dir.path() / "test-SR.dcm");
+  EXPECT_TRUE(contains(r.error, "not an image") && contains(r.error, "1.2.840.10008.5.1.4.1.1.88.33")) << r.error;
+}
+
+// --- folders as archives hold them ---
+
+TEST(RealWorldDicom, JunkReportsDicomdirAndDamagedFilesAreSkippedOneWarningEach) {
+  REQUIRE_DATA(kPydicom, "python3-pydicom");
+  TempDir dir;
+  write_series(dir.path(), "1.2.826.0.1.3680043.2.1125.7");
+  spit(dir.path() / "notes.txt", "exported by a PACS\n");
+  fs::copy_file(kPydicom / "test-SR.dcm", dir.path() / "report.dcm");
+  fs::copy_file(kPydicom / "dicomdirtests" / "DICOMDIR", dir.path() / "DICOMDIR");
+  // A slice of another series cut before its SeriesInstanceUID.
+  spit(dir.path() / "cut.dcm", slurp(kPydicom / "CT_small.dcm").substr(0, 400));
+  const Read r = read(dir.path());
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  EXPECT_EQ(r.volume.dims(), glm::ivec3(6, 5, 4));
+  EXPECT_FLOAT_EQ(r.volume.at(3, 2, 1), 40.0f);
+  ASSERT_EQ(r.warnings.size(), 4u);
+  auto warned = [&](const std::string& file, const std::string& why) {
+    for (const std::string& w : r.warnings) {
+      if (contains(w, file + ": skipped: ") && contains(w, why)) return true;
+    }
+    return false;
+  };
+  EXPECT_TRUE(warned("notes.txt", "not a DICOM file"));
+  EXPECT_TRUE(warned("report.dcm", "not an image (SOP class 1.2.840.10008.5.1.4.1.1.88.33"));
+  EXPECT_TRUE(warned("DICOMDIR", "DICOMDIR (media directory): not followed"));
+  EXPECT_TRUE(warned("cut.dcm", "truncated"));
+  // Many skipped files: 8 lines, then one with the count.
+  for (int i = 0; i < 12; ++i) spit(dir.path() / concat("junk", i, ".bin"), "junk");
+  const Read many = read(dir.path());
+  ASSERT_TRUE(many.error.empty()) << many.error;
+  ASSERT_EQ(many.warnings.size(), 9u);
+  EXPECT_TRUE(contains(many.warnings[8], "8 more files skipped (16 of 20 files")) << many.warnings[8];
+}
+
+TEST(RealWorldDicom, AFileNamesItsSeriesAndSeriesPicksAmongSeveral) {
+  TempDir dir;
+  write_series(dir.path(), "1.2.826.0.1.3680043.2.1125.1", 10.0f, 3);
+  write_series(dir.path(), "1.2.826.0.1.3680043.2.1125.2", 20.0f, 5);
+  spit(dir.path() / "junk.dcm", "DICM but not really");
+  Read r = read(dir.path());
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "holds 2 DICOM series")) << r.error;
+  r = read(dir.path(), "1.2.826.0.1.3680043.2.1125.2");
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  EXPECT_EQ(r.volume.dims().z, 5);
+  EXPECT_FLOAT_EQ(r.volume.at(0, 0, 0), 20.0f);
+  r = read(dir.path() / "s1_0001.dcm");
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  EXPECT_EQ(r.volume.dims().z, 3);
+  EXPECT_FLOAT_EQ(r.volume.at(0, 0, 0), 10.0f);
+  // A damaged slice of one series does not block the other.
+  const std::string slice = slurp(dir.path() / "s2_0002.dcm");
+  spit(dir.path() / "s2_0002.dcm", slice.substr(0, slice.size() - 10));
+  r = read(dir.path(), "1.2.826.0.1.3680043.2.1125.1");
+  EXPECT_TRUE(r.error.empty()) << r.error;
+  r = read(dir.path(), "1.2.826.0.1.3680043.2.1125.2");
+  EXPECT_TRUE(contains(r.error, "s2_0002.dcm") && contains(r.error, "truncated")) << r.error;
+  // A slice cut before its UID is skipped, and the gap it leaves names it.
+  spit(dir.path() / "s2_0002.dcm", slice.substr(0, 300));
+  r = read(dir.path(), "1.2.826.0.1.3680043.2.1125.2");
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "not evenly spaced") && contains(r.error, "s2_0002.dcm: element") &&
+              contains(r.error, "truncated"))
+      << r.error;
+}
+
+// Element writer for hand-built data sets: implicit VR little endian.
+void element(std::string& out, std::uint16_t group, std::uint16_t elem, const std::string& value) {
+  std::string v = value;
+  if (v.size() % 2) v += ' ';
+  const std::uint32_t length = static_cast<std::uint32_t>(v.size());
+  char head[8];
+  std::memcpy(head, &group, 2);
+  std::memcpy(head + 2, &elem, 2);
+  std::memcpy(head + 4, &length, 4);
+  out.append(head, 8);
+  out += v;
+}
+std::string us(std::uint16_t v) { return std::string(reinterpret_cast<const char*>(&v), 2); }
+
+TEST(RealWorldDicom, AcrNemaStyleFilesWithoutPreambleAreReadWhenTheyAreImages) {
+  TempDir dir;
+  const std::string uid = "1.2.826.0.1.3680043.2.1125.9";
+  for (int k = 0; k < 3; ++k) {
+    std::string ds;
+    element(ds, 0x0008, 0x0060, "CT");
+    element(ds, 0x0020, 0x000E, uid);
+    element(ds, 0x0020, 0x0032, concat("-10\\5\\", 2.5 * k));
+    element(ds, 0x0020, 0x0037, "1\\0\\0\\0\\1\\0");
+    element(ds, 0x0028, 0x0002, us(1));
+    element(ds, 0x0028, 0x0004, "MONOCHROME2");
+    element(ds, 0x0028, 0x0010, us(2));  // rows
+    element(ds, 0x0028, 0x0011, us(3));  // columns
+    element(ds, 0x0028, 0x0030, "0.5\\0.75");
+    element(ds, 0x0028, 0x0100, us(16));
+    element(ds, 0x0028, 0x0101, us(16));
+    element(ds, 0x0028, 0x0103, us(1));
+    element(ds, 0x0028, 0x1052, "-1024");
+    element(ds, 0x0028, 0x1053, "1");
+    std::string pixels;
+    for (int i = 0; i < 6; ++i) pixels += us(static_cast<std::uint16_t>(1000 + 100 * k + i));
+    element(ds, 0x7FE0, 0x0010, pixels);
+    spit(dir.path() / concat("IM", k), ds);
+  }
+  const Read r = read(dir.path());
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  EXPECT_EQ(r.volume.dims(), glm::ivec3(3, 2, 3));
+  EXPECT_DOUBLE_EQ(r.volume.geometry().spacing.x, 0.75);  // PixelSpacing: row \ column spacing
+  EXPECT_DOUBLE_EQ(r.volume.geometry().spacing.y, 0.5);
+  EXPECT_DOUBLE_EQ(r.volume.geometry().spacing.z, 2.5);
+  EXPECT_FLOAT_EQ(r.volume.at(0, 0, 0), 1000.0f - 1024.0f);
+  EXPECT_FLOAT_EQ(r.volume.at(2, 1, 2), 1205.0f - 1024.0f);
+  EXPECT_TRUE(r.warnings.empty());
+}
+
+TEST(RealWorldDicom, APydicomSliceStrippedOfPreambleAndMetaStillReads) {
+  REQUIRE_DATA(kPydicom, "python3-pydicom");
+  // MR_small_implicit.dcm without its 128-byte preamble, "DICM" and group 0002: what
+  // ACR-NEMA era software and some exporters write.
+  const std::string whole = slurp(kPydicom / "MR_small_implicit.dcm");
+  std::size_t pos = 132;
+  while (pos + 8 <= whole.size() && static_cast<unsigned char>(whole[pos]) == 0x02 && whole[pos + 1] == 0) {
+    // Meta elements are explicit VR little endian; OB (the version) has the long form.
+    if (whole.compare(pos + 4, 2, "OB") == 0) {
+      std::uint32_t length = 0;
+      std::memcpy(&length, whole.data() + pos + 8, 4);
+      pos += 12 + length;
+    } else {
+      std::uint16_t length = 0;
+      std::memcpy(&length, whole.data() + pos + 6, 2);
+      pos += 8 + length;
+    }
+  }
+  TempDir dir;
+  spit(dir.path() / "MR_small_nometa", whole.substr(pos));
+  const Read r = read(dir.path() / "MR_small_nometa");
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  EXPECT_EQ(r.volume.at(0, 0, 0), 905.0f);
+  EXPECT_EQ(r.volume.at(63, 63, 0), 862.0f);
+}
+
+// --- NIfTI-2 and header transforms ---
+
+// The NIfTI-2 form of a single-file NIfTI-1 image (.nii): the same fields widened, the
+// samples moved behind the 540-byte header (+ 4 extension bytes).
+std::string nifti2_from_nifti1(const std::string& n1) {
+  std::int32_t size = 0;
+  std::memcpy(&size, n1.data(), 4);
+  const bool swap = size != 348;
+  auto get16 = [&](std::size_t at) {
+    unsigned char b[2] = {static_cast<unsigned char>(n1[at]), static_cast<unsigned char>(n1[at + 1])};
+    if (swap) std::swap(b[0], b[1]);
+    std::int16_t v;
+    std::memcpy(&v, b, 2);
+    return v;
+  };
+  auto getf = [&](std::size_t at) {
+    unsigned char b[4];
+    std::memcpy(b, n1.data() + at, 4);
+    if (swap) std::reverse(b, b + 4);
+    float v;
+    std::memcpy(&v, b, 4);
+    return static_cast<double>(v);
+  };
+  std::string n2(544, '\0');
+  auto put = [&](std::size_t at, auto value) { std::memcpy(n2.data() + at, &value, sizeof(value)); };
+  put(0, std::int32_t{540});
+  std::memcpy(n2.data() + 4, "n+2\0\r\n\032\n", 8);
+  put(12, get16(70));
+  put(14, get16(72));
+  for (int i = 0; i < 8; ++i) put(16 + 8 * i, static_cast<std::int64_t>(get16(40 + 2 * i)));
+  for (int i = 0; i < 8; ++i) put(104 + 8 * i, getf(76 + 4 * i));
+  put(168, std::int64_t{544});
+  put(176, getf(112));
+  put(184, getf(116));
+  put(344, static_cast<std::int32_t>(get16(252)));
+  put(348, static_cast<std::int32_t>(get16(254)));
+  for (int i = 0; i < 6; ++i) put(352 + 8 * i, getf(256 + 4 * i));
+  for (int i = 0; i < 12; ++i) put(400 + 8 * i, getf(280 + 4 * i));
+  put(500, static_cast<std::int32_t>(static_cast<unsigned char>(n1[123])));
+  float vox_offset = static_cast<float>(getf(108));
+  std::string samples = n1.substr(static_cast<std::size_t>(vox_offset));
+  if (swap) {  // NIfTI-2 written little-endian: swap each sample
+    const std::size_t bytes = static_cast<std::size_t>(get16(72) / 8);
+    for (std::size_t i = 0; i + bytes <= samples.size(); i += bytes) std::reverse(samples.begin() + i, samples.begin() + i + bytes);
+  }
+  return n2 + samples;
+}
+
+void expect_same_volume(const Volume& a, const Volume& b, double tolerance_mm) {
+  const VolumeGeometry& ga = a.geometry();
+  const VolumeGeometry& gb = b.geometry();
+  ASSERT_EQ(ga.dims, gb.dims);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(ga.spacing[i], gb.spacing[i], tolerance_mm);
+    EXPECT_NEAR(ga.origin[i], gb.origin[i], tolerance_mm);
+    for (int j = 0; j < 3; ++j) EXPECT_NEAR(ga.direction[i][j], gb.direction[i][j], 1e-6);
+  }
+  for (std::size_t n = 0; n < a.size(); ++n) ASSERT_EQ(a.samples()[n], b.samples()[n]) << "sample " << n;
+}
+
+TEST(RealWorldNifti, Nifti2ReadsWithTheGeometryOfTheSameNifti1Header) {
+  REQUIRE_DATA(kNibabel, "python3-nibabel");
+  // nibabel's anatomical.nii (big-endian int16, qform and sform) and one of colonray's
+  // own files with an oblique frame, each also as NIfTI-2.
+  TempDir dir;
+  VolumeGeometry g;
+  g.dims = {5, 4, 3};
+  g.spacing = {0.7, 0.8, 1.25};
+  g.origin = {-120.5, 33.25, -610.0};
+  const glm::dvec3 x = glm::normalize(glm::dvec3(0.9, 0.3, -0.2));
+  const glm::dvec3 y = glm::normalize(glm::cross(glm::dvec3(0.1, -0.2, 1.0), x));
+  g.direction = glm::dmat3(x, y, glm::cross(x, y));
+  Volume own(g, 0.0f);
+  for (std::size_t n = 0; n < own.size(); ++n) own.samples()[n] = static_cast<float>(n) - 30.0f;
+  write_volume(own, dir.path() / "own.nii");
+  for (const fs::path& n1 : {kNibabel / "anatomical.nii", dir.path() / "own.nii"}) {
+    const fs::path n2 = dir.path() / ("v2_" + n1.filename().string());
+    spit(n2, nifti2_from_nifti1(slurp(n1)));
+    const Read a = read(n1);
+    const Read b = read(n2);
+    ASSERT_TRUE(a.error.empty()) << a.error;
+    ASSERT_TRUE(b.error.empty()) << b.error;
+    expect_same_volume(a.volume, b.volume, 1e-9);
+  }
+  const Read back = read(dir.path() / "v2_own.nii");
+  expect_same_volume(own, back.volume, 1e-4);
+}
+
+TEST(RealWorldNifti, NibabelsFourDimensionalNifti2IsBadInputSayingWhatItIs) {
+  REQUIRE_DATA(kNibabel, "python3-nibabel");
+  const Read r = read(kNibabel / "example_nifti2.nii.gz");
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "4-D image (32 x 20 x 12 x 2)") && contains(r.error, "expected a 3-D"))
+      << r.error;
+  const Read f = read(kNibabel / "functional.nii");
+  EXPECT_TRUE(f.invalid_input && contains(f.error, "4-D image (17 x 21 x 3 x 20)")) << f.error;
+}
+
+// nibabel's standard.nii.gz decompressed (4 x 5 x 7 uint8, sform_code 2, diagonal sform
+// 1, 3, 2; vox_offset 0, which niftilib reads as 352).
+std::string standard_nii() {
+  std::vector<unsigned char> bytes(4096);
+  const io_detail::InflateResult r = io_detail::inflate_prefix(kNibabel / "standard.nii.gz", 0, bytes.size(), bytes);
+  return std::string(reinterpret_cast<const char*>(bytes.data()),
+                     static_cast<std::size_t>(std::min<std::uint64_t>(r.bytes, bytes.size())));
+}
+
+// The same with one float32 field of the header replaced.
+std::string standard_nii_with(std::size_t offset, float value) {
+  std::string text = standard_nii();
+  std::memcpy(text.data() + offset, &value, 4);
+  return text;
+}
+
+TEST(RealWorldNifti, NonFiniteOrSingularTransformsAreRefusedBeforeItkSeesThem) {
+  REQUIRE_DATA(kNibabel, "python3-nibabel");
+  TempDir dir;
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const fs::path p = dir.path() / "t.nii";
+  spit(p, standard_nii_with(312 + 8, 0.0f));  // srow_z[2] = 0: a finite but singular sform
+  Read r = read(p);
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "sform matrix") && contains(r.error, "singular")) << r.error;
+  // The case that made ITK abort the process (vnl: "matrix has non-finite elements").
+  spit(p, standard_nii_with(312 + 8, nan));
+  r = read(p);
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "srow_z[2] is nan")) << r.error;
+  spit(p, standard_nii_with(280, std::numeric_limits<float>::infinity()));
+  r = read(p);
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "srow_x[0] is inf")) << r.error;
+  // qform: give it a code, then a NaN quaternion or offset.
+  std::string q = standard_nii_with(256, nan);
+  q[252] = 1;
+  spit(p, q);
+  r = read(p);
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "quatern_b is nan")) << r.error;
+  q = standard_nii_with(276, std::numeric_limits<float>::infinity());
+  q[252] = 1;
+  spit(p, q);
+  r = read(p);
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "qoffset_z is inf")) << r.error;
+  // pixdim: NaN spacing.
+  spit(p, standard_nii_with(76 + 8, nan));
+  r = read(p);
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "pixdim[2]")) << r.error;
+  // Untouched, it reads: 4 x 5 x 7 uint8.
+  spit(p, standard_nii());
+  r = read(p);
+  EXPECT_TRUE(r.error.empty()) << r.error;
+  EXPECT_EQ(r.volume.dims(), glm::ivec3(4, 5, 7));
+}
+
+TEST(RealWorldHeaders, NrrdAndMetaImageDirectionsAreCheckedBeforeItk) {
+  TempDir dir;
+  auto nrrd = [&](const std::string& directions, const std::string& origin) {
+    const fs::path p = dir.path() / "t.nrrd";
+    spit(p, concat("NRRD0004\ntype: uint8\ndimension: 3\nspace: left-posterior-superior\nsizes: 2 2 2\n",
+                   "space directions: ", directions, "\nspace origin: ", origin, "\nencoding: raw\n\n",
+                   std::string(8, '\x05')));
+    return read(p);
+  };
+  Read r = nrrd("(1,0,0) (0,1,0) (0,0,1)", "(0,0,0)");
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  EXPECT_EQ(r.volume.at(1, 1, 1), 5.0f);
+  r = nrrd("(1,0,0) (0,nan,0) (0,0,1)", "(0,0,0)");
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "space directions has the component nan")) << r.error;
+  r = nrrd("(1,0,0) (2,0,0) (0,0,1)", "(0,0,0)");
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "singular")) << r.error;
+  r = nrrd("(1,0,0) (0,1,0) (0,0,1)", "(0,inf,0)");
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "space origin has the component inf")) << r.error;
+
+  auto mha = [&](const std::string& matrix, const std::string& offset) {
+    const fs::path p = dir.path() / "t.mha";
+    spit(p, concat("ObjectType = Image\nNDims = 3\nDimSize = 2 2 2\nElementType = MET_UCHAR\nElementSpacing = 1 1 1\n",
+                   "TransformMatrix = ", matrix, "\nOffset = ", offset, "\nElementDataFile = LOCAL\n",
+                   std::string(8, '\x07')));
+    return read(p);
+  };
+  r = mha("1 0 0 0 1 0 0 0 1", "0 0 0");
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  EXPECT_EQ(r.volume.at(1, 1, 1), 7.0f);
+  r = mha("1 0 0 0 nan 0 0 0 1", "0 0 0");
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "TransformMatrix holds nan")) << r.error;
+  r = mha("1 0 0 1 0 0 0 0 1", "0 0 0");
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "singular")) << r.error;
+  r = mha("1 0 0 0 1 0 0 0 1", "0 -inf 0");
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "Offset holds -inf")) << r.error;
+}
+
+TEST(RealWorldHeaders, HugeClaimsAreRefusedBeforeAllocatingAgainstARaisableLimit) {
+  TempDir dir;
+  const fs::path p = dir.path() / "huge.mha";
+  spit(p, "ObjectType = Image\nNDims = 3\nDimSize = 4000 4000 4000\nElementType = MET_SHORT\n"
+          "ElementSpacing = 1 1 1\nElementDataFile = LOCAL\nxx");
+  VolumeReadOptions o;
+  o.max_bytes = 1u << 30;
+  try {
+    read_volume(p, o);
+    ADD_FAILURE() << "read";
+  } catch (const IoError& e) {
+    EXPECT_TRUE(contains(e.what(), "more than the limit of 1024 MiB") && contains(e.what(), "max_memory_mib")) << e.what();
+  }
+  o.max_bytes = std::uint64_t{1} << 40;  // raised: then the file is too short for the claim
+  try {
+    read_volume(p, o);
+    ADD_FAILURE() << "read";
+  } catch (const IoError& e) {
+    EXPECT_TRUE(contains(e.what(), "truncated") && contains(e.what(), "4000 x 4000 x 4000")) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace colonray
