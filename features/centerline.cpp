@@ -640,7 +640,7 @@ Centerline read_centerline_json(const std::filesystem::path& path) {
   nlohmann::json doc;
   try {
     doc = nlohmann::json::parse(file);
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {  // parse_error, or out_of_range for "1e999"
     throw IoError(concat(path.string(), ": not valid JSON: ", e.what()));
   }
   const std::string where = path.string();

@@ -94,3 +94,7 @@ add_dependencies(test_behind_wall colonray)
 # real-world input: third-party DICOM/NIfTI files, exported folders, NIfTI-2, header
 # transforms; replay of the fuzzers' regression inputs (tests/fuzz/)
 colonray_add_test(test_real_world_input SOURCES test_real_world_input.cpp LIBS colonray_io)
+add_dependencies(test_real_world_input colonray)
+colonray_add_test(test_fuzz_regressions SOURCES test_fuzz_regressions.cpp fuzz/fuzz_input.cpp
+  fuzz/volume_targets.cpp fuzz/scene_target.cpp fuzz/candidates_target.cpp fuzz/truth_target.cpp
+  fuzz/centerline_target.cpp LIBS colonray_io colonray_scene colonray_features)

@@ -17,6 +17,7 @@
 #include "src/io/dicom_series.h"
 #include "src/io/volume_io.h"
 #include "src/io/volume_io_internal.h"
+#include "tests/cli_runner.h"
 #include "tests/temp_dir.h"
 
 namespace colonray {
@@ -165,7 +166,9 @@ TEST(RealWorldDicom, ColourMultiFrameAndSegmentationsAreRefusedAsBadInput) {
     const char* says;
   };
   for (const Case& c : {Case{"SC_rgb_rle.dcm", "3 samples per pixel"}, Case{"rtdose.dcm", "multi-frame image (15 frames)"},
-                        Case{"image_dfl.dcm", "deflated"}}) {
+                        Case{"image_dfl.dcm", "deflated"},
+                        // GDCM alone aborts the process on this one (found by fuzzing)
+                        Case{"rtdose_1frame.dcm", "FrameIncrementPointer (0028,0009) but no NumberOfFrames"}}) {
     TempDir dir;
     fs::copy_file(kPydicom / c.file, dir.path() / c.file);
     const Read r = read(dir.path() / c.file);
@@ -523,6 +526,35 @@ TEST(RealWorldHeaders, HugeClaimsAreRefusedBeforeAllocatingAgainstARaisableLimit
   } catch (const IoError& e) {
     EXPECT_TRUE(contains(e.what(), "truncated") && contains(e.what(), "4000 x 4000 x 4000")) << e.what();
   }
+}
+
+// --- the command line: exit 2 for bad input, 1 for I/O failures ---
+
+TEST(RealWorldCli, InfoOnThirdPartyFilesExitsWithTheRightCode) {
+  REQUIRE_DATA(kPydicom, "python3-pydicom");
+  REQUIRE_DATA(kNibabel, "python3-nibabel");
+  TempDir dir;
+  CliResult r = run_colonray("info '" + (kPydicom / "CT_small.dcm").string() + "'", dir.path());
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(contains(r.output, "dimensions: 128 x 128 x 1 voxels") && contains(r.output, "skipped")) << r.output;
+  r = run_colonray("info '" + (kNibabel / "example_nifti2.nii.gz").string() + "'", dir.path());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(contains(r.output, "4-D image")) << r.output;
+  const fs::path nan_sform = fs::path(COLONRAY_SOURCE_DIR) / "tests/fuzz/regressions/nifti/standard-srow_z-nan.nii";
+  fs::copy_file(nan_sform, dir.path() / "nan.nii");
+  r = run_colonray("info nan.nii", dir.path());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_TRUE(contains(r.output, "srow_z[2] is nan")) << r.output;
+  r = run_colonray("info missing.nii", dir.path());
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  // The read limit is the user's to raise or lower.
+  r = run_colonray("info '" + (kNibabel / "anatomical.nii").string() + "' --max-memory 1", dir.path());
+  EXPECT_EQ(r.exit_code, 0) << r.output;  // 33 x 41 x 25 floats fit 1 MiB
+  spit(dir.path() / "big.mha", "ObjectType = Image\nNDims = 3\nDimSize = 512 512 512\nElementType = MET_SHORT\n"
+                               "ElementSpacing = 1 1 1\nElementDataFile = LOCAL\n");
+  r = run_colonray("info big.mha --max-memory 64", dir.path());
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_TRUE(contains(r.output, "more than the limit of 64 MiB")) << r.output;
 }
 
 }  // namespace

@@ -10,6 +10,8 @@ COLONRAY_PACKAGES=(
   libtomlplusplus-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3 python3-vtk9 python3-numpy ffmpeg
+  # real-world input: third-party DICOM and NIfTI test files; clang with libFuzzer (scripts/fuzz)
+  python3-pydicom python3-nibabel clang-14 libclang-rt-14-dev
 )
 
 # Installs the packages that are missing; silent when nothing is missing.

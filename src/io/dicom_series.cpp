@@ -73,6 +73,7 @@ constexpr std::uint32_t kOrientation = tag(0x0020, 0x0037);
 constexpr std::uint32_t kSamplesPerPixel = tag(0x0028, 0x0002);
 constexpr std::uint32_t kPhotometric = tag(0x0028, 0x0004);
 constexpr std::uint32_t kFrames = tag(0x0028, 0x0008);
+constexpr std::uint32_t kFrameIncrementPointer = tag(0x0028, 0x0009);
 constexpr std::uint32_t kRows = tag(0x0028, 0x0010);
 constexpr std::uint32_t kColumns = tag(0x0028, 0x0011);
 constexpr std::uint32_t kPixelSpacing = tag(0x0028, 0x0030);
@@ -89,7 +90,7 @@ constexpr std::uint32_t kUndefinedLength = 0xFFFFFFFFu;
 
 constexpr std::array kKeptTags = {kSopClass,     kModality,        kSeriesDescription,   kSliceThickness,
                                   kSpacingBetweenSlices, kSeriesUid, kPosition,        kOrientation,
-                                  kSamplesPerPixel, kPhotometric,  kFrames,            kRows,
+                                  kSamplesPerPixel, kPhotometric,  kFrames, kFrameIncrementPointer, kRows,
                                   kColumns,      kPixelSpacing,    kBitsAllocated,     kBitsStored,
                                   kPixelRepresentation, kRescaleIntercept, kRescaleSlope};
 
@@ -697,6 +698,12 @@ Volume read_series(const FolderScan& scan, const std::string& uid, const std::ve
     if (const auto n = parse_numbers(f->text(kFrames)); n && !n->empty() && (*n)[0] > 1) {
       throw InvalidInput(concat(f->path.string(), ": is a multi-frame image (", (*n)[0],
                                 " frames); expected one slice per file (enhanced multi-frame DICOM is not supported)"));
+    }
+    // GDCM 3.0 follows the pointer to NumberOfFrames and aborts the process on an
+    // assertion when that is missing (pydicom's rtdose_1frame.dcm, found by fuzzing).
+    if (f->has(kFrameIncrementPointer) && !f->has(kFrames)) {
+      throw InvalidInput(concat(f->path.string(), ": has a FrameIncrementPointer (0028,0009) but no NumberOfFrames "
+                                "(0028,0008); expected a single-frame image without frame pointers"));
     }
   }
   const int rows = require_us(first, kRows, "Rows");

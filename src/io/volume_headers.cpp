@@ -58,7 +58,11 @@ std::uint64_t file_size_or_throw(const fs::path& file, const fs::path& header) {
 std::string read_prefix(const fs::path& file, std::size_t limit) {
   std::ifstream in(file, std::ios::binary);
   if (!in) throw IoError(concat(file.string(), ": cannot open"));
-  std::string text(limit, '\0');
+  // No more than the file holds: a fresh 1 MiB buffer for a 300-byte header cost more
+  // than the whole rest of reading it (measured while fuzzing).
+  std::error_code ec;
+  const std::uintmax_t size = fs::file_size(file, ec);
+  std::string text(ec ? limit : static_cast<std::size_t>(std::min<std::uintmax_t>(size, limit)), '\0');
   in.read(text.data(), static_cast<std::streamsize>(limit));
   text.resize(static_cast<std::size_t>(in.gcount()));
   return text;

@@ -308,7 +308,7 @@ Volume read_raw_with_sidecar(const fs::path& json_path, const VolumeReadOptions&
   json j;
   try {
     j = json::parse(in);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse_error, or out_of_range for "1e999"
     sidecar_error(json_path, concat("not valid JSON: ", e.what()));
   }
   if (!j.is_object()) sidecar_error(json_path, "expected a JSON object");
