@@ -116,6 +116,8 @@ TEST(RealWorldDicom, PydicomsFolderListsEverySeriesWithoutFailing) {
   bool ct = false;
   bool mr = false;
   for (const DicomSeriesInfo& s : series) {
+    // rtplan.dcm and its truncated copy: a plan, damaged or not, is no series of images.
+    EXPECT_NE(s.uid, "1.2.333.444.55.6.7777.8888") << s.files << " files";
     if (s.uid == "1.3.6.1.4.1.5962.1.3.1.1.20040119072730.12322") ct = s.files == 1 && s.modality == "CT";
     if (s.uid == "1.3.6.1.4.1.5962.1.3.4.1.20040826185059.5457") mr = s.files == 9 && s.modality == "MR";
   }

@@ -468,15 +468,22 @@ std::string skip_reason(const FileFacts& f) {
   if (sop == "1.2.840.10008.1.3.10") {
     return "a DICOMDIR (media directory): not followed; read the folder that holds the image files";
   }
-  // A damaged file whose series is known stays with its series, which then cannot be
-  // read (dropping it would lose a slice silently); other series are not affected.
-  if (!f.error.empty()) return f.text(kSeriesUid).empty() ? f.error : std::string();
-  if (!f.has_pixel_data) {
+  auto not_an_image = [&] {
     gdcm::UIDs uids;
     const char* name = !sop.empty() && uids.SetFromUID(sop.c_str()) ? uids.GetName() : nullptr;
     return concat("not an image (SOP class ", sop.empty() ? "unknown" : sop,
                   name && *name ? concat(", ", name) : std::string(), ")");
+  };
+  if (!f.error.empty()) {
+    if (f.text(kSeriesUid).empty()) return f.error;
+    // A damaged report or plan is no slice of anything.
+    const bool image_class = !sop.empty() && gdcm::MediaStorage::IsImage(gdcm::MediaStorage::GetMSType(sop.c_str()));
+    if (!sop.empty() && !image_class && !f.has(kRows)) return concat(not_an_image(), ", and damaged: ", f.error);
+    // A damaged image whose series is known stays with its series, which then cannot be
+    // read (dropping it would lose a slice silently); other series are not affected.
+    return {};
   }
+  if (!f.has_pixel_data) return not_an_image();
   return {};
 }
 
