@@ -179,7 +179,8 @@ TEST(RealWorldDicom, ColourMultiFrameAndSegmentationsAreRefusedAsBadInput) {
   TempDir dir;
   fs::copy_file(kPydicom / "test-SR.dcm", dir.path() / "test-SR.dcm");
   const Read r = read(dir.path() / "test-SR.dcm");
-  EXPECT_TRUE(contains(r.error, "not an image") && contains(r.error, "1.2.840.10008.5.1.4.1.1.88.33")) << r.error;
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "not an image") && contains(r.error, "1.2.840.10008.5.1.4.1.1.88.33"))
+      << r.error;
 }
 
 // --- folders as archives hold them ---

@@ -170,7 +170,7 @@ int run_info(const InfoArgs& args, const CommonArgs&) {
   if (!info.series.empty()) {
     std::cout << "series:     " << info.series.size() << " found\n";
     for (const DicomSeriesInfo& s : info.series) {
-      std::cout << "  " << s.uid << "  " << s.modality << "  " << s.files << " files  " << s.description
+      std::cout << "  " << (s.uid.empty() ? "(no SeriesInstanceUID)" : s.uid) << "  " << s.modality << "  " << s.files << " files  " << s.description
                 << (s.uid == info.series_uid ? "  (described below)" : "") << '\n';
     }
     if (!info.has_volume) {

@@ -918,7 +918,8 @@ Volume read_dicom_volume(const fs::path& path, const VolumeReadOptions& options,
       throw IoError(concat(path.string(), ": not a DICOM file (no \"DICM\" marker and no ACR-NEMA image elements)"));
     }
     if (!f.error.empty()) throw IoError(concat(path.string(), ": ", f.error));
-    if (!f.has_pixel_data) throw IoError(concat(path.string(), ": ", skip_reason(f), "; expected a DICOM image"));
+    // Well-formed but not an image (a report, a plan, a DICOMDIR): bad input, not a failure to read.
+    if (!f.has_pixel_data) throw InvalidInput(concat(path.string(), ": ", skip_reason(f), "; expected a DICOM image"));
     const std::string uid = f.text(kSeriesUid);
     if (!wanted.empty() && wanted != uid) {
       throw InvalidInput(concat(path.string(), ": belongs to series ", uid, ", not to the requested series ", wanted));
