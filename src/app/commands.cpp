@@ -181,6 +181,7 @@ int run_phantom(const PhantomArgs& args, const CommonArgs& common) {
 int run_info(const InfoArgs& args, const CommonArgs&) {
   VolumeReadOptions options;
   options.series_uid = args.series;
+  options.max_bytes = args.max_memory_mib << 20;
   const VolumeInfo info = read_volume_info(args.path, options);
   // 7 significant digits: formats such as NIfTI store geometry as float32.
   std::cout << std::setprecision(7);
@@ -188,7 +189,7 @@ int run_info(const InfoArgs& args, const CommonArgs&) {
   if (!info.series.empty()) {
     std::cout << "series:     " << info.series.size() << " found\n";
     for (const DicomSeriesInfo& s : info.series) {
-      std::cout << "  " << s.uid << "  " << s.modality << "  " << s.files << " files  " << s.description
+      std::cout << "  " << (s.uid.empty() ? "(no SeriesInstanceUID)" : s.uid) << "  " << s.modality << "  " << s.files << " files  " << s.description
                 << (s.uid == info.series_uid ? "  (described below)" : "") << '\n';
     }
     if (!info.has_volume) {

@@ -5,6 +5,7 @@
 // "file:line:column: section.key" and what was expected.
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
 #include <map>
 #include <optional>
@@ -49,6 +50,7 @@ struct VolumeSpec {
   // [volume.prefilter]: anisotropic diffusion of the HU volume before every stage that
   // reads it (§2.2.2); unset: none.
   std::optional<AnisotropicDiffusionParams> prefilter;
+  std::uint64_t max_memory_mib = 0;      // refuse volumes needing more to read; 0: half the physical memory
 };
 
 // [surface]: the iso-surface both ray paths render.
