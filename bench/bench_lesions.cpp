@@ -8,11 +8,21 @@
 //                                          1..N, contrast-covered flat lesions found and
 //                                          false positives of both candidate kinds, then
 //                                          the totals (sensitivity, FP per scan); exit
+//   bench_lesions --family [--size S] [--seeds A-B] [--spacings X*Y*Z,...] [--radius MM]
+//                 [--froc FILE.csv]
+//                                          the randomized phantom family (docs/lesions.md):
+//                                          every seed at every spacing, both kinds with their
+//                                          defaults; sensitivity with a 95 % interval, FP per
+//                                          scan (mean, worst), the lesions missed with their
+//                                          drawn parameters, the FROC points; exit
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <map>
 #include <iostream>
 #include <memory>
 #include <string>
@@ -239,6 +249,197 @@ int print_table(const TableOptions& options) {
   return 0;
 }
 
+// ---- the phantom family ----------------------------------------------------------------
+
+struct FamilyOptions {
+  PhantomSize size = PhantomSize::kDefault;
+  int seed_lo = 101, seed_hi = 120;  // the report seeds; thresholds were tuned on 1-20
+  std::vector<glm::dvec3> spacings{{0.6, 0.6, 0.75}, {0.75, 0.75, 1.5}, {0.9, 0.9, 2.5}};
+  double radius_mm = 10.0;
+  std::string froc;
+};
+
+// Wilson score interval of k successes in n trials, 95 %.
+std::pair<double, double> wilson95(std::size_t k, std::size_t n) {
+  if (n == 0) return {0.0, 1.0};
+  const double z = 1.959963984540054, nn = static_cast<double>(n), p = static_cast<double>(k) / nn;
+  const double denom = 1.0 + z * z / nn;
+  const double center = (p + z * z / (2.0 * nn)) / denom;
+  const double half = z * std::sqrt(p * (1.0 - p) / nn + z * z / (4.0 * nn * nn)) / denom;
+  return {std::max(0.0, center - half), std::min(1.0, center + half)};
+}
+
+std::string spacing_name(const glm::dvec3& s) { return concat(s.x, "x", s.y, "x", s.z); }
+
+std::string sensitivity_with_interval(const Sensitivity& s) {
+  const auto [lo, hi] = wilson95(s.found, s.lesions);
+  const double v = s.lesions ? static_cast<double>(s.found) / static_cast<double>(s.lesions) : 0.0;
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "%zu/%zu = %.1f %% [%.1f, %.1f]", s.found, s.lesions, 100.0 * v, 100.0 * lo,
+                100.0 * hi);
+  return buf;
+}
+
+double cpu_seconds() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<double>(usage.ru_utime.tv_sec + usage.ru_stime.tv_sec) +
+         1e-6 * static_cast<double>(usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
+}
+
+// The default operating point of a kind from candidates found with min_score = 0:
+// contrast-cluster keeps every cluster, contrast-elevated the scores >= the default.
+std::vector<Candidate> at_defaults(const std::vector<Candidate>& all) {
+  const double min_score = CandidateParams{}.min_score;
+  std::vector<Candidate> out;
+  for (const Candidate& c : all)
+    if (c.kind == CandidateKind::kContrastCluster || c.score >= min_score) out.push_back(c);
+  return out;
+}
+
+std::string family_params_text(const std::map<std::string, double>& m) {
+  std::string out;
+  for (const auto& [k, v] : m) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%s%s %.3g", out.empty() ? "" : ", ", k.c_str(), v);
+    out += buf;
+  }
+  return out;
+}
+
+int print_family(const FamilyOptions& o) {
+  using K = CandidateKind;
+  Stopwatch total;
+  const double cpu0 = cpu_seconds();
+  std::printf("| spacing | seed | noise HU | blur mm | contrast flat | cluster found | cluster FP | elevated found | "
+              "elevated FP | seconds |\n|---|---|---|---|---|---|---|---|---|---|\n");
+  struct Row {
+    glm::dvec3 spacing;
+    int seed;
+    EvaluationResult result;
+  };
+  std::vector<Row> rows;
+  std::vector<EvaluationScan> scans;
+  std::vector<std::string> missed;
+  double phantom_s = 0.0, candidates_s = 0.0;
+  for (const glm::dvec3& spacing : o.spacings) {
+    for (int seed = o.seed_lo; seed <= o.seed_hi; ++seed) {
+      PhantomParams p;
+      p.size = o.size;
+      p.seed = static_cast<std::uint64_t>(seed);
+      p.family = true;
+      p.spacing = spacing;
+      Stopwatch w;
+      const Phantom phantom = make_phantom(p);
+      phantom_s += w.seconds();
+      w.restart();
+      CandidateParams cp;
+      cp.elevation.gravity = gravity_direction(p.position);
+      cp.min_score = 0.0;
+      const std::vector<Candidate> all = find_candidates(phantom.volume, cp);
+      const double seconds = w.seconds();
+      candidates_s += seconds;
+      const EvaluationTruth truth = evaluation_truth_from_json(truth_to_json(phantom.truth));
+      const EvaluationResult r = evaluate(at_defaults(all), truth, o.radius_mm);
+      scans.push_back({all, truth});
+      const DetectorEvaluation& c = r.detector(K::kContrastCluster);
+      const DetectorEvaluation& e = r.detector(K::kContrastElevated);
+      std::printf("| %s | %d | %.1f | %.2f | %zu | %zu | %zu | %zu | %zu | %.2f |\n", spacing_name(spacing).c_str(),
+                  seed, phantom.truth.params.noise_sigma_hu, phantom.truth.params.blur_sigma_mm,
+                  c.contrast_flat.lesions, c.contrast_flat.found, c.false_positives, e.contrast_flat.found,
+                  e.false_positives, seconds);
+      std::fflush(stdout);
+      for (const DetectorEvaluation* d : {&c, &e}) {
+        for (const std::string& id : d->contrast_flat.missed) {
+          const LesionTruth* l = phantom.truth.find_lesion(id);
+          missed.push_back(concat(candidate_kind_name(d->kind), " | ", spacing_name(spacing), " | ", seed, " | ", id,
+                                  " | noise ", phantom.truth.params.noise_sigma_hu, ", blur ",
+                                  phantom.truth.params.blur_sigma_mm, ", ",
+                                  l ? family_params_text(l->family) : std::string("?")));
+        }
+      }
+      rows.push_back({spacing, seed, r});
+    }
+  }
+  std::printf("\n| spacing | kind | scans | contrast-covered flat lesions found [95 %% Wilson] | FP/scan mean | "
+              "FP/scan worst |\n|---|---|---|---|---|---|\n");
+  auto summary = [&](const std::string& label, const std::vector<const Row*>& subset) {
+    std::vector<EvaluationResult> results;
+    for (const Row* r : subset) results.push_back(r->result);
+    const EvaluationResult m = merge_evaluations(results);
+    for (const K kind : kCandidateKinds) {
+      std::size_t worst = 0;
+      for (const Row* r : subset) worst = std::max(worst, r->result.detector(kind).false_positives);
+      std::printf("| %s | %s | %zu | %s | %.2f | %zu |\n", label.c_str(), std::string(candidate_kind_name(kind)).c_str(),
+                  m.scans, sensitivity_with_interval(m.detector(kind).contrast_flat).c_str(),
+                  m.false_positives_per_scan(kind), worst);
+    }
+  };
+  for (const glm::dvec3& spacing : o.spacings) {
+    std::vector<const Row*> subset;
+    for (const Row& r : rows)
+      if (r.spacing == spacing) subset.push_back(&r);
+    summary(spacing_name(spacing), subset);
+  }
+  std::vector<const Row*> every;
+  for (const Row& r : rows) every.push_back(&r);
+  summary("all", every);
+  std::printf("\nmissed contrast-covered flat lesions (kind | spacing | seed | id | parameters):\n");
+  if (missed.empty()) std::printf("none\n");
+  for (const std::string& m : missed) std::printf("- %s\n", m.c_str());
+  if (!o.froc.empty()) {
+    const std::vector<FrocPoint> points = froc_curve(scans, o.radius_mm);
+    write_froc_csv(points, o.froc);
+    std::printf("\nwrote %s (%zu FROC points)\n", o.froc.c_str(), points.size());
+  }
+  std::printf("\n%zu scans: phantoms %.1f s, candidates %.1f s; total wall %.1f s, CPU %.1f s\n", rows.size(),
+              phantom_s, candidates_s, total.seconds(), cpu_seconds() - cpu0);
+  return 0;
+}
+
+int family_main(int argc, char** argv) {
+  FamilyOptions o;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throw InvalidInput(concat(a, " needs a value"));
+      return argv[++i];
+    };
+    if (a == "--family") continue;
+    if (a == "--size") {
+      o.size = parse_phantom_size(value());
+    } else if (a == "--seeds") {
+      const std::string v = value();
+      const std::size_t dash = v.find('-');
+      if (dash == std::string::npos) throw InvalidInput(concat("--seeds ", v, ": expected A-B"));
+      o.seed_lo = std::stoi(v.substr(0, dash));
+      o.seed_hi = std::stoi(v.substr(dash + 1));
+    } else if (a == "--spacings") {
+      o.spacings.clear();
+      std::string list = value();
+      std::size_t start = 0;
+      while (start <= list.size()) {
+        const std::size_t comma = list.find(',', start);
+        const std::string item = list.substr(start, comma - start);
+        glm::dvec3 sp;
+        if (std::sscanf(item.c_str(), "%lfx%lfx%lf", &sp.x, &sp.y, &sp.z) != 3) {
+          throw InvalidInput(concat("--spacings: \"", item, "\" is not XxYxZ"));
+        }
+        o.spacings.push_back(sp);
+        if (comma == std::string::npos) break;
+        start = comma + 1;
+      }
+    } else if (a == "--radius") {
+      o.radius_mm = std::stod(value());
+    } else if (a == "--froc") {
+      o.froc = value();
+    } else {
+      throw InvalidInput(concat("unknown option ", a, "; expected --size, --seeds, --spacings, --radius or --froc"));
+    }
+  }
+  return print_family(o);
+}
+
 int table_main(int argc, char** argv) {
   TableOptions options;
   for (int i = 1; i < argc; ++i) {
@@ -274,6 +475,14 @@ int table_main(int argc, char** argv) {
 
 int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--family") == 0) {
+      try {
+        return colonray::family_main(argc, argv);
+      } catch (const std::exception& e) {
+        std::cerr << "bench_lesions: " << e.what() << "\n";
+        return 2;
+      }
+    }
     if (std::strcmp(argv[i], "--table") == 0) {
       try {
         return colonray::table_main(argc, argv);

@@ -523,15 +523,14 @@ std::vector<Candidate> candidates_from_clusters(const Volume& volume, const Wall
 
 std::vector<Candidate> find_candidates(const Volume& volume, const CandidateParams& params,
                                        CandidateReport* report) {
-  if (params.masks.layers < params.clusters.wall_layers) {
-    throw InvalidInput(concat("candidates: the contrast clusters need ", params.clusters.wall_layers,
-                              " wall layers but the masks are asked for ", params.masks.layers));
-  }
+  const ContrastClusterParams cluster_params = resolve_cluster_params(params.clusters, volume.geometry());
+  WallMaskParams mask_params = params.masks;
+  mask_params.layers = std::max(mask_params.layers, cluster_params.wall_layers);
   Stopwatch watch;
-  const WallMasks masks = layered_wall_masks(volume, params.masks);
+  const WallMasks masks = layered_wall_masks(volume, mask_params);
   const double masks_seconds = watch.seconds();
   watch.restart();
-  const ContrastClusters clusters = find_contrast_clusters(volume, masks, params.clusters);
+  const ContrastClusters clusters = find_contrast_clusters(volume, masks, cluster_params);
   const double clusters_seconds = watch.seconds();
   std::vector<Candidate> out = candidates_from_clusters(volume, masks, clusters, params, report);
   if (report) {

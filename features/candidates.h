@@ -109,8 +109,8 @@ struct ElevationParams {
 };
 
 struct CandidateParams {
-  WallMaskParams masks{};               // layers >= clusters.wall_layers
-  ContrastClusterParams clusters{};     // the thesis's window: 100 HU, 6 layers, 20-100
+  WallMaskParams masks{};               // raised to the layers the cluster depth needs
+  PhysicalClusterParams clusters{};     // 100 HU, 4.69 mm deep, from 11 mm³, large ones kept
   ElevationParams elevation{};
   float iso_hu = -650.0f;               // the colon surface the probes look for
   double min_score = 0.5;               // contrast-elevated: clusters scoring at least this

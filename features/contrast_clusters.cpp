@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <tuple>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -138,7 +139,7 @@ ContrastClusters find_contrast_clusters(const Volume& volume, const WallMasks& m
     const std::uint64_t size = comps.component_voxels[c];
     if (size < params.min_voxels) {
       ++out.removed_small;
-    } else if (size > params.max_voxels && !params.keep_large) {
+    } else if ((size > params.max_voxels && !params.keep_large) || size > params.ceiling_voxels) {
       ++out.removed_large;
     } else {
       keep[c] = 1;
@@ -171,6 +172,43 @@ ContrastClusters find_contrast_clusters(const Volume& volume, const WallMasks& m
   return out;
 }
 
+ContrastClusterParams resolve_cluster_params(const PhysicalClusterParams& physical,
+                                             const VolumeGeometry& geometry) {
+  auto positive = [](double v, const char* name) {
+    if (!std::isfinite(v) || !(v > 0.0)) {
+      throw InvalidInput(concat("contrast clusters: ", name, " is ", v, "; expected a positive, finite value"));
+    }
+  };
+  positive(physical.wall_depth_mm, "wall_depth_mm");
+  positive(physical.max_volume_mm3, "max_volume_mm3");
+  positive(physical.ceiling_mm3, "ceiling_mm3");
+  if (!std::isfinite(physical.min_volume_mm3) || physical.min_volume_mm3 < 0.0) {
+    throw InvalidInput(concat("contrast clusters: min_volume_mm3 is ", physical.min_volume_mm3,
+                              "; expected a finite value >= 0"));
+  }
+  if (physical.min_volume_mm3 > physical.max_volume_mm3 || physical.max_volume_mm3 > physical.ceiling_mm3) {
+    throw InvalidInput(concat("contrast clusters: expected min_volume_mm3 (", physical.min_volume_mm3,
+                              ") <= max_volume_mm3 (", physical.max_volume_mm3, ") <= ceiling_mm3 (",
+                              physical.ceiling_mm3, ")"));
+  }
+  const double voxel_mm3 =
+      geometry.spacing.x * geometry.spacing.y * geometry.spacing.z * std::abs(glm::determinant(geometry.direction));
+  const double in_plane = std::min(geometry.spacing.x, geometry.spacing.y);
+  auto count = [&](double mm3) {
+    return static_cast<std::size_t>(std::max(1.0, std::round(std::min(mm3 / voxel_mm3, 1e15))));
+  };
+  ContrastClusterParams p;
+  p.threshold_hu = physical.threshold_hu;
+  p.wall_layers = static_cast<int>(std::clamp(std::round(physical.wall_depth_mm / in_plane), 1.0, 255.0));
+  p.min_voxels = physical.min_volume_mm3 > 0.0 ? count(physical.min_volume_mm3) : 0;
+  p.max_voxels = std::max(p.min_voxels, count(physical.max_volume_mm3));
+  p.keep_large = physical.keep_large;
+  p.ceiling_voxels = physical.keep_large ? std::max(p.max_voxels, count(physical.ceiling_mm3))
+                                         : std::numeric_limits<std::size_t>::max();
+  p.connectivity = physical.connectivity;
+  return p;
+}
+
 Volume dilate_clusters(const Volume& volume, const ContrastClusters& clusters,
                        const GaussianSplatParams& splat, DilationReport* report) {
   if (!same_grid(volume.geometry(), clusters.geometry)) {
@@ -182,6 +220,29 @@ Volume dilate_clusters(const Volume& volume, const ContrastClusters& clusters,
   CHECK(std::adjacent_find(seeds.begin(), seeds.end()) == seeds.end(), "clusters overlap");
   Volume out = volume;
   const double max_raise = add_gaussians(out, seeds, splat);
+  if (report) {
+    report->wall_voxels = clusters.candidate_voxels;
+    report->seed_voxels = seeds.size();
+    report->max_raise_hu = max_raise;
+  }
+  return out;
+}
+
+Volume dilate_clusters_by_contrast(const Volume& volume, const ContrastClusters& clusters,
+                                   const ContrastSplatParams& splat, DilationReport* report) {
+  if (!same_grid(volume.geometry(), clusters.geometry)) {
+    throw InvalidInput("contrast dilation: the clusters were found in a volume of another geometry");
+  }
+  std::vector<std::pair<std::size_t, float>> seeds;
+  const std::span<const float> v = volume.samples();
+  for (const ContrastCluster& c : clusters.clusters)
+    for (const std::size_t i : c.voxels) seeds.emplace_back(i, v[i] - clusters.params.threshold_hu);
+  std::sort(seeds.begin(), seeds.end());
+  std::vector<std::size_t> index(seeds.size());
+  std::vector<float> excess(seeds.size());
+  for (std::size_t n = 0; n < seeds.size(); ++n) std::tie(index[n], excess[n]) = seeds[n];
+  Volume out = volume;
+  const double max_raise = add_contrast_gaussians(out, index, excess, splat);
   if (report) {
     report->wall_voxels = clusters.candidate_voxels;
     report->seed_voxels = seeds.size();

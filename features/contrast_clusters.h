@@ -12,6 +12,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -32,7 +33,38 @@ struct ContrastClusterParams {
   std::size_t max_voxels = 100; // clusters larger than this are dropped (pools) ...
   bool keep_large = false;      // ... unless keep_large (the variant of figure 6.19)
   Connectivity connectivity = Connectivity::k26;
+  // Even with keep_large, clusters above this are dropped (counted in removed_large).
+  std::size_t ceiling_voxels = std::numeric_limits<std::size_t>::max();
 };
+
+// The thesis's data (§6.4.2: "512x512x500 voxels which equals approximately 400x400x450
+// mm"): 0.78 x 0.78 x 0.9 mm, 0.549 mm³ a voxel. Its voxel parameters mean these lengths
+// and volumes.
+inline constexpr glm::dvec3 kThesisSpacingMm{400.0 / 512.0, 400.0 / 512.0, 450.0 / 500.0};
+inline constexpr double kThesisVoxelMm3 = kThesisSpacingMm.x * kThesisSpacingMm.y * kThesisSpacingMm.z;
+
+// The cluster chain in physical units, converted per volume by resolve_cluster_params: what
+// scenes and `colonray candidates` use, so resampling a scan does not change what is found.
+struct PhysicalClusterParams {
+  float threshold_hu = 100.0f;
+  // The wall mask: six lumen dilations at the thesis's in-plane spacing, 4.69 mm.
+  double wall_depth_mm = 6.0 * kThesisSpacingMm.x;
+  // The thesis's 20-100 voxel window at its resolution: 11.0-54.9 mm³.
+  double min_volume_mm3 = 20.0 * kThesisVoxelMm3;
+  double max_volume_mm3 = 100.0 * kThesisVoxelMm3;
+  // Clusters above max_volume_mm3 are kept (flagged `large`) up to ceiling_mm3: thick
+  // tagging on a large flat lesion is real. false: the thesis's window (figure 6.15).
+  bool keep_large = true;
+  double ceiling_mm3 = 1500.0;
+  Connectivity connectivity = Connectivity::k26;
+};
+
+// The voxel parameters of `physical` on a grid: wall_layers = round(wall_depth_mm / the
+// smaller in-plane spacing) (layers are voxel steps, features/wall_masks.h), volumes /
+// voxel volume rounded to the nearest count (at least 1). Throws InvalidInput for a
+// non-positive or non-finite length or volume, min > max or max > ceiling.
+ContrastClusterParams resolve_cluster_params(const PhysicalClusterParams& physical,
+                                             const VolumeGeometry& geometry);
 
 struct ContrastCluster {
   int id = 0;                       // 1..clusters.size(), raster order of the first voxel
@@ -66,6 +98,11 @@ ContrastClusters find_contrast_clusters(const Volume& volume, const WallMasks& m
 // largest raise. Throws InvalidInput for clusters of another geometry or bad parameters.
 Volume dilate_clusters(const Volume& volume, const ContrastClusters& clusters,
                        const GaussianSplatParams& splat = {}, DilationReport* report = nullptr);
+
+// The same with the contrast-weighted Gaussians of features/dilation.h: each cluster voxel
+// weighted by its value minus the cluster threshold (the default in scenes).
+Volume dilate_clusters_by_contrast(const Volume& volume, const ContrastClusters& clusters,
+                                   const ContrastSplatParams& splat, DilationReport* report = nullptr);
 
 // Writes the vertex properties `contrast` (int, the id of the cluster with the voxel
 // nearest to the vertex, 0 = none) and `contrast_peak_hu` (float, that cluster's peak HU,

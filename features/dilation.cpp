@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <array>
 #include <cstdint>
+#include <numbers>
 #include <vector>
 
 #include <tbb/blocked_range.h>
@@ -52,9 +54,9 @@ double splat_value(const GaussianSplatParams& params, int dx, int dy, int dz) {
          std::exp(-(dx * dx + dy * dy + dz * dz) / (2.0 * params.sigma_vox * params.sigma_vox));
 }
 
-double add_gaussians(Volume& volume, std::span<const std::size_t> seeds,
-                     const GaussianSplatParams& params) {
-  validate_splat(params);
+namespace {
+
+void check_seeds(const Volume& volume, std::span<const std::size_t> seeds) {
   for (std::size_t s = 0; s < seeds.size(); ++s) {
     if (seeds[s] >= volume.size()) {
       throw InvalidInput(concat("dilation: seed ", s, " is voxel ", seeds[s], " of a grid of ",
@@ -65,18 +67,32 @@ double add_gaussians(Volume& volume, std::span<const std::size_t> seeds,
                                 seeds[s], " after ", seeds[s - 1], ")"));
     }
   }
+}
+
+// A separable kernel: per axis a profile of 2 r + 1 factors, centred.
+struct SeparableKernel {
+  std::array<std::vector<double>, 3> g;
+  glm::ivec3 r{0};
+};
+
+// Adds weight(n) · gx·gy·gz around seed n to the volume; returns the largest total added.
+template <typename Weight>
+double splat_seeds(Volume& volume, std::span<const std::size_t> seeds, const SeparableKernel& kernel,
+                   Weight weight) {
   if (seeds.empty()) return 0.0;
   const glm::ivec3 d = volume.dims();
   const std::size_t nx = static_cast<std::size_t>(d.x);
   const std::size_t nxy = nx * static_cast<std::size_t>(d.y);
-  const int r = params.size_vox / 2;
-  const std::vector<double> g = splat_profile(params);
+  const glm::ivec3 r = kernel.r;
+  const std::vector<double>& gx = kernel.g[0];
+  const std::vector<double>& gy = kernel.g[1];
+  const std::vector<double>& gz = kernel.g[2];
   float* samples = volume.samples().data();
 
   const int z_first = static_cast<int>(seeds.front() / nxy);
   const int z_last = static_cast<int>(seeds.back() / nxy);
-  const int k_begin = std::max(0, z_first - r);
-  const int k_end = std::min(d.z - 1, z_last + r) + 1;
+  const int k_begin = std::max(0, z_first - r.z);
+  const int k_end = std::min(d.z - 1, z_last + r.z) + 1;
   // Each task owns whole output slices and adds the seeds of slices k - r..k + r in seed
   // order, so every sample receives its contributions in the same order on any schedule.
   // One slice buffer per thread, reused: only the rectangle in use is cleared and read.
@@ -86,8 +102,8 @@ double add_gaussians(Volume& volume, std::span<const std::size_t> seeds,
       [&](const tbb::blocked_range<int>& range, double max_raise) {
         std::vector<float>& raise = buffers.local();
         for (int k = range.begin(); k != range.end(); ++k) {
-          const std::size_t lo_index = static_cast<std::size_t>(std::max(0, k - r)) * nxy;
-          const std::size_t hi_index = static_cast<std::size_t>(std::min(d.z - 1, k + r) + 1) * nxy;
+          const std::size_t lo_index = static_cast<std::size_t>(std::max(0, k - r.z)) * nxy;
+          const std::size_t hi_index = static_cast<std::size_t>(std::min(d.z - 1, k + r.z) + 1) * nxy;
           const auto lo = std::lower_bound(seeds.begin(), seeds.end(), lo_index);
           const auto hi = std::lower_bound(lo, seeds.end(), hi_index);
           if (lo == hi) continue;
@@ -107,10 +123,10 @@ double add_gaussians(Volume& volume, std::span<const std::size_t> seeds,
             by0 = std::min(by0, sy);
             by1 = std::max(by1, sy);
           }
-          bx0 = std::max(0, bx0 - r);
-          bx1 = std::min(d.x - 1, bx1 + r);
-          by0 = std::max(0, by0 - r);
-          by1 = std::min(d.y - 1, by1 + r);
+          bx0 = std::max(0, bx0 - r.x);
+          bx1 = std::min(d.x - 1, bx1 + r.x);
+          by0 = std::max(0, by0 - r.y);
+          by1 = std::min(d.y - 1, by1 + r.y);
           for (int y = by0; y <= by1; ++y) {
             std::fill(raise.begin() + static_cast<std::ptrdiff_t>(nx * static_cast<std::size_t>(y)) + bx0,
                       raise.begin() + static_cast<std::ptrdiff_t>(nx * static_cast<std::size_t>(y)) + bx1 + 1, 0.0f);
@@ -118,14 +134,15 @@ double add_gaussians(Volume& volume, std::span<const std::size_t> seeds,
           for (auto it = lo; it != hi; ++it) {
             int sx, sy, sz;
             decode(*it, sx, sy, sz);
-            const double wz = params.peak_hu * g[static_cast<std::size_t>(k - sz + r)];
-            const int y0 = std::max(0, sy - r), y1 = std::min(d.y - 1, sy + r);
-            const int x0 = std::max(0, sx - r), x1 = std::min(d.x - 1, sx + r);
+            const double wz = weight(static_cast<std::size_t>(it - seeds.begin())) *
+                              gz[static_cast<std::size_t>(k - sz + r.z)];
+            const int y0 = std::max(0, sy - r.y), y1 = std::min(d.y - 1, sy + r.y);
+            const int x0 = std::max(0, sx - r.x), x1 = std::min(d.x - 1, sx + r.x);
             for (int y = y0; y <= y1; ++y) {
-              const double wzy = wz * g[static_cast<std::size_t>(y - sy + r)];
+              const double wzy = wz * gy[static_cast<std::size_t>(y - sy + r.y)];
               float* line = raise.data() + nx * static_cast<std::size_t>(y);
               for (int x = x0; x <= x1; ++x) {
-                line[x] += static_cast<float>(wzy * g[static_cast<std::size_t>(x - sx + r)]);
+                line[x] += static_cast<float>(wzy * gx[static_cast<std::size_t>(x - sx + r.x)]);
               }
             }
           }
@@ -144,9 +161,77 @@ double add_gaussians(Volume& volume, std::span<const std::size_t> seeds,
       [](double a, double b) { return std::max(a, b); });
 }
 
+// The kernel of a contrast splat on a grid: σ in mm, reach_sigmas · σ along each axis.
+SeparableKernel contrast_kernel(const ContrastSplatParams& p, const glm::dvec3& spacing) {
+  SeparableKernel k;
+  for (int a = 0; a < 3; ++a) {
+    k.r[a] = std::max(0, static_cast<int>(std::ceil(p.reach_sigmas * p.sigma_mm / spacing[a])));
+    auto& g = k.g[static_cast<std::size_t>(a)];
+    g.resize(static_cast<std::size_t>(2 * k.r[a] + 1));
+    for (int d = -k.r[a]; d <= k.r[a]; ++d) {
+      const double x = d * spacing[a];
+      g[static_cast<std::size_t>(d + k.r[a])] = std::exp(-x * x / (2.0 * p.sigma_mm * p.sigma_mm));
+    }
+  }
+  return k;
+}
+
+}  // namespace
+
+double add_gaussians(Volume& volume, std::span<const std::size_t> seeds,
+                     const GaussianSplatParams& params) {
+  validate_splat(params);
+  check_seeds(volume, seeds);
+  SeparableKernel kernel;
+  const std::vector<double> g = splat_profile(params);
+  kernel.g = {g, g, g};
+  kernel.r = glm::ivec3(params.size_vox / 2);
+  return splat_seeds(volume, seeds, kernel, [&](std::size_t) { return params.peak_hu; });
+}
+
+namespace {
+
+void validate_contrast_splat(const ContrastSplatParams& p) {
+  if (!std::isfinite(p.sigma_mm) || !(p.sigma_mm > 0.0) || p.sigma_mm > 50.0) {
+    throw InvalidInput(concat("dilation: Gaussian sigma of ", p.sigma_mm, " mm; expected (0, 50]"));
+  }
+  if (!std::isfinite(p.reach_sigmas) || p.reach_sigmas < 1.0 || p.reach_sigmas > 6.0) {
+    throw InvalidInput(concat("dilation: kernel reach of ", p.reach_sigmas, " sigmas; expected 1 to 6"));
+  }
+  if (!std::isfinite(p.gain) || p.gain < 0.0) {
+    throw InvalidInput(concat("dilation: gain ", p.gain, "; expected a finite value >= 0"));
+  }
+}
+
+}  // namespace
+
+double contrast_splat_centre_hu(const ContrastSplatParams& p, double excess_hu, double sheet_mm) {
+  return p.gain * excess_hu * sheet_mm / (std::sqrt(2.0 * std::numbers::pi) * p.sigma_mm);
+}
+
+double add_contrast_gaussians(Volume& volume, std::span<const std::size_t> seeds,
+                              std::span<const float> excess_hu, const ContrastSplatParams& params) {
+  validate_contrast_splat(params);
+  check_seeds(volume, seeds);
+  if (excess_hu.size() != seeds.size()) {
+    throw InvalidInput(concat("dilation: ", excess_hu.size(), " contrast amounts for ", seeds.size(), " seeds"));
+  }
+  const SeparableKernel kernel = contrast_kernel(params, volume.geometry().spacing);
+  double sum = 1.0;
+  for (const auto& g : kernel.g) {
+    double s = 0.0;
+    for (const double v : g) s += v;
+    sum *= s;
+  }
+  const double scale = params.gain / sum;
+  return splat_seeds(volume, seeds, kernel, [&](std::size_t n) {
+    return scale * std::max(0.0, static_cast<double>(excess_hu[n]));
+  });
+}
+
 std::vector<std::size_t> dilation_seeds(const Volume& volume, const WallMasks& masks,
                                         std::span<const float> filtered_wall_values, float threshold_hu,
-                                        std::size_t* wall_voxels) {
+                                        std::size_t* wall_voxels, std::vector<float>* seed_values) {
   if (masks.geometry.dims != volume.dims() || masks.layer.size() != volume.size()) {
     throw InvalidInput(concat("dilation: wall masks of ", masks.geometry.dims.x, " x ",
                               masks.geometry.dims.y, " x ", masks.geometry.dims.z,
@@ -180,6 +265,7 @@ std::vector<std::size_t> dilation_seeds(const Volume& volume, const WallMasks& m
   }
   const std::size_t grain = 256;
   std::vector<std::vector<std::size_t>> parts((rows + grain - 1) / grain);
+  std::vector<std::vector<float>> part_values(seed_values ? parts.size() : 0);
   tbb::parallel_for(std::size_t{0}, parts.size(), [&](std::size_t c) {
     for (std::size_t row = c * grain; row < std::min(rows, (c + 1) * grain); ++row) {
       if (offset[row + 1] == offset[row]) continue;
@@ -188,12 +274,19 @@ std::vector<std::size_t> dilation_seeds(const Volume& volume, const WallMasks& m
         if (masks.layer[i] == 0) continue;
         const float value = filtered ? filtered_wall_values[k] : samples[i];
         ++k;
-        if (value > threshold_hu) parts[c].push_back(i);
+        if (value > threshold_hu) {
+          parts[c].push_back(i);
+          if (seed_values) part_values[c].push_back(value);
+        }
       }
     }
   });
   std::vector<std::size_t> seeds;
   for (const auto& part : parts) seeds.insert(seeds.end(), part.begin(), part.end());
+  if (seed_values) {
+    seed_values->clear();
+    for (const auto& part : part_values) seed_values->insert(seed_values->end(), part.begin(), part.end());
+  }
   if (wall_voxels) *wall_voxels = wall;
   return seeds;
 }
@@ -209,16 +302,29 @@ Volume dilate_lesions(const Volume& volume, const WallMasks& masks, const Dilati
   if (!std::isfinite(params.threshold_hu)) {
     throw InvalidInput(concat("dilation: threshold ", params.threshold_hu, " HU is not finite"));
   }
-  validate_splat(params.splat);
+  if (params.amplitude == DilationAmplitude::kPerSeed) {
+    validate_splat(params.splat);
+  } else {
+    validate_contrast_splat(params.contrast);
+  }
   // Filtered values of the wall voxels in raster order (no copy of the volume).
   std::vector<float> filtered;
   if (params.filter_wall) filtered = masked_wall_filter_values(volume, masks, params.filter);
   std::size_t wall = 0;
-  const std::vector<std::size_t> seeds = dilation_seeds(volume, masks, filtered, params.threshold_hu, &wall);
+  std::vector<float> values;
+  const std::vector<std::size_t> seeds = dilation_seeds(volume, masks, filtered, params.threshold_hu, &wall,
+                                                        params.amplitude == DilationAmplitude::kContrast ? &values
+                                                                                                         : nullptr);
   filtered = std::vector<float>();
 
   Volume out = volume;
-  const double max_raise = add_gaussians(out, seeds, params.splat);
+  double max_raise = 0.0;
+  if (params.amplitude == DilationAmplitude::kPerSeed) {
+    max_raise = add_gaussians(out, seeds, params.splat);
+  } else {
+    for (float& v : values) v -= params.threshold_hu;
+    max_raise = add_contrast_gaussians(out, seeds, values, params.contrast);
+  }
   if (report) {
     report->wall_voxels = wall;
     report->seed_voxels = seeds.size();

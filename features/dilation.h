@@ -46,6 +46,38 @@ double splat_value(const GaussianSplatParams& params, int dx, int dy, int dz);
 double add_gaussians(Volume& volume, std::span<const std::size_t> seeds,
                      const GaussianSplatParams& params);
 
+// The default dilation: each seed adds a Gaussian weighted by its amount of contrast (its
+// value minus the threshold), normalised so that the added field is the contrast excess
+// convolved with a unit-sum Gaussian of sigma_mm (in mm on every axis, reach_sigmas · σ
+// along each axis), times gain. So the displacement follows the amount of contrast: a
+// sheet h mm thick with excess E adds gain · E · h / (√(2π) σ) at its centre
+// (contrast_splat_centre_hu), and its surface moves out to where that profile, falling as a
+// Gaussian, has dropped to what the lumen needs to reach the iso-value (≈ 350 HU) — never
+// to the kernel's edge unless E is thousands of HU. The defaults are the thesis's 9³
+// kernel with σ 2.3 voxels at its 0.78 mm (σ = 1.80 mm) and its "450 HU near the centre":
+// a film one thesis voxel (0.78 mm) thick, 150 HU above the threshold, adds 450 HU.
+struct ContrastSplatParams {
+  double sigma_mm = 2.3 * 400.0 / 512.0;
+  double reach_sigmas = 3.0;
+  double gain = 17.3;
+};
+
+// What a sheet of seeds `sheet_mm` thick with `excess_hu` adds at its centre, HU.
+double contrast_splat_centre_hu(const ContrastSplatParams& params, double excess_hu, double sheet_mm);
+
+// Adds the contrast-weighted Gaussians of `params` around the seeds (strictly ascending,
+// `excess_hu[n]` the contrast amount of seed n, negative taken as 0) in place; returns the
+// largest total added to one sample, HU. Deterministic as add_gaussians. Throws
+// InvalidInput for σ outside (0, 50] mm, reach outside 1..6 σ, a negative or non-finite
+// gain, a list of another length or bad seeds.
+double add_contrast_gaussians(Volume& volume, std::span<const std::size_t> seeds,
+                              std::span<const float> excess_hu, const ContrastSplatParams& params);
+
+enum class DilationAmplitude {
+  kContrast,  // ContrastSplatParams: follows the amount of contrast (the default)
+  kPerSeed,   // GaussianSplatParams: peak_hu per seed, voxel steps (the thesis read literally)
+};
+
 struct DilationParams {
   // The wall is filtered inside its layers before thresholding (§6.4.2, best with the
   // masked 5 x 5 x 5 mean). filter_wall = false thresholds the raw values.
@@ -54,7 +86,9 @@ struct DilationParams {
   // Seeds: wall voxels whose (filtered) value is strictly above this, HU. The thesis
   // thresholds the wall against 100 HU.
   float threshold_hu = 100.0f;
-  GaussianSplatParams splat{};
+  DilationAmplitude amplitude = DilationAmplitude::kContrast;
+  GaussianSplatParams splat{};      // kPerSeed
+  ContrastSplatParams contrast{};   // kContrast
 };
 
 // The seeds of dilate_lesions: wall voxels (masks.layer != 0), ascending, whose value is
@@ -65,7 +99,8 @@ struct DilationParams {
 // list of the wrong length or a non-finite threshold. Parallel; deterministic.
 std::vector<std::size_t> dilation_seeds(const Volume& volume, const WallMasks& masks,
                                         std::span<const float> filtered_wall_values, float threshold_hu,
-                                        std::size_t* wall_voxels = nullptr);
+                                        std::size_t* wall_voxels = nullptr,
+                                        std::vector<float>* seed_values = nullptr);
 
 struct DilationReport {
   std::size_t wall_voxels = 0;  // voxels tested against the threshold

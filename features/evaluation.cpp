@@ -5,6 +5,9 @@
 #include <limits>
 #include <sstream>
 
+#include <set>
+
+#include "src/core/atomic_file.h"
 #include "src/core/errors.h"
 
 namespace colonray {
@@ -268,6 +271,49 @@ std::string evaluation_summary(const EvaluationResult& result) {
         << static_cast<double>(d.false_positives) / static_cast<double>(result.scans) << "\n";
   }
   return out.str();
+}
+
+std::vector<FrocPoint> froc_curve(const std::vector<EvaluationScan>& scans, double match_radius_mm) {
+  if (scans.empty()) throw InvalidInput("FROC: no scans");
+  std::vector<FrocPoint> out;
+  for (const CandidateKind kind : kCandidateKinds) {
+    std::set<double, std::greater<>> scores;
+    for (const EvaluationScan& s : scans)
+      for (const Candidate& c : s.candidates)
+        if (c.kind == kind) scores.insert(c.score);
+    for (const double t : scores) {
+      std::vector<EvaluationResult> results;
+      for (const EvaluationScan& s : scans) {
+        std::vector<Candidate> kept;
+        for (const Candidate& c : s.candidates)
+          if (c.kind == kind && c.score >= t) kept.push_back(c);
+        results.push_back(evaluate(kept, s.truth, match_radius_mm));
+      }
+      const EvaluationResult merged = merge_evaluations(results);
+      const DetectorEvaluation& d = merged.detector(kind);
+      out.push_back({kind, t, d.contrast_flat, d.all_lesions, merged.false_positives_per_scan(kind)});
+    }
+  }
+  return out;
+}
+
+void write_froc_csv(const std::vector<FrocPoint>& points, const std::filesystem::path& path) {
+  AtomicOutput out(path);
+  std::ofstream file(out.temp_path());
+  file << "kind,min_score,contrast_flat_found,contrast_flat_lesions,contrast_flat_sensitivity,"
+          "all_found,all_lesions,all_sensitivity,fp_per_scan\n";
+  auto value = [](const Sensitivity& s) {
+    const std::optional<double> v = s.value();
+    return v ? concat(*v) : std::string();
+  };
+  for (const FrocPoint& p : points) {
+    file << candidate_kind_name(p.kind) << ',' << p.min_score << ',' << p.contrast_flat.found << ','
+         << p.contrast_flat.lesions << ',' << value(p.contrast_flat) << ',' << p.all_lesions.found << ','
+         << p.all_lesions.lesions << ',' << value(p.all_lesions) << ',' << p.false_positives_per_scan << '\n';
+  }
+  file.close();
+  if (!file) throw IoError(concat(path.string(), ": write failed"));
+  out.commit();
 }
 
 }  // namespace colonray

@@ -102,6 +102,31 @@ EvaluationResult merge_evaluations(const std::vector<EvaluationResult>& results)
 // null. See docs/lesions.md.
 nlohmann::json evaluation_to_json(const EvaluationResult& result);
 
+// One scan for a FROC curve: its candidates and its truth.
+struct EvaluationScan {
+  std::vector<Candidate> candidates;
+  EvaluationTruth truth;
+};
+
+// One operating point of a FROC curve: the candidates of a kind scoring >= min_score.
+struct FrocPoint {
+  CandidateKind kind = CandidateKind::kContrastCluster;
+  double min_score = 0.0;
+  Sensitivity contrast_flat;  // over all scans
+  Sensitivity all_lesions;
+  double false_positives_per_scan = 0.0;
+};
+
+// The FROC curve of every kind over the scans: one point per distinct candidate score
+// (descending, so false positives grow along the list), each evaluated as `evaluate`
+// does. Throws InvalidInput for no scans or a bad radius.
+std::vector<FrocPoint> froc_curve(const std::vector<EvaluationScan>& scans, double match_radius_mm = 10.0);
+
+// CSV with the header kind,min_score,contrast_flat_found,contrast_flat_lesions,
+// contrast_flat_sensitivity,all_found,all_lesions,all_sensitivity,fp_per_scan (empty
+// sensitivity without lesions), written atomically; IoError when it cannot be written.
+void write_froc_csv(const std::vector<FrocPoint>& points, const std::filesystem::path& path);
+
 // A few lines for a terminal: per detector, contrast-flat and overall sensitivity and FP
 // per scan.
 std::string evaluation_summary(const EvaluationResult& result);

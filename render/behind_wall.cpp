@@ -4,6 +4,9 @@
 #include <cmath>
 #include <limits>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_reduce.h>
+
 #include "src/core/check.h"
 #include "src/core/errors.h"
 
@@ -360,6 +363,35 @@ WallLook WallThicknessShader::look(const ShadingPoint& point, const ShadingServi
   // No exit within max_depth: the thickest colour (a fold or solid tissue).
   const double thickness = depth ? *depth : params_.max_depth_mm;
   return {glm::mix(wall, colormap_.linear_rgb(thickness), params_.strength), 1.0f};
+}
+
+std::size_t compute_wall_thickness(const Volume& hu_volume, SurfaceMesh& mesh, const WallThicknessParams& params) {
+  check_positive(params.step_mm, "wall thickness step (mm)");
+  check_positive(params.max_depth_mm, "wall thickness max_depth (mm)");
+  if (!std::isfinite(params.threshold_hu)) throw InvalidInput("wall thickness threshold must be finite");
+  if (!mesh.has_vertex_normals()) throw InvalidInput("wall thickness: the mesh has no vertex normals");
+  const WorldSampler sampler(hu_volume);
+  const auto handle = ensure_vertex_property<float>(mesh, vertex_property::kWallThickness);
+  return tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, mesh.n_vertices(), 2048), std::size_t{0},
+      [&](const tbb::blocked_range<std::size_t>& range, std::size_t open) {
+        for (std::size_t vi = range.begin(); vi != range.end(); ++vi) {
+          const SurfaceMesh::VertexHandle vh(static_cast<int>(vi));
+          const auto& p = mesh.point(vh);
+          const auto& n = mesh.normal(vh);
+          glm::dvec3 inward(-n[0], -n[1], -n[2]);
+          const double len = glm::length(inward);
+          std::optional<double> depth;
+          if (len > 0.0 && std::isfinite(len)) {
+            depth = wall_thickness_depth(sampler, glm::dvec3(p[0], p[1], p[2]), inward / len, params.threshold_hu,
+                                         params.max_depth_mm, params.step_mm);
+          }
+          mesh.property(handle, vh) = static_cast<float>(depth ? *depth : params.max_depth_mm);
+          if (!depth) ++open;
+        }
+        return open;
+      },
+      [](std::size_t a, std::size_t b) { return a + b; });
 }
 
 TransparencyShader::TransparencyShader(const TransparencyParams& params, TransferFunction transfer,

@@ -27,6 +27,7 @@
 
 #include "render/colormap.h"
 #include "render/phong_shader.h"
+#include "meshing/surface_mesh.h"
 #include "render/shading.h"
 #include "src/core/volume.h"
 
@@ -279,6 +280,13 @@ struct WallThicknessParams {
   double colormap_max_mm = 8.0;
   float strength = 0.85f;       // as ThresholdProjectionParams
 };
+
+// The same probe per vertex: writes `wall_thickness` (float, mm) on every vertex of `mesh`,
+// probing the HU volume from the vertex along −normal (the mesh's normals point into the
+// lumen) as WallThicknessShader does at a hit, max_depth_mm where the wall does not end
+// within it. Returns the number of such vertices. Throws InvalidInput for the parameters
+// WallThicknessShader rejects. Parallel over vertices; deterministic.
+std::size_t compute_wall_thickness(const Volume& hu_volume, SurfaceMesh& mesh, const WallThicknessParams& params);
 
 class WallThicknessShader final : public WallColorShader {
  public:

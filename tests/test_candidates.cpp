@@ -223,6 +223,7 @@ TEST(Candidates, SmallPhantomKeepLargeVariantFlagsThePoolAsAFluidLevel) {
   const Phantom phantom = make_phantom(small_phantom(1));
   CandidateParams p;
   p.clusters.keep_large = true;
+  p.clusters.ceiling_mm3 = 1e9;  // figure 6.19: no cluster is too large
   const std::vector<Candidate> cands = find_candidates(phantom.volume, p);
   const DistractorTruth* pool = phantom.truth.find_distractor("pool-1");
   ASSERT_NE(pool, nullptr);

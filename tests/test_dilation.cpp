@@ -146,6 +146,7 @@ void expect_planar_displacement(const GaussianSplatParams& splat, bool filter_wa
   DilationParams p;
   p.filter_wall = filter_wall;
   p.threshold_hu = 100.0f;
+  p.amplitude = DilationAmplitude::kPerSeed;
   p.splat = splat;
   DilationReport report;
   const Volume dilated = dilate_lesions(w.volume, m, p, &report);
@@ -186,6 +187,70 @@ TEST(Dilation, PlanarWallIsDisplacedAsTheGaussianPredicts) {
   expect_planar_displacement(GaussianSplatParams{}, false);
   // The masked mean keeps the planted plane at 200 HU (it is a layer of its own).
   expect_planar_displacement(gentle, true);
+}
+
+// The contrast-weighted default: a plane of seeds with excess E over the threshold adds
+// gain · E · g(d) / Σ_z g along z (the in-plane sums cancel in the normalisation), g the
+// Gaussian of σ mm sampled at the z spacing. The surface follows E and stays inside the
+// kernel's 3σ reach.
+double expected_contrast_surface_mm(const PlanarWall& w, const ContrastSplatParams& c, double excess) {
+  const double dz = w.volume.geometry().spacing.z;
+  const int r = static_cast<int>(std::ceil(c.reach_sigmas * c.sigma_mm / dz));
+  double sum = 0.0;
+  for (int d = -r; d <= r; ++d) sum += std::exp(-(d * dz) * (d * dz) / (2.0 * c.sigma_mm * c.sigma_mm));
+  auto dilated = [&](int k) {
+    const int d = k - w.layer_k;
+    const double add =
+        std::abs(d) <= r ? c.gain * excess * std::exp(-(d * dz) * (d * dz) / (2.0 * c.sigma_mm * c.sigma_mm)) / sum
+                         : 0.0;
+    return w.original(k) + add;
+  };
+  for (int k = 1; k < w.volume.dims().z; ++k) {
+    if (dilated(k) >= kIso) {
+      const double v0 = dilated(k - 1), v1 = dilated(k);
+      return (k - 1 + (kIso - v0) / (v1 - v0)) * dz;
+    }
+  }
+  ADD_FAILURE() << "no surface";
+  return 0.0;
+}
+
+TEST(Dilation, ContrastWeightedDisplacementFollowsTheAmountOfContrast) {
+  double previous = 0.0;
+  for (const float plane_hu : {200.0f, 400.0f, 800.0f}) {
+    PlanarWall w = planar_wall();
+    for (int j = 0; j < 40; ++j)
+      for (int i = 0; i < 40; ++i) w.volume.at(i, j, w.layer_k) = plane_hu;
+    const WallMasks m = planar_masks(w.volume);
+    DilationParams p;  // the defaults: contrast-weighted, σ 1.8 mm, reach 3σ
+    p.filter_wall = false;
+    DilationReport report;
+    const Volume dilated = dilate_lesions(w.volume, m, p, &report);
+    ASSERT_EQ(report.seed_voxels, 40u * 40u);
+    const double excess = plane_hu - 100.0;
+    const double z_new = expected_contrast_surface_mm(w, p.contrast, excess);
+    const double expected = w.surface_mm - z_new;
+    const DilatedSurface surface = extract_dilated_surface(w.volume, dilated, kIso);
+    const auto handle = find_vertex_property<float>(surface.mesh, vertex_property::kDisplacement);
+    ASSERT_TRUE(handle.has_value());
+    std::size_t checked = 0;
+    for (const auto vh : surface.mesh.vertices()) {
+      const auto& pt = surface.mesh.point(vh);
+      const double i = pt[0] / 0.7, j = pt[1] / 0.7;
+      if (i < 9 || i > 30 || j < 9 || j > 30) continue;  // the kernel is clipped near the faces
+      ++checked;
+      ASSERT_NEAR(surface.mesh.property(*handle, vh), expected, 2e-3) << plane_hu << " HU plane";
+    }
+    EXPECT_GT(checked, 300u);
+    // More contrast, more displacement; never as far as the kernel's reach (the surface
+    // stays inside it) for these amounts.
+    EXPECT_GT(expected, previous + 0.2) << plane_hu << " HU plane";
+    const double reach_mm = p.contrast.reach_sigmas * p.contrast.sigma_mm;
+    EXPECT_LT(w.layer_k * 1.0 - z_new, reach_mm - 1.0) << plane_hu << " HU plane";
+    previous = expected;
+  }
+  // The thesis's figure: a 0.78 mm sheet 150 HU over the threshold adds 450 HU at its centre.
+  EXPECT_NEAR(contrast_splat_centre_hu(ContrastSplatParams{}, 150.0, 400.0 / 512.0), 450.0, 1.0);
 }
 
 TEST(Dilation, AnUndilatedSurfaceHasNoDisplacement) {

@@ -106,7 +106,7 @@ TEST_F(LesionCli, KindFilterAndSceneInputWithOverrides) {
   const json elevated = read_json(dir() / "e.json");  // named: a range-for would not keep a temporary alive
   for (const json& c : elevated["candidates"]) EXPECT_EQ(c["kind"], "contrast-elevated");
   // A size window nothing fits: no cluster, no candidate, still a valid file.
-  r = run("-q candidates s.toml -o none.json --set lesions.cluster_min_voxels=5000 --set lesions.cluster_max_voxels=6000",
+  r = run("-q candidates s.toml -o none.json --set lesions.cluster_min_volume=1e6 --set lesions.cluster_max_volume=2e6 --set lesions.cluster_ceiling=3e6",
           dir());
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_TRUE(read_json(dir() / "none.json")["candidates"].empty());

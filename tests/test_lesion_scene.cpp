@@ -41,10 +41,11 @@ TEST(LesionScene, DefaultsAreTheThesisCatalogue) {
   EXPECT_DOUBLE_EQ(l.dilation.splat.sigma_vox, 2.3);
   EXPECT_DOUBLE_EQ(l.dilation.splat.peak_hu, 450.0);
   EXPECT_FLOAT_EQ(l.clusters.threshold_hu, 100.0f);
-  EXPECT_EQ(l.clusters.wall_layers, 6);
-  EXPECT_EQ(l.clusters.min_voxels, 20u);
-  EXPECT_EQ(l.clusters.max_voxels, 100u);
-  EXPECT_FALSE(l.clusters.keep_large);
+  // The thesis's 6 dilations and 20-100 voxels at its 0.78 x 0.78 x 0.9 mm; large ones kept.
+  EXPECT_DOUBLE_EQ(l.clusters.wall_depth_mm, 6.0 * 0.78125);
+  EXPECT_NEAR(l.clusters.min_volume_mm3, 20.0 * 0.78125 * 0.78125 * 0.9, 1e-12);
+  EXPECT_NEAR(l.clusters.max_volume_mm3, 100.0 * 0.78125 * 0.78125 * 0.9, 1e-12);
+  EXPECT_TRUE(l.clusters.keep_large);
   EXPECT_EQ(l.clusters.connectivity, Connectivity::k26);
 }
 
@@ -60,13 +61,15 @@ filter = "gaussian"
 filter_size = 7
 filter_sigma = 1.5
 threshold = 80.0
+dilation = "per_seed"
 gaussian_size = 11
 gaussian_sigma = 3.0
 gaussian_peak = 300.0
 cluster_threshold = 120.0
-cluster_layers = 4
-cluster_min_voxels = 10
-cluster_max_voxels = 200
+cluster_depth = 3.0
+cluster_min_volume = 5.0
+cluster_max_volume = 100.0
+cluster_ceiling = 400.0
 keep_large = true
 cluster_connectivity = 6
 contrast_radius = 3.0
@@ -91,9 +94,10 @@ contrast_hu = [150.0, 600.0]
   EXPECT_DOUBLE_EQ(l.dilation.splat.sigma_vox, 3.0);
   EXPECT_DOUBLE_EQ(l.dilation.splat.peak_hu, 300.0);
   EXPECT_FLOAT_EQ(l.clusters.threshold_hu, 120.0f);
-  EXPECT_EQ(l.clusters.wall_layers, 4);
-  EXPECT_EQ(l.clusters.min_voxels, 10u);
-  EXPECT_EQ(l.clusters.max_voxels, 200u);
+  EXPECT_DOUBLE_EQ(l.clusters.wall_depth_mm, 3.0);
+  EXPECT_DOUBLE_EQ(l.clusters.min_volume_mm3, 5.0);
+  EXPECT_DOUBLE_EQ(l.clusters.max_volume_mm3, 100.0);
+  EXPECT_DOUBLE_EQ(l.clusters.ceiling_mm3, 400.0);
   EXPECT_TRUE(l.clusters.keep_large);
   EXPECT_EQ(l.clusters.connectivity, Connectivity::k6);
   EXPECT_DOUBLE_EQ(l.contrast_radius_mm, 3.0);
@@ -102,7 +106,7 @@ contrast_hu = [150.0, 600.0]
   const CandidateParams c = l.candidate_params(-600.0f);
   EXPECT_EQ(c.elevation.gravity, glm::dvec3(0.0, -1.0, 0.0));
   EXPECT_DOUBLE_EQ(c.min_score, 0.4);
-  EXPECT_EQ(c.clusters.max_voxels, 200u);
+  EXPECT_DOUBLE_EQ(c.clusters.max_volume_mm3, 100.0);
   EXPECT_EQ(s.shading.lesion.coloring, LesionColoring::kContrast);
   EXPECT_FLOAT_EQ(s.shading.lesion.contrast_strength, 0.5f);
   EXPECT_DOUBLE_EQ(s.shading.lesion.contrast_hu_min, 150.0);
@@ -119,8 +123,9 @@ TEST(LesionScene, BadValuesNameTheKeyAndLine) {
   expect_scene_error("[lesions]\ngaussian_sigma = 0.0\n", "lesions.gaussian_sigma");
   expect_scene_error("[lesions]\nfilter = \"median\"\n", "lesions.filter");
   expect_scene_error("[lesions]\nfilter_sigma = 2.0\n", "applies only to lesions.filter = \"gaussian\"");
-  expect_scene_error("[lesions]\ncluster_min_voxels = 50\ncluster_max_voxels = 40\n", "lesions.cluster_max_voxels");
-  expect_scene_error("[lesions]\nwall_layers = 3\n", "must not exceed lesions.wall_layers");
+  expect_scene_error("[lesions]\ncluster_min_volume = 50\ncluster_max_volume = 40\n", "lesions.cluster_max_volume");
+  expect_scene_error("[lesions]\ncluster_max_volume = 500\ncluster_ceiling = 400\n", "lesions.cluster_ceiling");
+  expect_scene_error("[lesions]\ncluster_min_voxels = 20\n", "sizes are physical now");
   expect_scene_error("[lesions]\ncluster_connectivity = 18\n", "expected 6 or 26");
   expect_scene_error("[lesions]\ngravity = [0.0, 0.0, 0.0]\n", "lesions.gravity");
   expect_scene_error("[lesions]\nmin_score = 1.5\n", "lesions.min_score");

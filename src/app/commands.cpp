@@ -123,6 +123,8 @@ int run_phantom(const PhantomArgs& args, const CommonArgs& common) {
   params.seed = args.seed;
   params.noise_sigma_hu = args.noise;
   params.position = parse_patient_position(args.position);
+  params.family = args.family;
+  if (!args.spacing.empty()) params.spacing = {args.spacing[0], args.spacing[1], args.spacing[2]};
   VolumeWriteOptions write_options;
   write_options.type = parse_sample_type(args.type);
   Timings timings;

@@ -53,6 +53,8 @@ struct PhantomArgs {
   std::string type = "int16";         // sample type on disk
   double noise = 20.0;                // HU
   std::string position = "supine";
+  bool family = false;                // the randomized family (noise and blur drawn per seed)
+  std::vector<double> spacing;        // mm, 3 values; empty: 0.7 x 0.7 x 1.0
 };
 int run_phantom(const PhantomArgs& args, const CommonArgs& common);
 
@@ -94,6 +96,7 @@ struct EvaluateArgs {
   double match_radius_mm = 10.0;
   std::string kind = "all";           // evaluate only this candidate kind
   std::string json;                   // optional evaluation JSON
+  std::string froc;                   // optional FROC points (CSV)
 };
 int run_evaluate(const EvaluateArgs& args, const CommonArgs& common);
 

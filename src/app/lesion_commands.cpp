@@ -131,6 +131,13 @@ int run_evaluate(const EvaluateArgs& args, const CommonArgs& common) {
       std::cout << '\n';
     }
   }
+  if (!args.froc.empty()) {
+    ScopedTiming t(timings, "write FROC");
+    std::vector<FrocPoint> points = froc_curve({EvaluationScan{candidates, truth}}, args.match_radius_mm);
+    if (only) std::erase_if(points, [&](const FrocPoint& p) { return p.kind != *only; });
+    write_froc_csv(points, args.froc);
+    std::cout << "wrote " << args.froc << " (" << points.size() << " FROC points)\n";
+  }
   if (!args.json.empty()) {
     ScopedTiming t(timings, "write");
     AtomicOutput out(args.json);

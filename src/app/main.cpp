@@ -75,6 +75,14 @@ int main(int argc, char** argv) {
   phantom_cmd->add_option("--position", phantom.position, "supine | prone")
       ->check(CLI::IsMember({"supine", "prone"}))
       ->capture_default_str();
+  phantom_cmd->add_flag("--family", phantom.family,
+                        "The randomized family: lesions, films, pools, stool, noise and blur drawn per seed "
+                        "(docs/volume-input.md)");
+  phantom_cmd->add_option("--spacing", phantom.spacing, "Voxel spacing X,Y,Z in mm (default 0.7,0.7,1.0)")
+      ->delimiter(',')
+      ->expected(3)
+      ->check(CLI::Range(0.05, 10.0))
+      ->type_name("X,Y,Z");
 
   app::CenterlineArgs centerline;
   CLI::App* centerline_cmd = cli.add_subcommand("centerline", "Extract the lumen centerline to JSON (world mm, with radius)");
@@ -122,6 +130,7 @@ int main(int argc, char** argv) {
   evaluate_cmd->add_option("--match-radius", evaluate.match_radius_mm, "Match radius, mm")->capture_default_str();
   evaluate_cmd->add_option("--kind", evaluate.kind, "contrast-cluster | contrast-elevated | all")->capture_default_str();
   evaluate_cmd->add_option("--json", evaluate.json, "Also write the evaluation as JSON");
+  evaluate_cmd->add_option("--froc", evaluate.froc, "Also write the FROC points (one per candidate score) as CSV");
 
   try {
     cli.parse(argc, argv);

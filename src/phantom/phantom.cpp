@@ -68,11 +68,13 @@ void rasterise(const PhantomAnatomy& anatomy, const TubeIndex& index, const Volu
 
 }  // namespace
 
-Phantom make_phantom(const PhantomParams& params, Progress* progress, Timings* timings) {
-  const VolumeGeometry geometry = phantom_geometry(params);  // validates params
+Phantom make_phantom(const PhantomParams& requested, Progress* progress, Timings* timings) {
+  const VolumeGeometry geometry = phantom_geometry(requested);  // validates params
+  const PhantomParams params = effective_phantom_params(requested);
   Stopwatch watch;
   // Pass 1: the anatomy as analytic shapes.
-  const PhantomAnatomy anatomy = make_phantom_anatomy(params.size, params.seed, params.position);
+  const PhantomAnatomy anatomy = make_phantom_anatomy(params.size, params.seed, params.position,
+                                                      params.family, params.blur_sigma_mm);
   if (timings) timings->add("phantom layout", watch.seconds());
   // Pass 2: per-cell candidates for the closest centerline point and local items.
   watch.restart();
@@ -96,9 +98,11 @@ Phantom make_phantom(const PhantomParams& params, Progress* progress, Timings* t
   return Phantom{Volume(geometry, std::move(samples)), anatomy_truth(anatomy, params, geometry)};
 }
 
-PhantomTruth make_phantom_truth(const PhantomParams& params) {
-  const VolumeGeometry geometry = phantom_geometry(params);
-  const PhantomAnatomy anatomy = make_phantom_anatomy(params.size, params.seed, params.position);
+PhantomTruth make_phantom_truth(const PhantomParams& requested) {
+  const VolumeGeometry geometry = phantom_geometry(requested);
+  const PhantomParams params = effective_phantom_params(requested);
+  const PhantomAnatomy anatomy = make_phantom_anatomy(params.size, params.seed, params.position,
+                                                      params.family, params.blur_sigma_mm);
   return anatomy_truth(anatomy, params, geometry);
 }
 

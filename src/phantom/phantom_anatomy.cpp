@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include "src/core/check.h"
 #include "src/core/errors.h"
@@ -40,7 +41,25 @@ enum Stream : std::uint64_t {
   kStreamPools = 0x1003,
   kStreamItemShape = 0x1004,
   kStreamPlacement = 0x1005,
+  kStreamFamily = 0x1006,  // the family's scan-level draws
 };
+
+// Ranges of the phantom family (docs/volume-input.md lists them).
+namespace family {
+constexpr double kRadiusOffsetMm = 3.0;                  // knot radii ± this
+constexpr double kFoldSpacingLo = 0.7, kFoldSpacingHi = 1.4;  // times 15-25 mm
+constexpr double kFoldHeightLo = 0.6, kFoldHeightHi = 1.3;    // times 3-8 mm
+constexpr double kFilmThicknessLo = 0.4, kFilmThicknessHi = 1.6;  // mm
+constexpr double kFilmVolumeLo = 15.0, kFilmVolumeHi = 250.0;     // mm³
+constexpr double kFilmPeakLo = 150.0, kFilmPeakHi = 500.0;        // apparent HU
+constexpr double kFlatHeightLo = 1.0, kFlatHeightHi = 4.0;        // mm
+constexpr double kFlatDiameterLo = 6.0, kFlatDiameterHi = 30.0;   // mm
+constexpr double kHeroDiameterHi = 10.0;  // the hero sits between folds 22 mm apart
+constexpr double kStoolDiameterLo = 3.0, kStoolDiameterHi = 10.0;  // tagged, mm
+constexpr double kStoolHuLo = 150.0, kStoolHuHi = 800.0;
+constexpr double kPoolHuLo = 150.0, kPoolHuHi = 550.0;
+constexpr double kPoolDepthLo = 1.5, kPoolDepthHi = 6.0;  // mm
+}  // namespace family
 
 double wrap_angle(double a) {
   a = std::fmod(a + kPi, kTwoPi);
@@ -258,20 +277,22 @@ double film_profile_hu(double x, double film_hu, double thickness, double sigma)
   return mix(tissue, content, lumen);
 }
 
-double film_peak_hu(double film_hu, double thickness) {
+double film_peak_hu(double film_hu, double thickness, double blur_mm) {
   double peak = -std::numeric_limits<double>::infinity();
   for (double x = -1.0; x <= thickness + 1.0; x += 0.005) {
-    peak = std::max(peak, film_profile_hu(x, film_hu, thickness, kTuneBlurMm));
+    peak = std::max(peak, film_profile_hu(x, film_hu, thickness, blur_mm));
   }
   return peak;
 }
 
-// The film HU that gives a nominal (noise-free) peak of `peak_hu` after the default blur.
-double film_hu_for_peak(double peak_hu, double thickness) {
-  double lo = 200.0, hi = 900.0;
+// The film HU that gives a nominal (noise-free) peak of `peak_hu` after a blur of
+// `blur_mm`, searched in [lo, hi]. A thin film under a wide blur needs a high nominal
+// value for the same apparent peak: the family searches up to 20 000 HU.
+double film_hu_for_peak(double peak_hu, double thickness, double blur_mm = kTuneBlurMm,
+                        double lo = 200.0, double hi = 900.0) {
   for (int it = 0; it < 60; ++it) {
     const double m = 0.5 * (lo + hi);
-    (film_peak_hu(m, thickness) < peak_hu ? lo : hi) = m;
+    (film_peak_hu(m, thickness, blur_mm) < peak_hu ? lo : hi) = m;
   }
   return 0.5 * (lo + hi);
 }
@@ -311,16 +332,46 @@ void wall_frame(const CenterlineCurve& curve, double s, double theta, glm::dvec3
 
 class LayoutBuilder {
  public:
-  LayoutBuilder(PhantomSize size, std::uint64_t seed, PatientPosition position)
-      : spec_(size_spec(size)), seed_(seed) {
+  LayoutBuilder(PhantomSize size, std::uint64_t seed, PatientPosition position, bool family,
+                double blur_sigma_mm)
+      : spec_(size_spec(size)), seed_(seed), blur_mm_(blur_sigma_mm) {
     a_.size = size;
     a_.seed = seed;
     a_.position = position;
+    a_.family = family;
     a_.gravity = gravity_direction(position);
     a_.radius_lo_mm = spec_.radius_lo;
     a_.radius_hi_mm = spec_.radius_hi;
     a_.fat_mm = spec_.fat_mm;
     a_.body_semi_axes_mm = spec_.body;
+    if (family) draw_family();
+  }
+
+  // The family's scan-level draws and its item counts: more films and distractors in the
+  // size window than the built-in phantom, and plain lesions beside the pools.
+  void draw_family() {
+    Rng rng(seed_, kStreamFamily, 0);
+    radius_offset_mm_ = rng.uniform(-family::kRadiusOffsetMm, family::kRadiusOffsetMm);
+    fold_spacing_scale_ = rng.uniform(family::kFoldSpacingLo, family::kFoldSpacingHi);
+    fold_height_scale_ = rng.uniform(family::kFoldHeightLo, family::kFoldHeightHi);
+    a_.family_draws = {{"radius_offset_mm", radius_offset_mm_},
+                       {"fold_spacing_scale", fold_spacing_scale_},
+                       {"fold_height_scale", fold_height_scale_},
+                       {"film_blur_sigma_mm", blur_mm_}};
+    switch (a_.size) {
+      case PhantomSize::kSmall:
+        spec_.flat_film = 1, spec_.flat_plain = 1, spec_.stool_tagged = 2;
+        spec_.stool_untagged = 1, spec_.pools = 1;
+        break;
+      case PhantomSize::kDefault:
+        spec_.flat_film = 4, spec_.flat_plain = 3, spec_.stool_tagged = 4;
+        spec_.stool_untagged = 2, spec_.pools = 2;
+        break;
+      case PhantomSize::kFull:
+        spec_.flat_film = 10, spec_.flat_plain = 6, spec_.stool_tagged = 10;
+        spec_.stool_untagged = 6, spec_.pools = 3;
+        break;
+    }
   }
 
   PhantomAnatomy build() {
@@ -348,7 +399,8 @@ class LayoutBuilder {
           knots[n].position[c] += scale * spec_.knot_jitter_mm * rng.uniform(-1.0, 1.0);
         }
         knots[n].radius_mm =
-            std::clamp(knots[n].radius_mm + scale * spec_.radius_jitter_mm * rng.uniform(-1.0, 1.0),
+            std::clamp(knots[n].radius_mm + scale * spec_.radius_jitter_mm * rng.uniform(-1.0, 1.0) +
+                           scale * radius_offset_mm_,
                        spec_.radius_lo + 0.25, spec_.radius_hi - 0.25);
       }
       // Angle 0 of the frame starts out posterior (+y).
@@ -403,6 +455,7 @@ class LayoutBuilder {
     FoldSpec f;
     f.s = s;
     f.height_mm = rng.uniform(3.0, std::min(8.0, 0.35 * radius_at(s)));
+    if (a_.family) f.height_mm = std::min(f.height_mm * fold_height_scale_, 0.4 * radius_at(s));
     f.thickness_mm = rng.uniform(3.0, 5.0);
     if (rng.uniform() < 0.35) {
       f.extent = kTwoPi;
@@ -429,7 +482,7 @@ class LayoutBuilder {
     double s = hs - kHeroFoldOffsetMm;
     for (std::uint64_t k = 0;; ++k) {
       Rng rng(seed_, kStreamFolds, 1000 + k);
-      s -= rng.uniform(15.0, 25.0);
+      s -= fold_spacing_scale_ * rng.uniform(15.0, 25.0);
       if (s < kFoldEndMarginMm) break;
       a_.folds.push_back(random_fold(s, rng));
     }
@@ -438,7 +491,8 @@ class LayoutBuilder {
       Rng rng(seed_, kStreamFolds, 2000 + k);
       const double room = length() - kFoldEndMarginMm - s;
       if (room < 15.0) break;
-      s += rng.uniform(15.0, std::min(25.0, room));
+      s += a_.family ? std::min(fold_spacing_scale_ * rng.uniform(15.0, 25.0), room)
+                     : rng.uniform(15.0, std::min(25.0, room));
       a_.folds.push_back(random_fold(s, rng));
     }
     std::sort(a_.folds.begin(), a_.folds.end(),
@@ -459,7 +513,7 @@ class LayoutBuilder {
   }
 
   void make_pools() {
-    const double depth_base = spec_.pool_depth_mm;
+    const double depth_base = a_.family ? family::kPoolDepthHi - 0.5 : spec_.pool_depth_mm;
     // Candidate gaps between consecutive folds: not the hero's; a gap next to a hero
     // fold only if that fold is high enough to hold the fluid.
     std::vector<std::size_t> gaps;
@@ -509,9 +563,14 @@ class LayoutBuilder {
 
       PoolSpec pool;
       pool.id = concat("pool-", p + 1);
-      const double depth = depth_base + rng.uniform(-0.5, 0.5);
-      pool.nominal_depth_mm = depth;
+      double depth = depth_base + rng.uniform(-0.5, 0.5);
       pool.hu = rng.uniform(470.0, 530.0);
+      if (a_.family) {
+        depth = rng.uniform(family::kPoolDepthLo, family::kPoolDepthHi);
+        pool.hu = rng.uniform(family::kPoolHuLo, family::kPoolHuHi);
+        pool.drawn = {{"depth_mm", depth}, {"hu", pool.hu}};
+      }
+      pool.nominal_depth_mm = depth;
       // The folds that hold it become full rings, high enough along gravity in either
       // position (a fold on a tilted stretch drops less than its height along gravity).
       for (std::size_t f : {pick, pick + 1}) {
@@ -652,13 +711,20 @@ class LayoutBuilder {
   // A free (s, θ) for an item of footprint radius `radius`: seeded random tries, then an
   // exhaustive scan from a seeded start, so a layout with room always succeeds.
   std::pair<double, double> place(Slot slot, double radius, std::uint64_t index) {
+    const std::optional<std::pair<double, double>> at = find_place(slot, radius, index);
+    CHECK(at.has_value(), "no room on the wall for item ", index, " of radius ", radius,
+          " mm (size ", phantom_size_name(a_.size), ", seed ", seed_, ")");
+    return *at;
+  }
+  std::optional<std::pair<double, double>> find_place(Slot slot, double radius,
+                                                      std::uint64_t index) const {
     Rng rng(seed_, kStreamPlacement, index);
     const double lo = radius + 4.0, hi = length() - radius - 4.0;
     CHECK(hi > lo, "centerline too short for an item of radius ", radius);
     for (int attempt = 0; attempt < 3000; ++attempt) {
       const double s = rng.uniform(lo, hi);
       const double theta = rng.uniform(-kPi, kPi);
-      if (fits(slot, s, theta, radius)) return {s, theta};
+      if (fits(slot, s, theta, radius)) return std::pair{s, theta};
     }
     const int s_steps = static_cast<int>((hi - lo) / 0.5) + 1;
     const int t_steps = 72;
@@ -668,12 +734,10 @@ class LayoutBuilder {
       const double s = lo + 0.5 * ((i + s0) % s_steps);
       for (int j = 0; j < t_steps; ++j) {
         const double theta = wrap_angle(kTwoPi * ((j + t0) % t_steps) / t_steps);
-        if (fits(slot, s, theta, radius)) return {s, theta};
+        if (fits(slot, s, theta, radius)) return std::pair{s, theta};
       }
     }
-    CHECK(false, "no room on the wall for item ", index, " of radius ", radius, " mm (size ",
-          phantom_size_name(a_.size), ", seed ", seed_, ")");
-    return {0.0, 0.0};
+    return std::nullopt;
   }
 
   void add_flat(const std::string& id, double s, double theta, double diameter, double height,
@@ -688,7 +752,23 @@ class LayoutBuilder {
     f.wall_radius_mm = radius_at(s);
     f.stretch = stretch(s, theta);
     f.contrast = contrast;
-    if (contrast) {
+    if (contrast && a_.family) {
+      // The family: thickness, film volume (mm³, of the film itself) and apparent peak
+      // (after the family's blur, before noise) as drawn; the film shrinks to fit on the
+      // lesion, and the truth records what was drawn and what was built.
+      f.film_thickness_mm = film_thickness;
+      f.film_hu = film_hu_for_peak(peak_hu, film_thickness, blur_mm_, 0.0, 20000.0);
+      f.film_edge_mm = 0.5;
+      const double concave = (f.wall_radius_mm - height - 0.5 * film_thickness) / f.wall_radius_mm;
+      f.film_radius_mm = std::min(std::sqrt(cluster_voxels / (kPi * film_thickness * concave)),
+                                  f.radius_mm - 0.2);
+      f.drawn["film_thickness_mm"] = film_thickness;
+      f.drawn["film_volume_drawn_mm3"] = cluster_voxels;
+      f.drawn["film_volume_mm3"] = kPi * f.film_radius_mm * f.film_radius_mm * film_thickness * concave;
+      f.drawn["film_radius_mm"] = f.film_radius_mm;
+      f.drawn["film_peak_hu"] = peak_hu;
+      f.drawn["film_hu"] = f.film_hu;
+    } else if (contrast) {
       // Tuned so that after the default blur and noise the peak is `peak_hu` and about
       // `cluster_voxels` voxels of the default spacing exceed 100 HU (thesis §6.5:
       // maxima of 100-400 HU, clusters of 20-100 voxels).
@@ -702,6 +782,10 @@ class LayoutBuilder {
       f.film_radius_mm = std::min(
           std::sqrt(cluster_voxels * kTuneVoxelMm3 / (kPi * layer * concave)), f.radius_mm - 0.2);
       CHECK(f.film_hu >= 300.0 && f.film_hu <= 600.0, "film HU ", f.film_hu, " for ", id);
+    }
+    if (a_.family) {
+      f.drawn["diameter_mm"] = diameter;
+      f.drawn["height_mm"] = height;
     }
     a_.flats.push_back(f);
     a_.lesion_order.push_back(id);
@@ -758,14 +842,66 @@ class LayoutBuilder {
     return b;
   }
 
+  struct FamilyFlat {
+    double diameter, drawn_diameter, height, thickness, volume, peak;
+  };
+  FamilyFlat draw_family_flat(Rng& rng, double diameter_hi) const {
+    FamilyFlat f;
+    f.diameter = f.drawn_diameter = rng.uniform(family::kFlatDiameterLo, diameter_hi);
+    f.height = rng.uniform(family::kFlatHeightLo, family::kFlatHeightHi);
+    f.thickness = rng.uniform(family::kFilmThicknessLo, family::kFilmThicknessHi);
+    f.volume = rng.uniform(family::kFilmVolumeLo, family::kFilmVolumeHi);
+    f.peak = rng.uniform(family::kFilmPeakLo, family::kFilmPeakHi);
+    return f;
+  }
+
+  // A place for a family flat lesion, shrinking it (by 15 % a step, to 6 mm) until one is
+  // free; with a pool, first beside its fluid (0.5-3.5 mm clear of the wetted wall).
+  std::pair<double, double> place_family_flat(FamilyFlat& f, std::uint64_t index,
+                                              const PoolSpec* pool, bool* beside_fluid = nullptr) {
+    auto footprint = [&] { return 0.5 * f.diameter + std::min(1.5, 0.175 * f.diameter) + 0.5; };
+    std::optional<std::pair<double, double>> at;
+    if (pool) {
+      Rng rng(seed_, kStreamPlacement, 100000 + index);
+      for (int attempt = 0; attempt < 4000 && !at; ++attempt) {
+        if (attempt > 0 && attempt % 500 == 0) f.diameter = std::max(6.0, 0.85 * f.diameter);
+        const double fp = footprint();
+        const double s = rng.uniform(pool->s_begin, pool->s_end);
+        const double r = radius_at(s);
+        const double wet =
+            std::acos(std::clamp(1.0 - (pool->nominal_depth_mm + 1.5) / r, -1.0, 1.0));
+        const double side = rng.uniform() < 0.5 ? -1.0 : 1.0;
+        const double theta = wrap_angle(dependent_angle(s, a_.gravity) +
+                                        side * (wet + (fp + rng.uniform(1.5, 4.5)) / r));
+        if (fits(Slot::kLesion, s, theta, fp)) at = {{s, theta}};
+      }
+      if (beside_fluid) *beside_fluid = at.has_value();
+    }
+    while (!at) {
+      at = find_place(Slot::kLesion, footprint(), index);
+      if (at) break;
+      CHECK(f.diameter > 6.0, "no room on the wall for family flat lesion ", index);
+      f.diameter = std::max(6.0, 0.85 * f.diameter);
+    }
+    lumen_fp_.push_back({at->first, at->second, footprint()});
+    lesion_fp_.push_back(lumen_fp_.back());
+    return *at;
+  }
+
   void place_items() {
     std::uint64_t index = 0;
     // The hero: on the side wall of the first limb, between its two folds.
     {
       const double s = spec_.hero_s;
       const double theta = a_.curve.angle_of(s, spec_.hero_facing);
-      const double diameter = 8.0;
-      add_flat("hero", s, theta, diameter, 2.5, true, 1.2, 240.0, 55.0);
+      if (a_.family) {
+        Rng rng(seed_, kStreamFamily, 1);
+        const FamilyFlat f = draw_family_flat(rng, family::kHeroDiameterHi);
+        add_flat("hero", s, theta, f.diameter, f.height, true, f.thickness, f.peak, f.volume);
+      } else {
+        const double diameter = 8.0;
+        add_flat("hero", s, theta, diameter, 2.5, true, 1.2, 240.0, 55.0);
+      }
       CHECK(clear_of_folds(s, theta, a_.flats.back().support_mm()), "hero overlaps its folds");
       lumen_fp_.push_back({s, theta, a_.flats.back().support_mm() + 0.5});
       lesion_fp_.push_back(lumen_fp_.back());
@@ -781,6 +917,10 @@ class LayoutBuilder {
         // the realistic false positive of contrast-cluster detection.
         diameter = k == 0 ? rng.uniform(3.6, 4.4) : rng.uniform(4.0, 9.0);
         hu = rng.uniform(450.0, 800.0);
+        if (a_.family) {
+          diameter = rng.uniform(family::kStoolDiameterLo, family::kStoolDiameterHi);
+          hu = rng.uniform(family::kStoolHuLo, family::kStoolHuHi);
+        }
       } else {
         diameter = a_.size == PhantomSize::kSmall ? rng.uniform(4.0, 7.0) : rng.uniform(5.0, 10.0);
         hu = rng.uniform(-50.0, 50.0);
@@ -793,11 +933,21 @@ class LayoutBuilder {
       a_.blobs.push_back(
           make_blob(id, tagged ? DistractorKind::kStoolTagged : DistractorKind::kStoolUntagged, s,
                     theta, diameter, hu, tagged ? 0.08 : 0.14, rng));
+      if (a_.family) a_.blobs.back().drawn = {{"diameter_mm", diameter}, {"hu", hu}};
       lumen_fp_.push_back({s, dependent_angle(s, {0, 1, 0}), fp});
       lumen_fp_.push_back({s, dependent_angle(s, {0, -1, 0}), fp});
     }
     int flat_n = 0, polyp_n = 0;
-    for (int k = 0; k < spec_.flat_film; ++k, ++index) {
+    for (int k = 0; a_.family && k < spec_.flat_film; ++k, ++index) {
+      Rng rng(seed_, kStreamItemShape, index);
+      FamilyFlat f = draw_family_flat(rng, a_.size == PhantomSize::kSmall ? 16.0
+                                                                          : family::kFlatDiameterHi);
+      const auto [s, theta] = place_family_flat(f, index, nullptr);
+      add_flat(concat("flat-", ++flat_n), s, theta, f.diameter, f.height, true, f.thickness, f.peak,
+               f.volume);
+      a_.flats.back().drawn["diameter_drawn_mm"] = f.drawn_diameter;
+    }
+    for (int k = 0; !a_.family && k < spec_.flat_film; ++k, ++index) {
       Rng rng(seed_, kStreamItemShape, index);
       const double diameter = rng.uniform(6.5, 9.5);
       const double height = rng.uniform(1.5, 3.5);
@@ -830,7 +980,19 @@ class LayoutBuilder {
       lesion_fp_.push_back(lumen_fp_.back());
       ++index;
     }
-    for (int k = 0; k < spec_.flat_plain; ++k, ++index) {
+    for (int k = 0; a_.family && k < spec_.flat_plain; ++k, ++index) {
+      // Uncoated lesions, the first ones beside the fluid of a pool.
+      Rng rng(seed_, kStreamItemShape, index);
+      FamilyFlat f = draw_family_flat(rng, a_.size == PhantomSize::kSmall ? 12.0 : 20.0);
+      const PoolSpec* pool =
+          k < static_cast<int>(a_.pools.size()) ? &a_.pools[static_cast<std::size_t>(k)] : nullptr;
+      bool beside_fluid = false;
+      const auto [s, theta] = place_family_flat(f, index, pool, &beside_fluid);
+      add_flat(concat("flat-", ++flat_n), s, theta, f.diameter, f.height, false, 0.0, 0.0, 0.0);
+      a_.flats.back().drawn["diameter_drawn_mm"] = f.drawn_diameter;
+      a_.flats.back().drawn["beside_fluid"] = beside_fluid ? 1.0 : 0.0;
+    }
+    for (int k = 0; !a_.family && k < spec_.flat_plain; ++k, ++index) {
       Rng rng(seed_, kStreamItemShape, index);
       const double diameter = rng.uniform(6.0, a_.size == PhantomSize::kSmall ? 8.0 : 10.0);
       const double height = rng.uniform(1.0, 4.0);
@@ -869,6 +1031,8 @@ class LayoutBuilder {
 
   SizeSpec spec_;
   std::uint64_t seed_;
+  double blur_mm_ = kTuneBlurMm;
+  double radius_offset_mm_ = 0.0, fold_spacing_scale_ = 1.0, fold_height_scale_ = 1.0;
   PhantomAnatomy a_;
   std::array<double, 2> hero_folds_{};
   std::vector<Footprint> lumen_fp_, lesion_fp_, blood_fp_;
@@ -898,11 +1062,11 @@ double blurred_step(double x, double sigma_mm) {
   return 0.5 * std::erfc(-z * 0.70710678118654752440);
 }
 
-PhantomAnatomy make_phantom_anatomy(PhantomSize size, std::uint64_t seed,
-                                    PatientPosition position) {
+PhantomAnatomy make_phantom_anatomy(PhantomSize size, std::uint64_t seed, PatientPosition position,
+                                    bool family, double blur_sigma_mm) {
   phantom_size_name(size);  // throws InvalidInput on an invalid enum value
   patient_position_name(position);
-  return LayoutBuilder(size, seed, position).build();
+  return LayoutBuilder(size, seed, position, family, family ? blur_sigma_mm : kTuneBlurMm).build();
 }
 
 TubePoint tube_point(const CenterlineCurve& curve, const glm::dvec3& p,
@@ -1089,6 +1253,11 @@ PhantomTruth anatomy_truth(const PhantomAnatomy& a, const PhantomParams& params,
                            const VolumeGeometry& geometry) {
   PhantomTruth t;
   t.params = params;
+  t.family = a.family_draws;
+  if (a.family) {
+    t.family["noise_sigma_hu"] = params.noise_sigma_hu;
+    t.family["blur_sigma_mm"] = params.blur_sigma_mm;
+  }
   t.geometry = geometry;
   const std::vector<CenterlineSample>& cs = a.curve.samples();
   for (std::size_t n = 0; n < cs.size(); n += 2) {
@@ -1129,6 +1298,7 @@ PhantomTruth anatomy_truth(const PhantomAnatomy& a, const PhantomParams& params,
       l.contrast = flat->contrast;
       l.contrast_hu = flat->contrast ? flat->film_hu : 0.0;
       l.contrast_thickness_mm = flat->contrast ? flat->film_thickness_mm : 0.0;
+      l.family = flat->drawn;
     } else {
       const auto polyp = std::find_if(a.polyps.begin(), a.polyps.end(),
                                       [&](const PolypSpec& p) { return p.id == id; });
@@ -1155,6 +1325,7 @@ PhantomTruth anatomy_truth(const PhantomAnatomy& a, const PhantomParams& params,
     // dot(gravity, p) = level with gravity = ±y: the plane y = ±level.
     d.fluid_level_y = p.level * a.gravity.y;
     d.depth_mm = p.depth_mm;
+    d.family = p.drawn;
     t.distractors.push_back(std::move(d));
   }
   for (const BlobSpec& b : a.blobs) {
@@ -1165,6 +1336,7 @@ PhantomTruth anatomy_truth(const PhantomAnatomy& a, const PhantomParams& params,
     d.size_mm = 2.0 * b.radius_mm;
     d.hu = b.hu;
     d.arc_length_mm = b.s;
+    d.family = b.drawn;
     t.distractors.push_back(std::move(d));
   }
   return t;

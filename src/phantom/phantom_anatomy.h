@@ -18,6 +18,7 @@
 
 #include <array>
 #include <cstdint>
+#include <map>
 #include <span>
 #include <string>
 #include <vector>
@@ -63,6 +64,7 @@ struct FlatLesionSpec {
   double stretch = 1.0;         // 1 - ρ·κ at the centre: converts arc length to wall distance
   bool contrast = false;
   double film_hu = 0.0, film_thickness_mm = 0.0, film_radius_mm = 0.0, film_edge_mm = 0.0;
+  std::map<std::string, double> drawn;  // family: every drawn parameter (truth "family")
   double support_mm() const { return radius_mm + edge_mm; }         // on the wall, mm
   double support_arc_mm() const { return support_mm() / stretch; }  // in arc length
 };
@@ -88,6 +90,7 @@ struct BlobSpec {
   double hu = 0.0;
   std::array<glm::dvec3, 3> lump_direction{};
   std::array<double, 3> lump_amplitude{}, lump_frequency{}, lump_phase{};
+  std::map<std::string, double> drawn;  // family: every drawn parameter
   double max_radius_mm() const;
 };
 
@@ -101,12 +104,15 @@ struct PoolSpec {
   double hu = 0.0;
   glm::dvec3 center{0.0};
   double s_center = 0.0;
+  std::map<std::string, double> drawn;  // family: every drawn parameter
 };
 
 struct PhantomAnatomy {
   PhantomSize size = PhantomSize::kDefault;
   std::uint64_t seed = 1;
   PatientPosition position = PatientPosition::kSupine;
+  bool family = false;
+  std::map<std::string, double> family_draws;  // scan-level draws of the family
   glm::dvec3 gravity{0.0, 1.0, 0.0};
   CenterlineCurve curve;
   double radius_lo_mm = 0.0, radius_hi_mm = 0.0;  // the size's radius range
@@ -124,7 +130,10 @@ struct PhantomAnatomy {
 // Lays out the anatomy of a size for a seed; the position moves only the pool and the
 // stool. Deterministic. Throws InternalError if a layout invariant fails (lumen inside
 // the body and the field of view, parts of the tube apart, counts met).
-PhantomAnatomy make_phantom_anatomy(PhantomSize size, std::uint64_t seed, PatientPosition position);
+// With `family` the seed also draws the family's ranges (phantom_params.h); the films
+// are sized for `blur_sigma_mm` (the family's blur) so their apparent peak is the drawn one.
+PhantomAnatomy make_phantom_anatomy(PhantomSize size, std::uint64_t seed, PatientPosition position,
+                                    bool family = false, double blur_sigma_mm = 0.6);
 
 // Tube coordinates of p from its closest centerline point.
 struct TubePoint {

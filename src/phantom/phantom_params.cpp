@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "src/core/errors.h"
+#include "src/core/random.h"
 
 namespace colonray {
 
@@ -60,6 +61,25 @@ glm::dvec3 phantom_field_of_view_mm(PhantomSize size) {
       throw InvalidInput(concat("phantom size has the invalid value ", static_cast<int>(size)));
   }
   return dims * kPhantomDefaultSpacing;
+}
+
+PhantomFamilyImaging phantom_family_imaging(std::uint64_t seed) {
+  constexpr std::uint64_t kStreamImaging = 0x2001;
+  Rng rng(seed, kStreamImaging, 0);
+  PhantomFamilyImaging out;
+  out.noise_sigma_hu = rng.uniform(10.0, 40.0);
+  out.blur_sigma_mm = rng.uniform(0.4, 1.0);
+  return out;
+}
+
+PhantomParams effective_phantom_params(const PhantomParams& params) {
+  PhantomParams out = params;
+  if (params.family) {
+    const PhantomFamilyImaging imaging = phantom_family_imaging(params.seed);
+    out.noise_sigma_hu = imaging.noise_sigma_hu;
+    out.blur_sigma_mm = imaging.blur_sigma_mm;
+  }
+  return out;
 }
 
 glm::dvec3 gravity_direction(PatientPosition position) {

@@ -32,7 +32,22 @@ struct PhantomParams {
   double blur_sigma_mm = 0.6;         // partial-volume point spread (Gaussian), mm (>= 0)
   glm::dvec3 spacing{0.7, 0.7, 1.0};  // mm; dims = round(field of view / spacing)
   PatientPosition position = PatientPosition::kSupine;
+  // The randomized family (docs/volume-input.md, "Phantom family"): besides the layout,
+  // the seed draws the noise and blur (overriding the two fields above), the lumen radius,
+  // the folds, the flat lesions and their films, the pools and the tagged stool from
+  // documented ranges. Off: the built-in phantom, unchanged. The spacing stays the caller's.
+  bool family = false;
 };
+
+// The noise and blur of the family for a seed (uniform in [10, 40] HU and [0.4, 1.0] mm),
+// drawn from their own random stream so they do not depend on the size or the spacing.
+struct PhantomFamilyImaging {
+  double noise_sigma_hu = 20.0;
+  double blur_sigma_mm = 0.6;
+};
+PhantomFamilyImaging phantom_family_imaging(std::uint64_t seed);
+// `params` with the family's noise and blur filled in when params.family; else unchanged.
+PhantomParams effective_phantom_params(const PhantomParams& params);
 
 // "small" | "default" | "full"; throws InvalidInput naming the text otherwise.
 PhantomSize parse_phantom_size(std::string_view text);

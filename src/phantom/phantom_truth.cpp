@@ -182,7 +182,9 @@ json truth_to_json(const PhantomTruth& truth) {
       {"blur_sigma_mm", p.blur_sigma_mm},
       {"spacing", vec_json(p.spacing)},
       {"position", std::string(patient_position_name(p.position))},
+      {"family", p.family},
   };
+  if (!truth.family.empty()) out["family"] = truth.family;
   const VolumeGeometry& g = truth.geometry;
   out["geometry"] = {
       {"dims", ivec_json(g.dims)},
@@ -223,6 +225,7 @@ json truth_to_json(const PhantomTruth& truth) {
                        {"contrast", l.contrast},
                        {"contrast_hu", l.contrast_hu},
                        {"contrast_thickness_mm", l.contrast_thickness_mm}});
+    if (!l.family.empty()) lesions.back()["family"] = l.family;
   }
   json& distractors = out["distractors"] = json::array();
   for (const DistractorTruth& d : truth.distractors) {
@@ -234,6 +237,7 @@ json truth_to_json(const PhantomTruth& truth) {
                  {"arc_length_mm", d.arc_length_mm}};
     if (d.fluid_level_y) item["fluid_level_y"] = *d.fluid_level_y;
     if (d.depth_mm) item["depth_mm"] = *d.depth_mm;
+    if (!d.family.empty()) item["family"] = d.family;
     distractors.push_back(std::move(item));
   }
   return out;
@@ -250,6 +254,13 @@ PhantomTruth truth_from_json(const json& root) {
   t.params.blur_sigma_mm = p.number("blur_sigma_mm");
   t.params.spacing = p.vec3("spacing");
   t.params.position = p.parse("position", parse_patient_position);
+  if (p.has("family")) t.params.family = p.boolean("family");
+  auto read_family = [](const Reader& node, std::map<std::string, double>& out) {
+    if (!node.has("family")) return;
+    const Reader f = node.object("family");
+    for (const auto& item : node.at("family").items()) out[item.key()] = f.number(item.key());
+  };
+  read_family(r, t.family);
 
   const Reader g = r.object("geometry");
   t.geometry.dims = g.ivec3("dims");
@@ -305,6 +316,7 @@ PhantomTruth truth_from_json(const json& root) {
     lesion.contrast = l.boolean("contrast");
     lesion.contrast_hu = l.number("contrast_hu");
     lesion.contrast_thickness_mm = l.number("contrast_thickness_mm");
+    read_family(l, lesion.family);
     t.lesions.push_back(std::move(lesion));
   });
   r.each("distractors", [&](const Reader& d) {
@@ -317,6 +329,7 @@ PhantomTruth truth_from_json(const json& root) {
     item.arc_length_mm = d.number("arc_length_mm");
     if (d.has("fluid_level_y")) item.fluid_level_y = d.number("fluid_level_y");
     if (d.has("depth_mm")) item.depth_mm = d.number("depth_mm");
+    read_family(d, item.family);
     if (item.kind == DistractorKind::kContrastPool && !item.fluid_level_y) {
       d.at("fluid_level_y");  // throws: a pool needs its level
     }

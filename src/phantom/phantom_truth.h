@@ -6,6 +6,7 @@
 // Normals point into the lumen, like the surface normal of DESIGN.md.
 #pragma once
 
+#include <map>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -57,6 +58,8 @@ struct LesionTruth {
   bool contrast = false;               // covered by a contrast film
   double contrast_hu = 0.0;            // nominal film HU (0 without film)
   double contrast_thickness_mm = 0.0;  // film thickness on the lumen side of the top (0 without)
+  // Family phantoms: every parameter drawn for this lesion (JSON "family", only when any).
+  std::map<std::string, double> family;
 };
 
 enum class DistractorKind { kContrastPool, kStoolTagged, kStoolUntagged, kBlood };
@@ -74,6 +77,7 @@ struct DistractorTruth {
   std::optional<double>
       fluid_level_y;               // pool only: the fluid surface is the plane y = this (world mm)
   std::optional<double> depth_mm;  // pool only: deepest fluid below the level
+  std::map<std::string, double> family;  // family phantoms: every drawn parameter
 };
 
 struct PhantomTruth {
@@ -83,6 +87,7 @@ struct PhantomTruth {
   std::vector<FoldTruth> folds;      // by increasing arc length
   std::vector<LesionTruth> lesions;  // the hero first
   std::vector<DistractorTruth> distractors;
+  std::map<std::string, double> family;  // family phantoms: the scan-level draws
 
   // The lesion or distractor with this id, or null.
   const LesionTruth* find_lesion(std::string_view id) const;

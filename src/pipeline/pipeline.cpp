@@ -9,6 +9,7 @@
 #include "features/mesh_curvature.h"
 #include "features/shape_index.h"
 #include "render/attribute_tracer.h"
+#include "render/behind_wall.h"
 #include "src/pipeline/behind_wall_shading.h"
 #include "render/curvature_shader.h"
 #include "render/lesion_shader.h"
@@ -54,7 +55,8 @@ std::string Pipeline::volume_key() const {
     const PhantomParams& p = *v.phantom;
     return concat("phantom size=", phantom_size_name(p.size), " seed=", p.seed,
                   " noise=", key_number(p.noise_sigma_hu), " blur=", key_number(p.blur_sigma_mm),
-                  " spacing=", key_vec3(p.spacing), " position=", patient_position_name(p.position));
+                  " spacing=", key_vec3(p.spacing), " position=", patient_position_name(p.position),
+                  " family=", p.family);
   }
   // A file is identified by its absolute path, size and modification time, so an
   // edited file is read again.
@@ -97,6 +99,7 @@ std::string Pipeline::surface_key() const {
 std::string Pipeline::wall_masks_key() const {
   const WallMaskParams& m = scene_.lesions.masks;
   return concat(volume_key(), " | wall masks threshold=", key_number(m.lumen_threshold_hu), " layers=", m.layers,
+                " cluster_depth=", key_number(scene_.lesions.clusters.wall_depth_mm),
                 " border_air=", m.exclude_border_air, " first=", connectivity_name(m.first_connectivity));
 }
 
@@ -108,16 +111,22 @@ std::string Pipeline::wall_filter_key() const {
 }
 
 std::string Pipeline::clusters_key() const {
-  const ContrastClusterParams& c = scene_.lesions.clusters;
-  return concat(wall_masks_key(), " | clusters threshold=", key_number(c.threshold_hu), " layers=", c.wall_layers,
-                " min=", c.min_voxels, " max=", c.max_voxels, " keep_large=", c.keep_large,
+  const PhysicalClusterParams& c = scene_.lesions.clusters;
+  return concat(wall_masks_key(), " | clusters threshold=", key_number(c.threshold_hu),
+                " min=", key_number(c.min_volume_mm3), " max=", key_number(c.max_volume_mm3),
+                " ceiling=", key_number(c.ceiling_mm3), " keep_large=", c.keep_large,
                 " connectivity=", connectivity_name(c.connectivity));
 }
 
 std::string Pipeline::surface_volume_key() const {
   const GaussianSplatParams& g = scene_.lesions.dilation.splat;
-  const std::string splat = concat(" gaussian size=", g.size_vox, " sigma=", key_number(g.sigma_vox),
-                                   " peak=", key_number(g.peak_hu));
+  const ContrastSplatParams& cg = scene_.lesions.dilation.contrast;
+  const std::string splat =
+      scene_.lesions.dilation.amplitude == DilationAmplitude::kPerSeed
+          ? concat(" gaussian per_seed size=", g.size_vox, " sigma=", key_number(g.sigma_vox), " peak=",
+                   key_number(g.peak_hu))
+          : concat(" gaussian contrast sigma_mm=", key_number(cg.sigma_mm), " reach=", key_number(cg.reach_sigmas),
+                   " gain=", key_number(cg.gain));
   switch (scene_.surface.source) {
     case SurfaceSource::kOriginal: return volume_key();
     case SurfaceSource::kDilatedLesions:
@@ -146,7 +155,10 @@ std::shared_ptr<const WallMasks> Pipeline::wall_masks() {
       stage::kWallMasks, wall_masks_key(),
       [this]() -> std::shared_ptr<const WallMasks> {
         const std::shared_ptr<const Volume> v = volume();
-        return std::make_shared<const WallMasks>(layered_wall_masks(*v, scene_.lesions.masks));
+        // Deep enough for the contrast clusters' wall depth on this volume's spacing.
+        WallMaskParams params = scene_.lesions.masks;
+        params.layers = std::max(params.layers, resolve_cluster_params(scene_.lesions.clusters, v->geometry()).wall_layers);
+        return std::make_shared<const WallMasks>(layered_wall_masks(*v, params));
       },
       &timings_);
 }
@@ -169,7 +181,7 @@ std::shared_ptr<const ContrastClusters> Pipeline::contrast_clusters() {
       [this]() -> std::shared_ptr<const ContrastClusters> {
         const std::shared_ptr<const WallMasks> masks = wall_masks();
         return std::make_shared<const ContrastClusters>(
-            find_contrast_clusters(*volume(), *masks, scene_.lesions.clusters));
+            find_contrast_clusters(*volume(), *masks, resolve_cluster_params(scene_.lesions.clusters, volume()->geometry())));
       },
       &timings_);
 }
@@ -180,19 +192,27 @@ std::shared_ptr<const Volume> Pipeline::surface_volume() {
       stage::kDilatedVolume, surface_volume_key(),
       [this]() -> std::shared_ptr<const Volume> {
         const std::shared_ptr<const Volume> v = volume();
-        const GaussianSplatParams& splat = scene_.lesions.dilation.splat;
-        std::vector<std::size_t> seeds;
-        if (scene_.surface.source == SurfaceSource::kDilatedLesions) {
-          const std::shared_ptr<const std::vector<float>> filtered = wall_filter();
-          const std::shared_ptr<const WallMasks> masks = wall_masks();
-          seeds = dilation_seeds(*v, *masks, *filtered, scene_.lesions.dilation.threshold_hu);
-        } else {
+        const DilationParams& d = scene_.lesions.dilation;
+        if (scene_.surface.source == SurfaceSource::kDilatedClusters) {
           const std::shared_ptr<const ContrastClusters> clusters = contrast_clusters();
-          for (const ContrastCluster& c : clusters->clusters) seeds.insert(seeds.end(), c.voxels.begin(), c.voxels.end());
-          std::sort(seeds.begin(), seeds.end());
+          if (d.amplitude == DilationAmplitude::kContrast) {
+            return std::make_shared<const Volume>(dilate_clusters_by_contrast(*v, *clusters, d.contrast));
+          }
+          return std::make_shared<const Volume>(dilate_clusters(*v, *clusters, d.splat));
         }
+        const std::shared_ptr<const std::vector<float>> filtered = wall_filter();
+        const std::shared_ptr<const WallMasks> masks = wall_masks();
+        std::vector<float> values;
+        const std::vector<std::size_t> seeds =
+            dilation_seeds(*v, *masks, *filtered, d.threshold_hu, nullptr,
+                           d.amplitude == DilationAmplitude::kContrast ? &values : nullptr);
         auto out = std::make_shared<Volume>(*v);
-        add_gaussians(*out, seeds, splat);
+        if (d.amplitude == DilationAmplitude::kContrast) {
+          for (float& x : values) x -= d.threshold_hu;
+          add_contrast_gaussians(*out, seeds, values, d.contrast);
+        } else {
+          add_gaussians(*out, seeds, d.splat);
+        }
         return out;
       },
       &timings_);
@@ -312,10 +332,10 @@ std::shared_ptr<const SurfaceMesh> Pipeline::annotated_mesh(std::vector<std::str
       curvature = true;
     } else if (p == vertex_property::kAmbientOcclusion) {
       ao = true;
-    } else if (!is_lesion_property(p)) {
+    } else if (!is_lesion_property(p) && p != vertex_property::kWallThickness) {
       throw InvalidInput(concat("mesh attribute '", p, "' is not one colonray computes; expected shape_index, ",
                                 "curvedness, k1, k2, k1_direction, k2_direction, displacement, contrast, ",
-                                "contrast_peak_hu or ao"));
+                                "contrast_peak_hu, wall_thickness or ao"));
     }
     key += ' ';
     key += p;
@@ -324,8 +344,15 @@ std::shared_ptr<const SurfaceMesh> Pipeline::annotated_mesh(std::vector<std::str
     key += ' ';
     key += curvature_key();
   }
+  if (std::find(properties.begin(), properties.end(), vertex_property::kWallThickness) != properties.end()) {
+    const WallThicknessParams& w = scene_.behind_wall.wall_thickness;
+    key += concat(" wall_thickness threshold=", key_number(w.threshold_hu), " max=", key_number(w.max_depth_mm),
+                  " step=", key_number(w.step_mm));
+  }
   const std::string lesion_key = lesion_attributes_key(properties);
-  if (ao && !curvature && lesion_key.empty()) return ao_baked_mesh();
+  const bool thickness =
+      std::find(properties.begin(), properties.end(), vertex_property::kWallThickness) != properties.end();
+  if (ao && !curvature && !thickness && lesion_key.empty()) return ao_baked_mesh();
   key += lesion_key;
   if (ao) {
     key += ' ';
@@ -333,7 +360,7 @@ std::shared_ptr<const SurfaceMesh> Pipeline::annotated_mesh(std::vector<std::str
   }
   return cache_.get<SurfaceMesh>(
       stage::kAnnotate, key,
-      [this, curvature, ao, properties]() -> std::shared_ptr<const SurfaceMesh> {
+      [this, curvature, ao, thickness, properties]() -> std::shared_ptr<const SurfaceMesh> {
         auto mesh = std::make_shared<SurfaceMesh>(ao ? *ao_baked_mesh() : *surface_mesh());
         if (curvature) {
           const auto wants = [&](const char* name) {
@@ -364,6 +391,10 @@ std::shared_ptr<const SurfaceMesh> Pipeline::annotated_mesh(std::vector<std::str
         if (wants_any({vertex_property::kContrast, vertex_property::kContrastPeak})) {
           const std::shared_ptr<const ContrastClusters> clusters = contrast_clusters();
           assign_contrast_properties(*mesh, *clusters, scene_.lesions.contrast_radius_mm);
+        }
+        if (thickness) {
+          // The probe of the wall_thickness shader, into the HU volume the shaders read.
+          compute_wall_thickness(*volume(), *mesh, scene_.behind_wall.wall_thickness);
         }
         return mesh;
       },

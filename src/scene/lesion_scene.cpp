@@ -51,27 +51,49 @@ void read_lesions(TableReader& t, float iso, LesionSpec& s) {
   if (filter != "gaussian" && t.has("filter_sigma")) t.fail("filter_sigma", "applies only to lesions.filter = \"gaussian\"");
   if (filter == "none" && t.has("filter_size")) t.fail("filter_size", "does not apply to lesions.filter = \"none\"");
   d.threshold_hu = static_cast<float>(t.number("threshold", d.threshold_hu, Range::closed(-1e5, 1e5)));
+  const std::string amplitude = t.string("dilation", "contrast", {"contrast", "per_seed"});
+  d.amplitude = amplitude == "per_seed" ? DilationAmplitude::kPerSeed : DilationAmplitude::kContrast;
   d.splat.size_vox = odd_size(t, "gaussian_size", d.splat.size_vox);
   d.splat.sigma_vox = t.number("gaussian_sigma", d.splat.sigma_vox, Range{0.0, 100.0, true, false});
   d.splat.peak_hu = t.number("gaussian_peak", d.splat.peak_hu, Range::closed(-1e5, 1e5));
-
-  ContrastClusterParams& c = s.clusters;
-  c.threshold_hu = static_cast<float>(t.number("cluster_threshold", c.threshold_hu, Range::closed(-1e5, 1e5)));
-  c.wall_layers = t.integer("cluster_layers", c.wall_layers, 1, 255);
-  if (c.wall_layers > s.masks.layers) {
-    t.fail(t.has("cluster_layers") ? "cluster_layers" : "wall_layers",
-           concat("lesions.cluster_layers (", c.wall_layers, ") must not exceed lesions.wall_layers (",
-                  s.masks.layers, ")"));
+  d.contrast.sigma_mm = t.number("gaussian_sigma_mm", d.contrast.sigma_mm, Range{0.0, 50.0, true, false});
+  d.contrast.reach_sigmas = t.number("gaussian_reach", d.contrast.reach_sigmas, Range::closed(1.0, 6.0));
+  d.contrast.gain = t.number("gaussian_gain", d.contrast.gain, Range::closed(0.0, 1e4));
+  for (const char* key : {"gaussian_size", "gaussian_sigma", "gaussian_peak"}) {
+    if (d.amplitude != DilationAmplitude::kPerSeed && t.has(key)) {
+      t.fail(key, "applies only to lesions.dilation = \"per_seed\"");
+    }
   }
-  const int max_int = std::numeric_limits<int>::max();
-  c.min_voxels = static_cast<std::size_t>(t.integer("cluster_min_voxels", static_cast<int>(c.min_voxels), 1, max_int));
-  c.max_voxels = static_cast<std::size_t>(t.integer("cluster_max_voxels", static_cast<int>(c.max_voxels), 1, max_int));
-  if (c.min_voxels > c.max_voxels) {
-    t.fail(t.has("cluster_max_voxels") ? "cluster_max_voxels" : "cluster_min_voxels",
-           concat("expected lesions.cluster_min_voxels (", c.min_voxels, ") <= lesions.cluster_max_voxels (",
-                  c.max_voxels, ")"));
+  for (const char* key : {"gaussian_sigma_mm", "gaussian_reach", "gaussian_gain"}) {
+    if (d.amplitude != DilationAmplitude::kContrast && t.has(key)) {
+      t.fail(key, "applies only to lesions.dilation = \"contrast\"");
+    }
+  }
+
+  PhysicalClusterParams& c = s.clusters;
+  c.threshold_hu = static_cast<float>(t.number("cluster_threshold", c.threshold_hu, Range::closed(-1e5, 1e5)));
+  for (const char* old : {"cluster_layers", "cluster_min_voxels", "cluster_max_voxels"}) {
+    if (t.has(old)) {
+      t.fail(old, "sizes are physical now: use lesions.cluster_depth (mm), lesions.cluster_min_volume and "
+                  "lesions.cluster_max_volume (mm³)");
+    }
+  }
+  c.wall_depth_mm = t.number("cluster_depth", c.wall_depth_mm, Range{0.0, 100.0, true, false});
+  c.min_volume_mm3 = t.number("cluster_min_volume", c.min_volume_mm3, Range::closed(0.0, 1e9));
+  c.max_volume_mm3 = t.number("cluster_max_volume", c.max_volume_mm3, Range{0.0, 1e9, true, false});
+  c.ceiling_mm3 = t.number("cluster_ceiling", c.ceiling_mm3, Range{0.0, 1e9, true, false});
+  if (c.min_volume_mm3 > c.max_volume_mm3) {
+    t.fail(t.has("cluster_max_volume") ? "cluster_max_volume" : "cluster_min_volume",
+           concat("expected lesions.cluster_min_volume (", c.min_volume_mm3, ") <= lesions.cluster_max_volume (",
+                  c.max_volume_mm3, ")"));
   }
   c.keep_large = t.boolean("keep_large", c.keep_large);
+  if (c.keep_large && c.max_volume_mm3 > c.ceiling_mm3) {
+    t.fail(t.has("cluster_ceiling") ? "cluster_ceiling" : "cluster_max_volume",
+           concat("expected lesions.cluster_max_volume (", c.max_volume_mm3, ") <= lesions.cluster_ceiling (",
+                  c.ceiling_mm3, ")"));
+  }
+  if (!c.keep_large) c.ceiling_mm3 = std::max(c.ceiling_mm3, c.max_volume_mm3);
   const int connectivity = t.integer("cluster_connectivity", 26, 6, 26);
   if (connectivity != 6 && connectivity != 26) t.fail("cluster_connectivity", "expected 6 or 26");
   c.connectivity = connectivity == 6 ? Connectivity::k6 : Connectivity::k26;
@@ -83,8 +105,10 @@ void read_lesions(TableReader& t, float iso, LesionSpec& s) {
   if (glm::length(s.gravity) == 0.0) t.fail("gravity", "must not be zero");
   s.min_score = t.number("min_score", s.min_score, Range::closed(0.0, 1.0));
   t.finish({"wall_layers", "exclude_border_air", "filter", "filter_size", "filter_sigma", "threshold",
-            "gaussian_size", "gaussian_sigma", "gaussian_peak", "cluster_threshold", "cluster_layers",
-            "cluster_min_voxels", "cluster_max_voxels", "keep_large", "cluster_connectivity",
+            "dilation", "gaussian_size", "gaussian_sigma", "gaussian_peak", "gaussian_sigma_mm", "gaussian_reach",
+            "gaussian_gain", "cluster_threshold", "cluster_layers",
+            "cluster_min_voxels", "cluster_max_voxels", "cluster_depth", "cluster_min_volume",
+            "cluster_max_volume", "cluster_ceiling", "keep_large", "cluster_connectivity",
             "contrast_radius", "displacement_max", "gravity", "min_score"});
 }
 

@@ -27,9 +27,10 @@ struct LesionSpec {
   WallMaskParams masks{};
   // §6.4.2: filter (filter_wall, filter kind/size/σ), threshold and Gaussian.
   DilationParams dilation{};
-  // §6.5: threshold, wall layers, size window, keep_large, connectivity. The clusters are
-  // dilated with dilation.splat.
-  ContrastClusterParams clusters{};
+  // §6.5 in physical units: threshold, wall depth, volume window, keep_large, ceiling,
+  // connectivity, converted per volume (resolve_cluster_params). The clusters are dilated
+  // with dilation.splat.
+  PhysicalClusterParams clusters{};
   // Vertices within this distance of a kept cluster voxel carry its id and peak, mm.
   double contrast_radius_mm = 5.0;
   // Displacement search along the normal, mm.

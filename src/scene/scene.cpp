@@ -73,7 +73,11 @@ void read_volume(TableReader& t, const fs::path& directory, VolumeSpec& out) {
     params.spacing = ph->vec3("spacing", params.spacing, Range{0.05, 10.0, false, false});
     const std::string position = ph->string("position", "supine", {"supine", "prone"});
     params.position = position == "prone" ? PatientPosition::kProne : PatientPosition::kSupine;
-    ph->finish({"size", "seed", "noise", "blur", "spacing", "position"});
+    params.family = ph->boolean("family", false);
+    for (const char* key : {"noise", "blur"}) {
+      if (params.family && ph->has(key)) ph->fail(key, "is drawn per seed by volume.phantom.family = true");
+    }
+    ph->finish({"size", "seed", "noise", "blur", "spacing", "position", "family"});
     out.phantom = params;
   }
   for (const char* key : {"series", "resample_uneven_slices", "replace_non_finite"}) {
