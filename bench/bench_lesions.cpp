@@ -257,7 +257,32 @@ struct FamilyOptions {
   std::vector<glm::dvec3> spacings{{0.6, 0.6, 0.75}, {0.75, 0.75, 1.5}, {0.9, 0.9, 2.5}};
   double radius_mm = 10.0;
   std::string froc;
+  std::string dump;  // per-cluster features (CSV), for tuning
 };
+
+// What a candidate lies on: the nearest lesion within the radius ("lesion:<kind>[:contrast]"),
+// else the nearest distractor's kind, else "none".
+std::string label_of(const Candidate& c, const EvaluationTruth& t, double radius) {
+  std::string best = "none";
+  double best_d = radius;
+  for (const TruthLesion& l : t.lesions) {
+    const double d = glm::length(l.center - c.center);
+    if (d <= best_d) {
+      best_d = d;
+      best = concat("lesion:", l.kind, l.contrast ? ":contrast" : "", ":", l.id);
+    }
+  }
+  if (best != "none") return best;
+  best_d = radius;
+  for (const TruthDistractor& x : t.distractors) {
+    const double d = glm::length(x.center - c.center);
+    if (d <= best_d) {
+      best_d = d;
+      best = x.kind;
+    }
+  }
+  return best;
+}
 
 // Wilson score interval of k successes in n trials, 95 %.
 std::pair<double, double> wilson95(std::size_t k, std::size_t n) {
@@ -342,6 +367,20 @@ int print_family(const FamilyOptions& o) {
       const EvaluationTruth truth = evaluation_truth_from_json(truth_to_json(phantom.truth));
       const EvaluationResult r = evaluate(at_defaults(all), truth, o.radius_mm);
       scans.push_back({all, truth});
+      if (!o.dump.empty()) {
+        std::FILE* f = std::fopen(o.dump.c_str(), "a");
+        if (!f) throw IoError(concat(o.dump, ": cannot append"));
+        auto opt = [](const std::optional<double>& v) { return v ? *v : std::nan(""); };
+        for (const Candidate& c : all) {
+          if (c.kind != K::kContrastCluster) continue;
+          const CandidateFeatures& ft = c.features;
+          std::fprintf(f, "%s,%d,%s,%zu,%.2f,%.1f,%.3f,%.3f,%.3f,%.1f,%d,%zu,%.3f\n", spacing_name(spacing).c_str(), seed,
+                       label_of(c, truth, o.radius_mm).c_str(), c.voxels, c.volume_mm3, c.peak_hu, opt(ft.elevation_mm),
+                       opt(ft.tissue_elevation_mm), opt(ft.ring_rms_mm), opt(ft.level_angle_deg), ft.fluid_level ? 1 : 0,
+                       ft.ring_inliers, elevated_score(ft, c.peak_hu, ElevationParams{}));
+        }
+        std::fclose(f);
+      }
       const DetectorEvaluation& c = r.detector(K::kContrastCluster);
       const DetectorEvaluation& e = r.detector(K::kContrastElevated);
       std::printf("| %s | %d | %.1f | %.2f | %zu | %zu | %zu | %zu | %zu | %.2f |\n", spacing_name(spacing).c_str(),
@@ -433,6 +472,8 @@ int family_main(int argc, char** argv) {
       o.radius_mm = std::stod(value());
     } else if (a == "--froc") {
       o.froc = value();
+    } else if (a == "--dump") {
+      o.dump = value();
     } else {
       throw InvalidInput(concat("unknown option ", a, "; expected --size, --seeds, --spacings, --radius or --froc"));
     }

@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <numbers>
 
 #include <tbb/parallel_for.h>
@@ -78,6 +79,7 @@ void validate(const ElevationParams& p) {
   }
   if (!(p.min_elevation_mm < p.full_elevation_mm) ||
       !(p.min_tissue_elevation_mm < p.full_tissue_elevation_mm) ||
+      !(p.min_contrast_depth_mm < p.max_contrast_depth_mm) || !(p.elevated_peak_lo_hu < p.elevated_peak_hi_hu) ||
       !std::isfinite(p.max_elevation_mm) || !std::isfinite(p.tissue_threshold_hu)) {
     throw InvalidInput("candidates: the elevation ramps need min < full and finite bounds");
   }
@@ -125,10 +127,41 @@ class Prober {
   // the first point back at or below `threshold` after the values rose above it. If they
   // do not rise above it within `entry_mm` there is no contrast here and the tissue top is
   // the surface itself; if they stay above it down to t_top − range, that is returned.
-  // (A half-maximum edge was tried: it lies nearer the true edge of a film but also moves
-  // the bottom of tagged stool up, and separated the two less well on the phantoms.)
+  // With half_max_tissue_hu finite, the edge is instead where the values, past their
+  // largest value m under the surface, fall below half way from m to that tissue value:
+  // the lower edge of the contrast whatever the blur (a wide blur pushes the fixed 100 HU
+  // crossing of a thin, bright film a millimetre or more into the lesion under it).
   double tissue_top(const glm::dvec3& o, const glm::dvec3& n, double t_top, double threshold,
-                    double entry_mm, double range) const {
+                    double entry_mm, double range, double half_max_tissue_hu) const {
+    if (std::isfinite(half_max_tissue_hu)) {
+      bool entered = false;
+      double peak = -std::numeric_limits<double>::infinity(), last = t_top;
+      for (double s = step_; s <= range + 1e-12; s += step_) {
+        const double t = t_top - s;
+        const double v = value(o + t * n);
+        if (!entered) {
+          if (v > threshold) {
+            entered = true;
+          } else if (s >= entry_mm) {
+            return t_top;
+          }
+        }
+        if (entered) {
+          peak = std::max(peak, v);
+          const double level = half_max_tissue_hu + 0.5 * (peak - half_max_tissue_hu);
+          if (v < level) {
+            double hi = last, lo = t;  // at or above the level at hi, below at lo
+            for (int it = 0; it < 20; ++it) {
+              const double mid = 0.5 * (hi + lo);
+              (value(o + mid * n) >= level ? hi : lo) = mid;
+            }
+            return 0.5 * (hi + lo);
+          }
+        }
+        last = t;
+      }
+      return t_top - range;
+    }
     auto above = [&](double t) { return value(o + t * n) > threshold; };
     bool entered = false;
     double last = t_top;
@@ -306,6 +339,31 @@ double quadric_at(const std::array<double, 6>& k, double x, double y) {
   return k[0] + k[1] * x + k[2] * y + k[3] * x * x + k[4] * x * y + k[5] * y * y;
 }
 
+// The ring and ball for a cluster at scale step `step` (0: from its extent).
+ElevationParams scaled_for(const ElevationParams& base, const ContrastCluster& cluster, const VolumeGeometry& g,
+                           int step) {
+  if (!base.adaptive_scale) return base;
+  std::vector<double> d;
+  d.reserve(cluster.voxels.size());
+  const std::size_t nx = static_cast<std::size_t>(g.dims.x), nxy = nx * static_cast<std::size_t>(g.dims.y);
+  for (const std::size_t v : cluster.voxels) {
+    const glm::dvec3 ijk(static_cast<double>(v % nx), static_cast<double>(v % nxy / nx), static_cast<double>(v / nxy));
+    d.push_back(glm::length(g.world_from_voxel(ijk) - cluster.centroid));
+  }
+  std::sort(d.begin(), d.end());
+  const double extent = d.empty() ? 0.0 : d[std::min(d.size() - 1, static_cast<std::size_t>(0.9 * d.size()))];
+  double inner = std::max(base.ring_inner_mm, extent + base.extent_margin_mm);
+  for (int s = 0; s < step; ++s) inner *= base.rescale_factor;
+  inner = std::min(inner, std::max(base.ring_inner_mm, base.max_scale_mm));
+  ElevationParams p = base;
+  const double grow = inner - base.ring_inner_mm;
+  p.ring_inner_mm = inner;
+  p.ring_outer_mm = base.ring_outer_mm + grow;
+  p.ball_radius_mm = base.ball_radius_mm + grow;
+  p.ring_angles = std::max(base.ring_angles, static_cast<int>(std::ceil(base.ring_angles * inner / base.ring_inner_mm)));
+  return p;
+}
+
 }  // namespace
 
 double contrast_peak_score(double peak_hu) { return 1.0 - ramp(peak_hu, 400.0, 800.0); }
@@ -313,10 +371,12 @@ double contrast_peak_score(double peak_hu) { return 1.0 - ramp(peak_hu, 400.0, 8
 double elevated_score(const CandidateFeatures& f, double peak_hu, const ElevationParams& p) {
   if (f.fluid_level || !f.elevation_mm || !f.tissue_elevation_mm) return 0.0;
   const double e = *f.elevation_mm;
-  return contrast_peak_score(peak_hu) *
+  const double depth = e - *f.tissue_elevation_mm;
+  return (1.0 - ramp(peak_hu, p.elevated_peak_lo_hu, p.elevated_peak_hi_hu)) *
          ramp(*f.tissue_elevation_mm, p.min_tissue_elevation_mm, p.full_tissue_elevation_mm) *
          ramp(e, p.min_elevation_mm, p.full_elevation_mm) *
-         (1.0 - ramp(e, p.max_elevation_mm, p.max_elevation_mm + 4.0));
+         (1.0 - ramp(e, p.max_elevation_mm, p.max_elevation_mm + 4.0)) *
+         (1.0 - ramp(depth, p.min_contrast_depth_mm, p.max_contrast_depth_mm));
 }
 
 CandidateFeatures measure_cluster_shape(const Volume& volume, const WallMasks& masks,
@@ -448,7 +508,8 @@ CandidateFeatures measure_cluster_shape(const Volume& volume, const WallMasks& m
     surface_heights.push_back(*top - wall);
     if (i < 0) {
       out.tissue_elevation_mm = prober.tissue_top(o, n, *top, params.tissue_threshold_hu,
-                                                  params.contrast_entry_mm, params.probe_range_mm) -
+                                                  params.contrast_entry_mm, params.probe_range_mm,
+                                                  params.half_max_tissue_hu) -
                                 wall;
     }
   }
@@ -479,8 +540,37 @@ std::vector<Candidate> candidates_from_clusters(const Volume& volume, const Wall
   const std::size_t count = clusters.clusters.size();
   std::vector<CandidateFeatures> features(count);
   tbb::parallel_for(std::size_t{0}, count, [&](std::size_t i) {
-    features[i] = measure_cluster_shape(volume, masks, clusters.clusters[i], params.iso_hu,
-                                        params.elevation);
+    const ContrastCluster& cluster = clusters.clusters[i];
+    const ElevationParams& base = params.elevation;
+    // The fixed ring first: a fluid level is judged on it (a wider ring around a pool
+    // reaches the tube's sides and tilts the fitted wall).
+    features[i] = measure_cluster_shape(volume, masks, cluster, params.iso_hu, base);
+    if (!base.adaptive_scale || features[i].fluid_level) return;
+    // Only what may be a film on a lesion wider than the ring is measured again: contrast
+    // through its height (stool, most pools) stays rejected.
+    {
+      const CandidateFeatures& f = features[i];
+      if (!f.elevation_mm || !f.tissue_elevation_mm) return;
+      if (*f.elevation_mm - *f.tissue_elevation_mm >= base.max_contrast_depth_mm) return;
+    }
+    // Then rings scaled to the cluster and, for a lesion much wider than its film, wider
+    // still; the best score is kept.
+    const double enough = std::max(params.min_score, 0.5);
+    double previous_ring = base.ring_inner_mm;
+    for (int step = 0; step <= 2; ++step) {
+      if (elevated_score(features[i], cluster.peak_hu, base) >= enough) break;
+      const ElevationParams wider = scaled_for(base, cluster, a, step);
+      if (wider.ring_inner_mm <= previous_ring + 1e-9) continue;
+      previous_ring = wider.ring_inner_mm;
+      CandidateFeatures f = measure_cluster_shape(volume, masks, cluster, params.iso_hu, wider);
+      if (f.fluid_level) {
+        features[i] = std::move(f);
+        break;
+      }
+      if (elevated_score(f, cluster.peak_hu, base) > elevated_score(features[i], cluster.peak_hu, base)) {
+        features[i] = std::move(f);
+      }
+    }
   });
   std::vector<Candidate> out;
   auto make = [&](CandidateKind kind, std::size_t i, double score) {

@@ -102,10 +102,34 @@ struct ElevationParams {
   // threshold); contrast must start within contrast_entry_mm below the surface.
   double tissue_threshold_hu = 100.0;
   double contrast_entry_mm = 3.0;
+  // The tissue under the contrast ends at the half-maximum edge between the contrast's
+  // largest value and this tissue value (soft tissue); NaN: at tissue_threshold_hu.
+  double half_max_tissue_hu = 40.0;
   double min_elevation_mm = 1.0, full_elevation_mm = 2.0, max_elevation_mm = 8.0;
-  double min_tissue_elevation_mm = 0.0, full_tissue_elevation_mm = 0.5;
+  // The half-maximum edge of a film lies within a few tenths of a millimetre of the lesion
+  // top even for 1 mm lesions under a wide blur; stool and pools reach down to the wall.
+  double min_tissue_elevation_mm = -0.5, full_tissue_elevation_mm = 0.0;
+  // Contrast depth: elevation − tissue_elevation, how far the contrast reaches down from
+  // the surface. A film is a layer (at most about 3.7 mm with its blurred edges in the
+  // family of phantoms); tagged stool is contrast through its whole height. Scores fall
+  // from 1 at min_contrast_depth_mm to 0 at max_contrast_depth_mm.
+  double min_contrast_depth_mm = 3.75, max_contrast_depth_mm = 4.5;
+  // Peak HU factor of the elevated score: 1 up to elevated_peak_lo_hu, 0 at
+  // elevated_peak_hi_hu. Films reach 500 HU apparent plus noise, so the cluster kind's
+  // 400-800 HU ramp would cut them.
+  double elevated_peak_lo_hu = 700.0, elevated_peak_hi_hu = 1100.0;
   double level_angle_deg = 10.0;
   glm::dvec3 gravity{0.0, 1.0, 0.0};  // world vector; +y supine, −y prone (LPS)
+  // Scale to the cluster: a film wider than the ring would put the ring on the lesion it
+  // covers. The ring then starts extent_margin_mm beyond the cluster's extent (the 90th
+  // percentile of its voxels' distances from the centroid), the ball grows with it, up to
+  // max_scale_mm; when a cluster still scores below min_score the next scale (times
+  // rescale_factor, up to max_scale_mm) is tried too, for lesions much wider than their
+  // film, and the better score kept. adaptive_scale = false: the fixed ring and ball.
+  bool adaptive_scale = true;
+  double extent_margin_mm = 3.0;
+  double max_scale_mm = 20.0;
+  double rescale_factor = 1.6;
 };
 
 struct CandidateParams {

@@ -79,6 +79,7 @@ CandidateParams synthetic_params() {
   CandidateParams p;
   p.masks.exclude_border_air = false;  // the lumen half-space reaches the grid's faces
   p.clusters.keep_large = true;        // the film sizes here are not tuned to 20-100 voxels
+  p.clusters.ceiling_mm3 = 1e9;        // the pool covers the whole wall of the grid
   return p;
 }
 
@@ -162,12 +163,18 @@ TEST(Candidates, ScoresAreRampsOfTheFeatures) {
   CandidateFeatures f;
   EXPECT_EQ(elevated_score(f, 250.0, p), 0.0);  // unknown heights
   f.elevation_mm = 1.5;
-  f.tissue_elevation_mm = 0.25;
+  f.tissue_elevation_mm = -0.25;
   EXPECT_NEAR(elevated_score(f, 250.0, p), 0.5 * 0.5, 1e-12);
-  EXPECT_NEAR(elevated_score(f, 600.0, p), 0.5 * 0.5 * 0.5, 1e-12);
+  EXPECT_NEAR(elevated_score(f, 900.0, p), 0.5 * 0.5 * 0.5, 1e-12);
   f.elevation_mm = 10.0;  // taller than a flat lesion: half way down the upper ramp
-  f.tissue_elevation_mm = 2.0;
+  f.tissue_elevation_mm = 8.0;
   EXPECT_NEAR(elevated_score(f, 250.0, p), 0.5, 1e-12);
+  // Contrast 4.125 mm deep (stool-like): half way down the depth ramp; 4.5 mm: none.
+  f.elevation_mm = 5.0;
+  f.tissue_elevation_mm = 0.875;
+  EXPECT_NEAR(elevated_score(f, 250.0, p), 0.5, 1e-12);
+  f.tissue_elevation_mm = 0.5;
+  EXPECT_EQ(elevated_score(f, 250.0, p), 0.0);
   f.fluid_level = true;
   EXPECT_EQ(elevated_score(f, 250.0, p), 0.0);
   EXPECT_EQ(contrast_peak_score(300.0), 1.0);

@@ -361,7 +361,7 @@ class LayoutBuilder {
     switch (a_.size) {
       case PhantomSize::kSmall:
         spec_.flat_film = 1, spec_.flat_plain = 1, spec_.stool_tagged = 2;
-        spec_.stool_untagged = 1, spec_.pools = 1;
+        spec_.stool_untagged = 0, spec_.pools = 1;
         break;
       case PhantomSize::kDefault:
         spec_.flat_film = 4, spec_.flat_plain = 3, spec_.stool_tagged = 4;
@@ -513,7 +513,7 @@ class LayoutBuilder {
   }
 
   void make_pools() {
-    const double depth_base = a_.family ? family::kPoolDepthHi - 0.5 : spec_.pool_depth_mm;
+    const double depth_base = spec_.pool_depth_mm;
     // Candidate gaps between consecutive folds: not the hero's; a gap next to a hero
     // fold only if that fold is high enough to hold the fluid.
     std::vector<std::size_t> gaps;
@@ -566,7 +566,9 @@ class LayoutBuilder {
       double depth = depth_base + rng.uniform(-0.5, 0.5);
       pool.hu = rng.uniform(470.0, 530.0);
       if (a_.family) {
-        depth = rng.uniform(family::kPoolDepthLo, family::kPoolDepthHi);
+        // A hero fold (6 mm) holds at most 4 mm of fluid with the 2 mm margin above.
+        const bool hero_side = is_hero_fold(pick) || is_hero_fold(pick + 1);
+        depth = rng.uniform(family::kPoolDepthLo, hero_side ? 4.0 : family::kPoolDepthHi);
         pool.hu = rng.uniform(family::kPoolHuLo, family::kPoolHuHi);
         pool.drawn = {{"depth_mm", depth}, {"hu", pool.hu}};
       }
