@@ -514,8 +514,11 @@ CandidateFeatures measure_cluster_shape(const Volume& volume, const WallMasks& m
     }
   }
   if (!surface_heights.empty()) out.elevation_mm = median(surface_heights);
+  // A level surface that does not rise, or whose contrast reaches down to the wall: a
+  // pool, or a fragment of one (a lesion on the dependent wall rises under its film).
   out.fluid_level = out.elevation_mm && *out.level_angle_deg <= params.level_angle_deg &&
-                    *out.elevation_mm < params.min_elevation_mm;
+                    (*out.elevation_mm < params.min_elevation_mm ||
+                     (out.tissue_elevation_mm && *out.tissue_elevation_mm < params.level_tissue_elevation_mm));
   return out;
 }
 

@@ -119,6 +119,9 @@ struct ElevationParams {
   // 400-800 HU ramp would cut them.
   double elevated_peak_lo_hu = 700.0, elevated_peak_hi_hu = 1100.0;
   double level_angle_deg = 10.0;
+  // Within level_angle_deg of level, a cluster is a fluid level when its surface rises less
+  // than min_elevation_mm or the tissue under its contrast less than this.
+  double level_tissue_elevation_mm = 0.3;
   glm::dvec3 gravity{0.0, 1.0, 0.0};  // world vector; +y supine, −y prone (LPS)
   // Scale to the cluster: a film wider than the ring would put the ring on the lesion it
   // covers. The ring then starts extent_margin_mm beyond the cluster's extent (the 90th

@@ -22,7 +22,7 @@ std::string str(const glm::dvec3& v) { return concat("(", v.x, ", ", v.y, ", ", 
 
 // A wall facing −y (the dependent wall of a supine patient: lumen at y < 16 mm, tissue
 // beyond) with one object at the centre, blurred by σ 0.6 mm like the phantom.
-enum class Bump { kFilmOnLesion, kFilmOnWall, kStool, kPool };
+enum class Bump { kFilmOnLesion, kFilmOnWall, kStool, kPool, kLargeFilmOnLesion, kLargeStool, kPuddle };
 
 struct DependentWall {
   Volume volume;
@@ -48,6 +48,18 @@ double dependent_wall_hu(Bump bump, const glm::dvec3& p, const glm::dvec3& c, do
     }
     case Bump::kPool:  // fluid over the whole wall, 2.5 mm deep, level y = 13.5
       if (p.y > yw - 2.5 && p.y <= yw) hu = 500.0;
+      break;
+    case Bump::kLargeFilmOnLesion:  // 2 mm plateau 15 mm wide under a 1.2 mm film 13 mm wide (159 mm³)
+      if (r < 7.5 && p.y > yw - 2.0 && p.y <= yw) hu = 60.0;
+      if (r < 6.5 && p.y > yw - 3.2 && p.y <= yw - 2.0) hu = 350.0;
+      break;
+    case Bump::kLargeStool: {  // a 7 mm ball of 350 HU (the HU of a film), sunk 1 mm
+      const glm::dvec3 s(c.x, yw - 2.5, c.z);
+      if (glm::length(p - s) < 3.5) hu = 350.0;
+      break;
+    }
+    case Bump::kPuddle:  // a fragment of a pool: 1.5 mm of 450 HU fluid, 10 mm across, level
+      if (r < 5.0 && p.y > yw - 1.5 && p.y <= yw) hu = 450.0;
       break;
   }
   return hu;
@@ -245,6 +257,97 @@ TEST(Candidates, SmallPhantomKeepLargeVariantFlagsThePoolAsAFluidLevel) {
     }
   }
   EXPECT_EQ(pools, 1u);
+}
+
+TEST(Candidates, AFilmLargerThanTheThesisWindowIsStillACandidate) {
+  const DependentWall w = dependent_wall(Bump::kLargeFilmOnLesion);
+  CandidateParams p;
+  p.masks.exclude_border_air = false;
+  const std::vector<Candidate> all = find_candidates(w.volume, p);
+  const auto clusters = of_kind(all, CandidateKind::kContrastCluster);
+  const auto elevated = of_kind(all, CandidateKind::kContrastElevated);
+  ASSERT_EQ(clusters.size(), 1u);
+  // Larger than the thesis's 20-100 voxels at its spacing (54.9 mm³), kept by default.
+  EXPECT_GT(clusters[0].volume_mm3, p.clusters.max_volume_mm3);
+  ASSERT_EQ(elevated.size(), 1u) << "elevation " << clusters[0].features.elevation_mm.value_or(-1.0)
+                                 << " tissue " << clusters[0].features.tissue_elevation_mm.value_or(-1.0);
+  ASSERT_TRUE(elevated[0].features.tissue_elevation_mm && elevated[0].features.elevation_mm);
+  // It rises under its film (the quadric fitted on the ring close to a wide lesion's rim
+  // lies a little high, so less than the 2 mm of the plateau).
+  EXPECT_GT(*elevated[0].features.tissue_elevation_mm, 0.3);
+  EXPECT_GT(*elevated[0].features.elevation_mm, 2.0);
+  // The thesis's window drops it.
+  CandidateParams thesis = p;
+  thesis.clusters.keep_large = false;
+  EXPECT_TRUE(find_candidates(w.volume, thesis).empty());
+}
+
+TEST(Candidates, StoolAndAPoolFragmentAreRejectedForTheDocumentedReasons) {
+  const ElevationParams e;
+  {
+    // Tagged stool with the HU of a film: it rises, but its contrast fills its height and
+    // reaches the wall (on the dependent wall that also makes it a fluid level).
+    const DependentWall w = dependent_wall(Bump::kLargeStool);
+    const std::vector<Candidate> all = find_candidates(w.volume, synthetic_params());
+    const auto clusters = of_kind(all, CandidateKind::kContrastCluster);
+    ASSERT_EQ(clusters.size(), 1u);
+    EXPECT_TRUE(of_kind(all, CandidateKind::kContrastElevated).empty());
+    const CandidateFeatures& f = clusters[0].features;
+    ASSERT_TRUE(f.elevation_mm && f.tissue_elevation_mm);
+    EXPECT_GT(*f.elevation_mm, e.full_elevation_mm) << "it rises";
+    EXPECT_GE(*f.elevation_mm - *f.tissue_elevation_mm, e.max_contrast_depth_mm) << "contrast through its height";
+    EXPECT_LT(*f.tissue_elevation_mm, e.level_tissue_elevation_mm) << "nothing rises under it";
+    EXPECT_EQ(elevated_score(f, clusters[0].peak_hu, e), 0.0);
+  }
+  {
+    // A fragment of a pool: level, and nothing rises under its contrast.
+    const DependentWall w = dependent_wall(Bump::kPuddle);
+    const std::vector<Candidate> all = find_candidates(w.volume, synthetic_params());
+    const auto clusters = of_kind(all, CandidateKind::kContrastCluster);
+    ASSERT_EQ(clusters.size(), 1u);
+    EXPECT_TRUE(of_kind(all, CandidateKind::kContrastElevated).empty());
+    const CandidateFeatures& f = clusters[0].features;
+    ASSERT_TRUE(f.elevation_mm && f.tissue_elevation_mm && f.level_angle_deg);
+    EXPECT_GT(*f.elevation_mm, e.min_elevation_mm) << "1.5 mm of fluid stands above the wall";
+    EXPECT_LT(*f.level_angle_deg, e.level_angle_deg);
+    EXPECT_LT(*f.tissue_elevation_mm, e.level_tissue_elevation_mm);
+    EXPECT_TRUE(f.fluid_level);
+  }
+}
+
+// The same phantom at two spacings: the physical window gives the same clusters, their
+// volumes in mm³ within 20 % (partial volume at the film's edges differs with the grid).
+TEST(Candidates, ClusterVolumesInMm3DoNotDependOnTheSpacing) {
+  std::vector<ContrastClusters> found;
+  std::vector<ContrastClusterParams> resolved;
+  for (const glm::dvec3 spacing : {glm::dvec3(0.7, 0.7, 1.0), glm::dvec3(0.6, 0.6, 0.75)}) {
+    PhantomParams pp;
+    pp.size = PhantomSize::kSmall;
+    pp.seed = 1;
+    pp.noise_sigma_hu = 0.0;  // the grid alone differs
+    pp.spacing = spacing;
+    const Phantom phantom = make_phantom(pp);
+    const PhysicalClusterParams physical;
+    resolved.push_back(resolve_cluster_params(physical, phantom.volume.geometry()));
+    WallMaskParams m;
+    m.layers = resolved.back().wall_layers;
+    const WallMasks masks = layered_wall_masks(phantom.volume, m);
+    found.push_back(find_contrast_clusters(phantom.volume, masks, resolved.back()));
+  }
+  // 11.0 mm³ is 22 voxels of 0.49 mm³ and 41 voxels of 0.27 mm³.
+  EXPECT_EQ(resolved[0].min_voxels, 22u);
+  EXPECT_EQ(resolved[1].min_voxels, 41u);
+  EXPECT_EQ(resolved[0].wall_layers, 7);
+  EXPECT_EQ(resolved[1].wall_layers, 8);
+  ASSERT_FALSE(found[0].clusters.empty());
+  ASSERT_EQ(found[0].clusters.size(), found[1].clusters.size());
+  for (const ContrastCluster& a : found[0].clusters) {
+    const ContrastCluster* match = nullptr;
+    for (const ContrastCluster& b : found[1].clusters)
+      if (glm::length(a.centroid - b.centroid) < 2.0) match = &b;
+    ASSERT_NE(match, nullptr) << "cluster at " << str(a.centroid);
+    EXPECT_NEAR(match->volume_mm3, a.volume_mm3, 0.2 * a.volume_mm3) << "cluster at " << str(a.centroid);
+  }
 }
 
 // ---- JSON ---------------------------------------------------------------------------------
