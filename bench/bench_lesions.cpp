@@ -395,6 +395,7 @@ int print_family(const FamilyOptions& o) {
                                   " | noise ", phantom.truth.params.noise_sigma_hu, ", blur ",
                                   phantom.truth.params.blur_sigma_mm, ", ",
                                   l ? family_params_text(l->family) : std::string("?")));
+          std::fprintf(stderr, "missed: %s\n", missed.back().c_str());
         }
       }
       rows.push_back({spacing, seed, r});

@@ -16,6 +16,7 @@
 #include <gtest/gtest.h>
 #include "tests/cli_runner.h"
 
+#include "meshing/marching_cubes.h"
 #include "render/camera.h"
 #include "render/candidate_shader.h"
 #include "render/film.h"
@@ -367,6 +368,36 @@ TEST(WallThickness, ProbeOnAShellOfKnownThickness) {
   }
   // No exit within the probe: the top of the map.
   EXPECT_FALSE(wall_thickness_depth(sampler, r_surface * glm::dvec3(1, 0, 0), {1, 0, 0}, -30.0, 2.0, 0.05));
+}
+
+// The same probe per vertex of the extracted inner surface: every vertex carries the
+// shell's thickness (the mesh's vertices lie on the trilinear −650 HU surface, within a
+// few hundredths of a millimetre of the analytic sphere at this spacing).
+TEST(WallThickness, EveryVertexOfTheShellCarriesItsThickness) {
+  const double h = 0.3;
+  const int n = 97;
+  const glm::dvec3 origin(-0.5 * (n - 1) * h);
+  const auto volume = sample_field(make_geometry(glm::ivec3(n), glm::dvec3(h), origin),
+                                   [](const glm::dvec3& p) { return shell(glm::length(p)); });
+  const double want = shell_crossing(-30.0, kR2 - 1.5, kR2 + 2.0) - shell_crossing(-650.0, kR1 - 2.0, kR1 + 1.5);
+  MarchingCubesOptions mc;
+  mc.iso = -650.0f;
+  SurfaceMesh mesh = to_surface_mesh(marching_cubes(*volume, mc));
+  ASSERT_GT(mesh.n_vertices(), 1000u);
+  WallThicknessParams params;
+  params.step_mm = 0.05;
+  EXPECT_EQ(compute_wall_thickness(*volume, mesh, params), 0u) << "every probe leaves the wall";
+  const auto handle = find_vertex_property<float>(mesh, vertex_property::kWallThickness);
+  ASSERT_TRUE(handle.has_value());
+  double worst = 0.0;
+  for (const auto vh : mesh.vertices()) worst = std::max(worst, std::abs(mesh.property(*handle, vh) - want));
+  EXPECT_LT(worst, 0.1) << "thickness " << want << " mm";
+  // No exit within max_depth: the vertex gets max_depth, as the shader's colour does.
+  params.max_depth_mm = 2.0;
+  EXPECT_EQ(compute_wall_thickness(*volume, mesh, params), mesh.n_vertices());
+  for (const auto vh : mesh.vertices()) ASSERT_EQ(mesh.property(*handle, vh), 2.0f);
+  params.step_mm = 0.0;
+  EXPECT_THROW(compute_wall_thickness(*volume, mesh, params), InvalidInput);
 }
 
 // --- wall-parallel filters ------------------------------------------------------------------

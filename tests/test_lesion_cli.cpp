@@ -200,6 +200,13 @@ TEST_F(LesionCli, MeshExportsDisplacementAndContrastOfTheDilatedSurface) {
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const SurfaceMesh mesh = read_mesh(dir() / "d.ply");
   EXPECT_GT(mesh.n_vertices(), 1000u);
+  // wall_thickness: the shader's probe per vertex; the phantom's wall is 3 mm (plus its
+  // blurred edges, minus where folds and lesions thicken it or the probe runs along them).
+  r = run("-q mesh s.toml -o t.vtp --attributes wall_thickness", dir());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::ifstream t(dir() / "t.vtp");
+  const std::string thickness((std::istreambuf_iterator<char>(t)), std::istreambuf_iterator<char>());
+  EXPECT_TRUE(contains(thickness, "Name=\"wall_thickness\"")) << "exported";
 }
 
 TEST_F(LesionCli, RenderWithDilationColouringOnBothPaths) {

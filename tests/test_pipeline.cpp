@@ -231,7 +231,7 @@ TEST(Pipeline, DilatedClustersSkipTheFilterAndChangingTheSplatRedoesOnlyTheDilat
   a.surface_mesh();
   EXPECT_EQ(cache.computed(stage::kContrastClusters), 1);
   EXPECT_EQ(cache.requested(stage::kWallFilter), 0);
-  Pipeline b(small_scene({"surface.source=\"dilated_clusters\"", "lesions.gaussian_peak=300"}), cache, timings);
+  Pipeline b(small_scene({"surface.source=\"dilated_clusters\"", "lesions.gaussian_gain=10"}), cache, timings);
   b.surface_mesh();
   EXPECT_EQ(cache.computed(stage::kWallMasks), 1);
   EXPECT_EQ(cache.computed(stage::kContrastClusters), 1);

@@ -71,13 +71,16 @@ int main(int argc, char** argv) {
   phantom_cmd->add_option("--type", phantom.type, "Sample type on disk")
       ->check(CLI::IsMember({"uint8", "int8", "uint16", "int16", "uint32", "int32", "float32", "float64"}))
       ->capture_default_str();
-  phantom_cmd->add_option("--noise", phantom.noise, "Noise sigma, HU")->check(CLI::Range(0.0, 1000.0))->capture_default_str();
+  CLI::Option* phantom_noise =
+      phantom_cmd->add_option("--noise", phantom.noise, "Noise sigma, HU")->check(CLI::Range(0.0, 1000.0))->capture_default_str();
   phantom_cmd->add_option("--position", phantom.position, "supine | prone")
       ->check(CLI::IsMember({"supine", "prone"}))
       ->capture_default_str();
-  phantom_cmd->add_flag("--family", phantom.family,
-                        "The randomized family: lesions, films, pools, stool, noise and blur drawn per seed "
-                        "(docs/volume-input.md)");
+  phantom_cmd
+      ->add_flag("--family", phantom.family,
+                 "The randomized family: lesions, films, pools, stool, noise and blur drawn per seed "
+                 "(docs/volume-input.md)")
+      ->excludes(phantom_noise);
   phantom_cmd->add_option("--spacing", phantom.spacing, "Voxel spacing X,Y,Z in mm (default 0.7,0.7,1.0)")
       ->delimiter(',')
       ->expected(3)

@@ -615,7 +615,10 @@ class LayoutBuilder {
         const double up = (pool.level + 0.5 * local - glm::dot(a_.gravity, c.position)) / g_len;
         pool.center = c.position + up * (g_perp / g_len);
       }
-      CHECK(pool.depth_mm >= 0.5 * depth, "pool ", pool.id, " is only ", pool.depth_mm, " mm deep");
+      // The family may draw a pool its folds cannot hold at that depth: it stays shallower
+      // (the truth records the depth built).
+      CHECK(pool.depth_mm >= (a_.family ? 0.1 : 0.5 * depth), "pool ", pool.id, " is only ", pool.depth_mm,
+            " mm deep");
       a_.pools.push_back(pool);
     }
     std::sort(a_.pools.begin(), a_.pools.end(),
