@@ -200,7 +200,8 @@ ContrastClusterParams resolve_cluster_params(const PhysicalClusterParams& physic
   ContrastClusterParams p;
   p.threshold_hu = physical.threshold_hu;
   p.wall_layers = static_cast<int>(std::clamp(std::round(physical.wall_depth_mm / in_plane), 1.0, 255.0));
-  p.min_voxels = physical.min_volume_mm3 > 0.0 ? count(physical.min_volume_mm3) : 0;
+  p.min_voxels = std::max(physical.min_volume_mm3 > 0.0 ? count(physical.min_volume_mm3) : std::size_t{0},
+                          physical.min_voxels_floor);
   p.max_voxels = std::max(p.min_voxels, count(physical.max_volume_mm3));
   p.keep_large = physical.keep_large;
   p.ceiling_voxels = physical.keep_large ? std::max(p.max_voxels, count(physical.ceiling_mm3))

@@ -57,6 +57,10 @@ struct PhysicalClusterParams {
   bool keep_large = true;
   double ceiling_mm3 = 1500.0;
   Connectivity connectivity = Connectivity::k26;
+  // Whatever the voxel size, a cluster needs this many voxels: on thick slices 11 mm³ is
+  // 5 voxels of 0.9 x 0.9 x 2.5 mm, and 5 voxels of white noise over 100 HU in 40 HU wall
+  // are common; a film is many voxels at any spacing.
+  std::size_t min_voxels_floor = 10;
 };
 
 // The voxel parameters of `physical` on a grid: wall_layers = round(wall_depth_mm / the

@@ -53,13 +53,14 @@ double add_gaussians(Volume& volume, std::span<const std::size_t> seeds,
 // sheet h mm thick with excess E adds gain · E · h / (√(2π) σ) at its centre
 // (contrast_splat_centre_hu), and its surface moves out to where that profile, falling as a
 // Gaussian, has dropped to what the lumen needs to reach the iso-value (≈ 350 HU) — never
-// to the kernel's edge unless E is thousands of HU. The defaults are the thesis's 9³
-// kernel with σ 2.3 voxels at its 0.78 mm (σ = 1.80 mm) and its "450 HU near the centre":
-// a film one thesis voxel (0.78 mm) thick, 150 HU above the threshold, adds 450 HU.
+// to the kernel's edge (at 4σ that needs D ≈ 10⁶ HU). σ is the thesis's 2.3 voxels at its
+// 0.78 mm (1.80 mm); the gain makes the built-in phantom's hero film (1.2 mm, 240 HU
+// apparent) rise about 2 mm at its centre, as the thesis's per-seed dilation lifts it
+// (1.8 mm), but falling off towards the film's rim instead of a plateau with a cliff.
 struct ContrastSplatParams {
   double sigma_mm = 2.3 * 400.0 / 512.0;
-  double reach_sigmas = 3.0;
-  double gain = 17.3;
+  double reach_sigmas = 4.0;
+  double gain = 1000.0;
 };
 
 // What a sheet of seeds `sheet_mm` thick with `excess_hu` adds at its centre, HU.

@@ -217,7 +217,7 @@ double expected_contrast_surface_mm(const PlanarWall& w, const ContrastSplatPara
 
 TEST(Dilation, ContrastWeightedDisplacementFollowsTheAmountOfContrast) {
   double previous = 0.0;
-  for (const float plane_hu : {200.0f, 400.0f, 800.0f}) {
+  for (const float plane_hu : {150.0f, 250.0f, 400.0f}) {
     PlanarWall w = planar_wall();
     for (int j = 0; j < 40; ++j)
       for (int i = 0; i < 40; ++i) w.volume.at(i, j, w.layer_k) = plane_hu;
@@ -249,8 +249,12 @@ TEST(Dilation, ContrastWeightedDisplacementFollowsTheAmountOfContrast) {
     EXPECT_LT(w.layer_k * 1.0 - z_new, reach_mm - 1.0) << plane_hu << " HU plane";
     previous = expected;
   }
-  // The thesis's figure: a 0.78 mm sheet 150 HU over the threshold adds 450 HU at its centre.
-  EXPECT_NEAR(contrast_splat_centre_hu(ContrastSplatParams{}, 150.0, 400.0 / 512.0), 450.0, 1.0);
+  // The sheet formula: gain · E · h / (√(2π) σ), here the 1 mm plane of 300 HU excess
+  // against the sampled sum gain · E / Σ_z g (within 1 %: the sum is a Riemann sum).
+  const ContrastSplatParams c;
+  double sum = 0.0;
+  for (int d = -8; d <= 8; ++d) sum += std::exp(-(d * d) / (2.0 * c.sigma_mm * c.sigma_mm));
+  EXPECT_NEAR(contrast_splat_centre_hu(c, 300.0, 1.0), c.gain * 300.0 / sum, 0.01 * c.gain * 300.0 / sum);
 }
 
 TEST(Dilation, AnUndilatedSurfaceHasNoDisplacement) {

@@ -114,7 +114,7 @@ std::string Pipeline::clusters_key() const {
   const PhysicalClusterParams& c = scene_.lesions.clusters;
   return concat(wall_masks_key(), " | clusters threshold=", key_number(c.threshold_hu),
                 " min=", key_number(c.min_volume_mm3), " max=", key_number(c.max_volume_mm3),
-                " ceiling=", key_number(c.ceiling_mm3), " keep_large=", c.keep_large,
+                " ceiling=", key_number(c.ceiling_mm3), " floor=", c.min_voxels_floor, " keep_large=", c.keep_large,
                 " connectivity=", connectivity_name(c.connectivity));
 }
 

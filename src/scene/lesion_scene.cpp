@@ -87,6 +87,8 @@ void read_lesions(TableReader& t, float iso, LesionSpec& s) {
            concat("expected lesions.cluster_min_volume (", c.min_volume_mm3, ") <= lesions.cluster_max_volume (",
                   c.max_volume_mm3, ")"));
   }
+  c.min_voxels_floor = static_cast<std::size_t>(
+      t.integer("cluster_min_voxel_count", static_cast<int>(c.min_voxels_floor), 1, 1000000));
   c.keep_large = t.boolean("keep_large", c.keep_large);
   if (c.keep_large && c.max_volume_mm3 > c.ceiling_mm3) {
     t.fail(t.has("cluster_ceiling") ? "cluster_ceiling" : "cluster_max_volume",
@@ -108,7 +110,7 @@ void read_lesions(TableReader& t, float iso, LesionSpec& s) {
             "dilation", "gaussian_size", "gaussian_sigma", "gaussian_peak", "gaussian_sigma_mm", "gaussian_reach",
             "gaussian_gain", "cluster_threshold", "cluster_layers",
             "cluster_min_voxels", "cluster_max_voxels", "cluster_depth", "cluster_min_volume",
-            "cluster_max_volume", "cluster_ceiling", "keep_large", "cluster_connectivity",
+            "cluster_max_volume", "cluster_ceiling", "cluster_min_voxel_count", "keep_large", "cluster_connectivity",
             "contrast_radius", "displacement_max", "gravity", "min_score"});
 }
 
