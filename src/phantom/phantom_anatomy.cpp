@@ -979,7 +979,14 @@ class LayoutBuilder {
       const double lo = stalked ? std::max(5.0, spec_.polyp_diameter_lo) : spec_.polyp_diameter_lo;
       const double diameter = rng.uniform(lo, hi);
       const double fp = 0.5 * diameter + 1.0;
-      const auto [s, theta] = place(Slot::kLesion, fp, index);
+      // The family's wide flat lesions may leave no room for every polyp: it is left out.
+      const std::optional<std::pair<double, double>> at =
+          a_.family ? find_place(Slot::kLesion, fp, index) : std::optional(place(Slot::kLesion, fp, index));
+      if (!at) {
+        ++index;
+        continue;
+      }
+      const auto [s, theta] = *at;
       add_polyp(concat("polyp-", ++polyp_n), kind, s, theta, diameter, rng);
       lumen_fp_.push_back({s, theta, fp});
       lesion_fp_.push_back(lumen_fp_.back());
