@@ -66,10 +66,21 @@ int main(int argc, char** argv) {
   phantom_cmd->add_option("--type", phantom.type, "Sample type on disk")
       ->check(CLI::IsMember({"uint8", "int8", "uint16", "int16", "uint32", "int32", "float32", "float64"}))
       ->capture_default_str();
-  phantom_cmd->add_option("--noise", phantom.noise, "Noise sigma, HU")->check(CLI::Range(0.0, 1000.0))->capture_default_str();
+  CLI::Option* phantom_noise =
+      phantom_cmd->add_option("--noise", phantom.noise, "Noise sigma, HU")->check(CLI::Range(0.0, 1000.0))->capture_default_str();
   phantom_cmd->add_option("--position", phantom.position, "supine | prone")
       ->check(CLI::IsMember({"supine", "prone"}))
       ->capture_default_str();
+  phantom_cmd
+      ->add_flag("--family", phantom.family,
+                 "The randomized family: lesions, films, pools, stool, noise and blur drawn per seed "
+                 "(docs/volume-input.md)")
+      ->excludes(phantom_noise);
+  phantom_cmd->add_option("--spacing", phantom.spacing, "Voxel spacing X,Y,Z in mm (default 0.7,0.7,1.0)")
+      ->delimiter(',')
+      ->expected(3)
+      ->check(CLI::Range(0.05, 10.0))
+      ->type_name("X,Y,Z");
 
   app::CenterlineArgs centerline;
   CLI::App* centerline_cmd = cli.add_subcommand("centerline", "Extract the lumen centerline to JSON (world mm, with radius)");
@@ -120,6 +131,7 @@ int main(int argc, char** argv) {
   evaluate_cmd->add_option("--match-radius", evaluate.match_radius_mm, "Match radius, mm")->capture_default_str();
   evaluate_cmd->add_option("--kind", evaluate.kind, "contrast-cluster | contrast-elevated | all")->capture_default_str();
   evaluate_cmd->add_option("--json", evaluate.json, "Also write the evaluation as JSON");
+  evaluate_cmd->add_option("--froc", evaluate.froc, "Also write the FROC points (one per candidate score) as CSV");
 
   // CLI11 reports a mistyped command as "a subcommand is required"; name the word instead.
   for (int a = 1; a < argc; ++a) {
