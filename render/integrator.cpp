@@ -28,6 +28,7 @@ struct AovTargets {
   std::array<float*, 3> normal{};
   std::array<float*, 3> position{};
   float* ao = nullptr;  // written by the shader; 1 where it has no AO, 0 on a miss
+  float* shadow = nullptr;  // the same for the lit fraction of the lights
 
   explicit AovTargets(Film& film) {
     auto find = [&](const char* name) -> float* {
@@ -38,6 +39,7 @@ struct AovTargets {
     normal = {find("normal.x"), find("normal.y"), find("normal.z")};
     position = {find("position.x"), find("position.y"), find("position.z")};
     ao = find("ao");
+    shadow = find("shadow");
   }
 
   void write_miss(std::size_t pixel) const {
@@ -47,6 +49,7 @@ struct AovTargets {
       if (position[a]) position[a][pixel] = 0.0f;
     }
     if (ao) ao[pixel] = 0.0f;
+    if (shadow) shadow[pixel] = 0.0f;
   }
 
   void write_hit(std::size_t pixel, const SurfaceHit& hit) const {
@@ -145,8 +148,13 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
             aov.ao[pixel] = 1.0f;
             ao_out = aov.ao + pixel;
           }
+          float* shadow_out = nullptr;
+          if (aov.shadow) {
+            aov.shadow[pixel] = 1.0f;
+            shadow_out = aov.shadow + pixel;
+          }
           points[m].emplace(ShadingPoint{ray, hit, camera.view_plane_normal(ray), scratch.xy[k].x, scratch.xy[k].y,
-                                         ao_out});
+                                         ao_out, shadow_out});
           shaded[m] = &*points[m];
           shaded_pixel[m++] = pixel;
           aov.write_hit(pixel, hit);

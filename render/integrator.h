@@ -41,7 +41,9 @@ struct RenderSettings {
 //                      not flipped towards the viewer); 0 on a miss;
 //   "position.x/y/z"   world hit position, mm; 0 on a miss;
 //   "ao"               the shader's unoccluded fraction (ShadingPoint::ao_out), 1 where
-//                      the shader computes no AO, 0 on a miss.
+//                      the shader computes no AO, 0 on a miss;
+//   "shadow"           the fraction of the shader's lights whose shadow ray is not
+//                      blocked (ShadingPoint::shadow_out), 1 without shadows, 0 on a miss.
 // Pixel (x, y) uses the ray through its centre (x + 0.5, y + 0.5); row 0 is the top.
 // `progress`, if given, advances by each tile's pixel count (create it with a total of
 // width × height). `stats`, if given, receives the time split (measured per 4 x 4

@@ -117,6 +117,7 @@ void PhongShader::shade_block_with_colors(std::span<const ShadingPoint* const> p
   constexpr std::size_t kMaxBatchedLights = 8;
   struct State {
     glm::dvec3 view, normal, geometric, wall, color;
+    std::size_t blocked_lights = 0;
   };
   std::array<State, kMaxBlockPoints> state;
   const std::size_t n = points.size();
@@ -193,7 +194,10 @@ void PhongShader::shade_block_with_colors(std::span<const ShadingPoint* const> p
       State& st = state[p];
       for (std::size_t i = 0; i < count; ++i) {
         const std::size_t k = p * count + i;
-        if (shadows && blocked[k]) continue;  // shadowed: ambient (and rim) only
+        if (shadows && blocked[k]) {
+          ++st.blocked_lights;
+          continue;  // shadowed: ambient (and rim) only
+        }
         const LightSample& s = samples[k];
         const double n_dot_l = glm::dot(st.normal, s.direction);
         if (!(n_dot_l > 0.0)) continue;
@@ -210,7 +214,12 @@ void PhongShader::shade_block_with_colors(std::span<const ShadingPoint* const> p
       }
     }
   }
-  for (std::size_t p = 0; p < n; ++p) colors[p] = glm::clamp(glm::vec3(state[p].color), glm::vec3(0.0f), glm::vec3(1.0f));
+  for (std::size_t p = 0; p < n; ++p) {
+    colors[p] = glm::clamp(glm::vec3(state[p].color), glm::vec3(0.0f), glm::vec3(1.0f));
+    if (points[p]->shadow_out && !lights_.empty()) {
+      *points[p]->shadow_out = 1.0f - static_cast<float>(state[p].blocked_lights) / static_cast<float>(lights_.size());
+    }
+  }
 }
 
 PhongParams viewforum_phong_params(const ViewForumParams& params) {

@@ -32,6 +32,9 @@ struct ShadingPoint {
   // Where a shader with ambient occlusion writes the unoccluded fraction of this point
   // ([0, 1], 1 = open), for the "ao" AOV; null when nobody asked.
   float* ao_out = nullptr;
+  // Where a shader with shadows writes the fraction of its lights that reach this point
+  // ([0, 1], 1 = lit by all), for the "shadow" AOV; null when nobody asked.
+  float* shadow_out = nullptr;
 };
 
 // What shaders may query besides the hit.

@@ -90,3 +90,6 @@ colonray_add_test(test_lighting_pipeline SOURCES test_lighting_pipeline.cpp LIBS
 colonray_add_test(test_perlin SOURCES test_perlin.cpp LIBS colonray_render)
 colonray_add_test(test_behind_wall SOURCES test_behind_wall.cpp LIBS colonray_pipeline)
 add_dependencies(test_behind_wall colonray)
+
+# experiments: converged references, grids, Pareto, the reference cache
+colonray_add_test(test_experiment SOURCES test_experiment.cpp LIBS colonray_pipeline)

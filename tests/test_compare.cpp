@@ -15,44 +15,15 @@
 #include "src/core/errors.h"
 #include "src/io/volume_io.h"
 #include "src/pipeline/compare.h"
+#include "src/pipeline/experiment.h"
 #include "src/pipeline/pipeline.h"
+#include "tests/ball_scene.h"
 #include "tests/temp_dir.h"
 
 namespace colonray {
 namespace {
 
 namespace fs = std::filesystem;
-
-const glm::dvec3 kCentre(0.2, -0.3, 0.1);  // off the grid's symmetry, mm
-constexpr double kRadius = 12.0;           // mm
-constexpr double kSpacing = 1.0;           // mm, isotropic: a voxel is 1 mm
-
-// The ball: -650 HU at radius R, 175 HU/mm (a CT-like wall), clamped to [-1000, 300].
-fs::path write_ball(const fs::path& dir) {
-  VolumeGeometry g;
-  g.dims = {33, 33, 33};
-  g.spacing = glm::dvec3(kSpacing);
-  g.origin = glm::dvec3(-16.0 * kSpacing);
-  Volume v(g, 0.0f);
-  for (int k = 0; k < g.dims.z; ++k)
-    for (int j = 0; j < g.dims.y; ++j)
-      for (int i = 0; i < g.dims.x; ++i) {
-        const double d = glm::length(g.world_from_voxel(glm::dvec3(i, j, k)) - kCentre);
-        v.at(i, j, k) = static_cast<float>(std::clamp(-650.0 + 175.0 * (d - kRadius), -1000.0, 300.0));
-      }
-  const fs::path file = dir / "ball.nrrd";
-  write_volume(v, file);
-  return file;
-}
-
-std::string ball_scene(const fs::path& volume) {
-  std::ostringstream s;
-  s << "[volume]\npath = \"" << volume.string() << "\"\n[surface]\niso = -650.0\n"
-    << "[camera]\nposition = [" << kCentre.x << ", " << kCentre.y << ", " << kCentre.z << "]\n"
-    << "look_at = [" << kCentre.x + 10.0 << ", " << kCentre.y + 3.0 << ", " << kCentre.z + 2.0 << "]\n"
-    << "fov = 70.0\nwidth = 40\nheight = 32\n";
-  return s.str();
-}
 
 struct BallFixture {
   TempDir dir;
@@ -64,6 +35,13 @@ struct BallFixture {
                          },
                          timings};
 };
+
+// A sweep of one key as an experiment without the disk cache.
+ExperimentResult sweep(CompareSession& session, const std::string& argument) {
+  ExperimentOptions o;
+  o.sweeps = {parse_sweep(argument)};
+  return run_experiment(session, o);
+}
 
 bool finite(const ErrorStats& s) { return std::isfinite(s.rms) && std::isfinite(s.p99) && std::isfinite(s.max); }
 
@@ -166,18 +144,22 @@ TEST(Compare, MetricsJsonHasEveryDocumentedKey) {
 TEST(Compare, SurfaceStepSweepErrorGrowsAndStagesAreReused) {
   BallFixture f;
   const CompareResult base = f.session.compare();
-  const SweepResult s = f.session.sweep(parse_sweep("surface.step=1,2,4"));
+  const ExperimentResult s = sweep(f.session, "surface.step=1,2,4");
   ASSERT_EQ(s.rows.size(), 3u);
-  EXPECT_EQ(s.candidate_path, RenderPath::kMesh);
-  for (const SweepRow& row : s.rows) {
-    EXPECT_TRUE(row.reference_reused) << "surface.step cannot change the exact reference (" << row.value << ")";
-    EXPECT_EQ(row.reference.get(), s.rows.front().reference.get());
-    EXPECT_TRUE(finite(row.metrics.geometry.depth_vox)) << row.value;
+  EXPECT_EQ(s.channel, "depth");
+  ASSERT_EQ(s.references.size(), 1u) << "surface.step cannot change the exact reference";
+  for (std::size_t i = 0; i < s.rows.size(); ++i) {
+    const ExperimentRow& row = s.rows[i];
+    EXPECT_EQ(row.candidate.path, RenderPath::kMesh);
+    EXPECT_EQ(row.reference_reused, i > 0) << row.values[0].second;
+    EXPECT_EQ(row.reference, 0u);
+    EXPECT_TRUE(finite(row.metrics.geometry.depth_vox)) << row.values[0].second;
   }
   const double e1 = s.rows[0].metrics.geometry.depth_vox.rms, e4 = s.rows[2].metrics.geometry.depth_vox.rms;
   EXPECT_DOUBLE_EQ(e1, base.metrics.geometry.depth_vox.rms) << "step 1 is the scene's own mesh";
   EXPECT_LT(e1, e4) << "step 1 must be more accurate than step 4";
   EXPECT_LT(e1, s.rows[1].metrics.geometry.depth_vox.rms);
+  EXPECT_NEAR(s.rows[0].errors.at("depth").rmse, base.metrics.geometry.depth_mm.rms, 1e-9);
   // The cache: one volume, one set of bricks, marching cubes once a step.
   const StageCache& c = f.session.cache();
   EXPECT_EQ(c.computed(stage::kVolume), 1);
@@ -192,7 +174,7 @@ TEST(Compare, SurfaceStepSweepErrorGrowsAndStagesAreReused) {
 TEST(Compare, DecimationSweepRebuildsOnlyTheDecimatedMeshAndItsBvh) {
   BallFixture f;
   (void)f.session.compare();
-  const SweepResult s = f.session.sweep(parse_sweep("surface.decimate=1,0.5,0.2"));
+  const ExperimentResult s = sweep(f.session, "surface.decimate=1,0.5,0.2");
   ASSERT_EQ(s.rows.size(), 3u);
   const StageCache& c = f.session.cache();
   EXPECT_EQ(c.computed(stage::kMarchingCubes), 1);
@@ -201,9 +183,9 @@ TEST(Compare, DecimationSweepRebuildsOnlyTheDecimatedMeshAndItsBvh) {
   EXPECT_EQ(c.computed(stage::kBvh), 3);
   EXPECT_GT(s.rows[2].candidate.stage_seconds(stage::kDecimate), 0.0);
   EXPECT_EQ(s.rows[0].candidate.stage_seconds(stage::kDecimate), 0.0);
-  for (const SweepRow& row : s.rows) {
-    EXPECT_EQ(row.metrics.geometry.mismatch_fraction, 0.0) << row.value;
-    EXPECT_TRUE(finite(row.metrics.geometry.depth_vox)) << row.value;
+  for (const ExperimentRow& row : s.rows) {
+    EXPECT_EQ(row.metrics.geometry.mismatch_fraction, 0.0) << row.values[0].second;
+    EXPECT_TRUE(finite(row.metrics.geometry.depth_vox)) << row.values[0].second;
   }
   EXPECT_LT(s.rows[0].metrics.geometry.depth_vox.rms, s.rows[2].metrics.geometry.depth_vox.rms);
 }
@@ -212,26 +194,26 @@ TEST(Compare, ImplicitModeSweepVariesTheImplicitCandidateOnly) {
   BallFixture f;
   (void)f.session.compare();
   const int bvh_before = f.session.cache().computed(stage::kBvh);
-  const SweepResult s = f.session.sweep(parse_sweep("implicit.mode=exact,isvr,midpoint"));
+  const ExperimentResult s = sweep(f.session, "implicit.mode=exact,isvr,midpoint");
   ASSERT_EQ(s.rows.size(), 3u);
-  EXPECT_EQ(s.candidate_path, RenderPath::kImplicit);
+  EXPECT_EQ(s.rows[0].candidate.path, RenderPath::kImplicit);
   EXPECT_EQ(f.session.cache().computed(stage::kBvh), bvh_before) << "the mesh path is unchanged";
   EXPECT_EQ(s.rows[0].candidate.label, "implicit exact");
   EXPECT_EQ(s.rows[2].candidate.label, "implicit midpoint");
   EXPECT_EQ(s.rows[0].metrics.geometry.depth_vox.max, 0.0) << "exact against exact";
   EXPECT_GT(s.rows[2].metrics.geometry.depth_vox.rms, s.rows[1].metrics.geometry.depth_vox.rms)
       << "the midpoint estimate is coarser than ISVR's Regula Falsi";
-  for (const SweepRow& row : s.rows) EXPECT_TRUE(row.reference_reused);
+  EXPECT_EQ(s.references.size(), 1u);
+  for (std::size_t i = 1; i < s.rows.size(); ++i) EXPECT_TRUE(s.rows[i].reference_reused);
 }
 
 TEST(Compare, ImageSizeSweepRendersTheReferenceAtEachSize) {
   BallFixture f;
   (void)f.session.compare();
-  const SweepResult s = f.session.sweep(parse_sweep("camera.width=40,24"));
+  const ExperimentResult s = sweep(f.session, "camera.width=40,24");
   ASSERT_EQ(s.rows.size(), 2u);
-  EXPECT_FALSE(s.rows[0].reference_reused) << "a different set of overrides, rendered once";
-  EXPECT_EQ(s.rows[1].reference->stats.rays, 24u * 32u);
-  EXPECT_NE(s.rows[0].reference.get(), s.rows[1].reference.get());
+  EXPECT_FALSE(s.rows[1].reference_reused) << "a different set of overrides, rendered once";
+  EXPECT_NE(s.rows[0].reference, s.rows[1].reference);
   EXPECT_EQ(s.rows[1].metrics.geometry.pixels, 24u * 32u);
   EXPECT_EQ(f.session.cache().computed(stage::kBvh), 1) << "the image size does not touch the mesh";
 }
@@ -249,9 +231,6 @@ TEST(Compare, ParseSweepAcceptsListsAndRejectsBadSyntax) {
                           "surface.step=1,", ".step=1", "surface.=1", "camera.position=[0,0,1"}) {
     EXPECT_THROW(parse_sweep(bad), InvalidInput) << bad;
   }
-  EXPECT_TRUE(sweep_changes_reference("camera.width"));
-  EXPECT_FALSE(sweep_changes_reference("surface.decimate"));
-  EXPECT_FALSE(sweep_changes_reference("implicit.isvr_subdivisions"));
 }
 
 TEST(Compare, UnknownKeysAndBadValuesFailBeforeRendering) {
@@ -259,14 +238,14 @@ TEST(Compare, UnknownKeysAndBadValuesFailBeforeRendering) {
   EXPECT_THROW(f.session.validate(parse_sweep("surface.nope=1,2")), SceneError);
   EXPECT_THROW(f.session.validate(parse_sweep("surface.step=1,0")), SceneError);
   EXPECT_THROW(f.session.validate(parse_sweep("implicit.mode=exact,newton")), SceneError);
-  EXPECT_THROW(f.session.sweep(parse_sweep("surface.decimate=0.5,1.5")), SceneError);
+  EXPECT_THROW(sweep(f.session, "surface.decimate=0.5,1.5"), SceneError);
   EXPECT_EQ(f.session.cache().runs().size(), 0u) << "nothing was computed";
 }
 
 TEST(Compare, ReportIsSelfContainedWithEmbeddedImages) {
   BallFixture f;
   const CompareResult r = f.session.compare();
-  const SweepResult s = f.session.sweep(parse_sweep("surface.step=1,2"));
+  const ExperimentResult s = sweep(f.session, "surface.step=1,2");
   const fs::path out = f.dir.path() / "report";
   write_compare_report(out, r, &s);
   for (const char* name : {"report.html", "metrics.json", "sweep.csv", "sweep.png", "mesh.png", "implicit.png",
@@ -301,7 +280,7 @@ TEST(Compare, ReportIsSelfContainedWithEmbeddedImages) {
     ++lines;
   }
   EXPECT_EQ(lines, 2);
-  EXPECT_NE(header.find("depth_vox_rms"), std::string::npos);
+  EXPECT_NE(header.find("depth_rmse"), std::string::npos);
   EXPECT_NE(header.find("marching_cubes_s"), std::string::npos);
 }
 

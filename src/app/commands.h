@@ -4,6 +4,7 @@
 #pragma once
 
 #include <filesystem>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -100,8 +101,15 @@ int run_evaluate(const EvaluateArgs& args, const CommonArgs& common);
 struct CompareArgs {
   std::string scene;                  // empty: the built-in default scene
   std::string report;                 // folder for report.html, metrics.json, ...; empty: print only
-  std::string sweep;                  // KEY=V1,V2,... (a scene key)
+  std::vector<std::string> sweeps;    // --sweep KEY=V1,V2,... (scene keys; several form a grid)
   std::vector<std::string> sets;      // --set section.key=value
+  std::string reference = "implicit";  // --reference implicit|mesh
+  int seeds = 1;                      // --seeds K
+  double target_error = std::numeric_limits<double>::quiet_NaN();  // --target-error E (NaN: none)
+  double ao_standard_error = 0.002;   // --reference-ao-se: bound of the converged AO reference
+  int ao_max_samples = 16384;         // --reference-ao-max-samples
+  std::string cache;                  // --cache DIR; empty: default_reference_cache_dir()
+  bool no_cache = false;              // --no-cache
 };
 int run_compare(const CompareArgs& args, const CommonArgs& common);
 

@@ -89,7 +89,6 @@ int main(int argc, char** argv) {
   CLI::Option* frames_opt = fly_cmd->add_option("--frames", fly.frames, "Number of frames (overrides flythrough.frames)")
                                 ->check(CLI::Range(1, 100000));
   fly_cmd->add_option("--step", fly.step_mm, "Arc length between frames, mm (overrides flythrough.step)")
-      ->check(CLI::PositiveNumber)
       ->excludes(frames_opt);
   fly_cmd->add_option("--side-by-side", fly.side_by_side, "Second scene rendered beside each frame")
       ->check(CLI::ExistingFile);
@@ -100,7 +99,20 @@ int main(int argc, char** argv) {
   CLI::App* compare_cmd = cli.add_subcommand("compare", "Render a scene on both ray paths and measure the mesh path against the implicit reference");
   compare_cmd->add_option("scene", compare.scene, "Scene file (TOML; default: the built-in scene)")->check(CLI::ExistingFile);
   compare_cmd->add_option("--report", compare.report, "Folder for report.html, metrics.json and the images");
-  compare_cmd->add_option("--sweep", compare.sweep, "Repeat for each value of one scene key")->type_name("KEY=V1,V2,...");
+  compare_cmd->add_option("--sweep", compare.sweeps, "Repeat for each value of a scene key; several --sweep form a grid (docs/experiments.md)")
+      ->allow_extra_args(false)
+      ->type_name("KEY=V1,V2,...");
+  compare_cmd->add_option("--reference", compare.reference, "Path of the converged reference of a sweep: implicit | mesh")
+      ->capture_default_str();
+  compare_cmd->add_option("--seeds", compare.seeds, "Render every sweep row with K seeds: per-pixel noise, bias apart")
+      ->capture_default_str();
+  compare_cmd->add_option("--target-error", compare.target_error, "Name the fastest row per path whose error RMSE is at most E");
+  compare_cmd->add_option("--reference-ao-se", compare.ao_standard_error, "Converged AO reference: bound on the p99 per-pixel standard error")
+      ->capture_default_str();
+  compare_cmd->add_option("--reference-ao-max-samples", compare.ao_max_samples, "Converged AO reference: sample cap a pixel")
+      ->capture_default_str();
+  compare_cmd->add_option("--cache", compare.cache, "Folder of the converged-reference cache (default $XDG_CACHE_HOME/colonray/references or ~/.cache/colonray/references)");
+  compare_cmd->add_flag("--no-cache", compare.no_cache, "Neither read nor write the reference cache");
   add_set_option(compare_cmd, compare.sets);
 
   app::InfoArgs info;

@@ -1,5 +1,6 @@
 #include "src/core/progress.h"
 
+#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -12,6 +13,12 @@
 namespace colonray {
 
 bool stderr_is_terminal() { return ::isatty(STDERR_FILENO) == 1; }
+
+double process_cpu_seconds() {
+  timespec t{};
+  if (::clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t) != 0) return 0.0;
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
 
 Progress::Progress(std::string label, std::size_t total)
     : Progress(std::move(label), total, stderr_is_terminal()) {}

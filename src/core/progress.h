@@ -46,6 +46,10 @@ class Progress {
   std::chrono::steady_clock::time_point start_;
 };
 
+// CPU seconds the process has used so far, all threads (CLOCK_PROCESS_CPUTIME_ID): the
+// difference around a parallel stage is its CPU time, beside the Stopwatch's wall time.
+double process_cpu_seconds();
+
 // Wall-clock seconds since construction.
 class Stopwatch {
  public:

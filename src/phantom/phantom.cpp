@@ -1,6 +1,8 @@
 #include "src/phantom/phantom.h"
 
+#include <cmath>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include <tbb/blocked_range.h>
@@ -100,6 +102,43 @@ PhantomTruth make_phantom_truth(const PhantomParams& params) {
   const VolumeGeometry geometry = phantom_geometry(params);
   const PhantomAnatomy anatomy = make_phantom_anatomy(params.size, params.seed, params.position);
   return anatomy_truth(anatomy, params, geometry);
+}
+
+PhantomField::PhantomField(const PhantomParams& params) : sigma_mm_(params.blur_sigma_mm) {
+  validate_phantom_params(params);
+  anatomy_ = std::make_unique<const PhantomAnatomy>(make_phantom_anatomy(params.size, params.seed, params.position));
+  reach_mm_ = anatomy_reach_mm(*anatomy_, sigma_mm_);
+  for (const ItemBounds& b : anatomy_item_bounds(*anatomy_, sigma_mm_)) item_bounds_.emplace_back(b.center, b.radius_mm);
+}
+
+PhantomField::~PhantomField() = default;
+
+double PhantomField::hu(const glm::dvec3& p) const {
+  // anatomy_hu with the item bounds computed once.
+  const double body = body_hu(*anatomy_, p, sigma_mm_);
+  const TubePoint tp = tube_point(anatomy_->curve, p, anatomy_->curve.project(p));
+  if (tp.d > reach_mm_) return body;
+  std::vector<std::uint32_t> items;
+  for (std::size_t i = 0; i < item_bounds_.size(); ++i) {
+    if (glm::length(p - item_bounds_[i].first) <= item_bounds_[i].second) items.push_back(static_cast<std::uint32_t>(i));
+  }
+  return colon_hu(*anatomy_, p, tp, items, sigma_mm_, body);
+}
+
+glm::dvec3 PhantomField::gradient(const glm::dvec3& p, double h) const {
+  glm::dvec3 g(0.0);
+  for (int a = 0; a < 3; ++a) {
+    glm::dvec3 d(0.0);
+    d[a] = h;
+    g[a] = (hu(p + d) - hu(p - d)) / (2.0 * h);
+  }
+  return g;
+}
+
+double PhantomField::iso_distance_mm(const glm::dvec3& p, double iso_hu) const {
+  const double length = glm::length(gradient(p));
+  if (!(length > 1e-9)) return std::numeric_limits<double>::quiet_NaN();
+  return (hu(p) - iso_hu) / length;
 }
 
 }  // namespace colonray

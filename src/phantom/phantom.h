@@ -16,6 +16,10 @@
 // of threads (counter-based noise per voxel, see src/core/random.h).
 #pragma once
 
+#include <memory>
+
+#include <glm/glm.hpp>
+
 #include "src/core/progress.h"
 #include "src/core/volume.h"
 #include "src/phantom/phantom_params.h"
@@ -38,5 +42,36 @@ Phantom make_phantom(const PhantomParams& params, Progress* progress = nullptr,
 // The truth make_phantom would return, without generating the volume (milliseconds even
 // for the full size). Throws InvalidInput for invalid params.
 PhantomTruth make_phantom_truth(const PhantomParams& params);
+
+struct PhantomAnatomy;
+
+// The phantom's analytic HU field without noise: the blurred anatomy make_phantom samples
+// at the voxel centres (before the white noise). Its iso-surface is the surface both ray
+// paths approximate, so distances to it measure what the sampled volume, the trilinear
+// model and the gradient normals lose, independently of either path. Thread-safe.
+class PhantomField {
+ public:
+  // Throws InvalidInput for invalid params.
+  explicit PhantomField(const PhantomParams& params);
+  ~PhantomField();
+  PhantomField(const PhantomField&) = delete;
+  PhantomField& operator=(const PhantomField&) = delete;
+
+  // Noise-free HU at a world point (mm). Brute force over the centerline: microseconds
+  // a point, for measurements, not for volumes.
+  double hu(const glm::dvec3& world_mm) const;
+  // HU gradient (HU/mm, physical units) by central differences of `h_mm`.
+  glm::dvec3 gradient(const glm::dvec3& world_mm, double h_mm = 0.02) const;
+  // Signed distance from `world_mm` to the field's iso-surface at `iso_hu`, to first
+  // order: (hu − iso) / |∇hu| (mm; > 0 on the tissue side). NaN where the gradient
+  // vanishes (far from every boundary).
+  double iso_distance_mm(const glm::dvec3& world_mm, double iso_hu) const;
+
+ private:
+  std::unique_ptr<const PhantomAnatomy> anatomy_;
+  std::vector<std::pair<glm::dvec3, double>> item_bounds_;  // centre, radius (mm)
+  double sigma_mm_ = 0.0;
+  double reach_mm_ = 0.0;
+};
 
 }  // namespace colonray

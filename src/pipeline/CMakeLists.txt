@@ -3,6 +3,8 @@ colonray_add_library(colonray_pipeline SOURCES
   lighting_stage.cpp
   stage_cache.cpp
   compare.cpp
+  experiment.cpp           # converged references, grids, Pareto
+  reference_cache.cpp
   behind_wall_shading.cpp  # wall task, issue 9
 )
 target_link_libraries(colonray_pipeline PUBLIC colonray_scene colonray_io colonray_phantom

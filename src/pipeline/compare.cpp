@@ -1,4 +1,6 @@
 #include "src/pipeline/compare.h"
+#include "src/pipeline/experiment.h"
+#include "src/pipeline/report_format.h"
 
 #include <algorithm>
 #include <cctype>
@@ -22,9 +24,8 @@ namespace colonray {
 
 namespace fs = std::filesystem;
 
-namespace {
-
-constexpr const char* kExactOverride = "implicit.mode=exact";
+// Formatting shared with experiment.cpp (report_format.h) and the compare report's own.
+namespace report {
 
 // "marching cubes" -> "marching_cubes", "min/max bricks" -> "min_max_bricks".
 std::string snake(std::string_view stage) {
@@ -267,7 +268,9 @@ double write_heat_map(const fs::path& path, const CompareResult& r) {
   return hi;
 }
 
-}  // namespace
+}  // namespace report
+
+using namespace report;
 
 // ---- PathRun, measure, parse_sweep ---------------------------------------------------
 
@@ -343,19 +346,13 @@ SweepSpec parse_sweep(const std::string& argument) {
   return spec;
 }
 
-bool sweep_varies_implicit(std::string_view key) { return key.starts_with("implicit."); }
-
-bool sweep_changes_reference(std::string_view key) {
-  return !(key == "surface.step" || key == "surface.decimate" || sweep_varies_implicit(key));
-}
-
 // ---- CompareSession ------------------------------------------------------------------
 
 CompareSession::CompareSession(SceneLoader load, Timings& timings) : load_(std::move(load)), timings_(timings) {}
 
 PathRun CompareSession::run(const Scene& base, RenderPath path) {
   Scene scene = base;
-  for (const char* aov : {"depth", "normal"}) {
+  for (const char* aov : {"depth", "normal", "position", "ao", "shadow"}) {
     if (std::find(scene.output.aovs.begin(), scene.output.aovs.end(), aov) == scene.output.aovs.end()) {
       scene.output.aovs.emplace_back(aov);
     }
@@ -366,7 +363,9 @@ PathRun CompareSession::run(const Scene& base, RenderPath path) {
   Timings local;
   const std::size_t first_run = cache_.runs().size();
   Pipeline pipeline(std::move(scene), cache_, local);
+  const double cpu0 = process_cpu_seconds();
   out.film = pipeline.render(path, &out.stats);
+  out.render_cpu_seconds = process_cpu_seconds() - cpu0;
 
   const std::vector<StageCache::Run> runs = cache_.runs();
   std::map<std::string, double> computed;  // key -> exclusive seconds when it was computed
@@ -401,14 +400,10 @@ PathRun CompareSession::run(const Scene& base, RenderPath path) {
   return out;
 }
 
-std::shared_ptr<const PathRun> CompareSession::reference(const std::vector<std::string>& extra_sets) {
-  std::vector<std::string> sets = extra_sets;
-  sets.emplace_back(kExactOverride);
-  const std::string key = join(sets, "\n");
-  if (const auto it = references_.find(key); it != references_.end()) return it->second;
-  auto ref = std::make_shared<const PathRun>(run(load_(sets), RenderPath::kImplicit));
-  references_[key] = ref;
-  return ref;
+double CompareSession::voxel_mm(const Scene& scene) {
+  Timings quiet;
+  Pipeline pipeline(scene, cache_, quiet);
+  return voxel_mm_of(pipeline.volume()->geometry());
 }
 
 CompareResult CompareSession::compare() {
@@ -417,12 +412,7 @@ CompareResult CompareSession::compare() {
   result.scene_name = scene.name;
   result.mesh = run(scene, RenderPath::kMesh);
   result.implicit = run(scene, RenderPath::kImplicit);
-  if (scene.implicit.mode == RootMode::kExact) {
-    references_[kExactOverride] = std::make_shared<const PathRun>(result.implicit);
-  }
-  Timings quiet;
-  Pipeline pipeline(scene, cache_, quiet);
-  result.metrics = measure(result.mesh, result.implicit, voxel_mm_of(pipeline.volume()->geometry()));
+  result.metrics = measure(result.mesh, result.implicit, voxel_mm(scene));
   return result;
 }
 
@@ -432,45 +422,9 @@ void CompareSession::validate(const SweepSpec& spec) const {
   }
 }
 
-SweepResult CompareSession::sweep(const SweepSpec& spec) {
-  validate(spec);
-  SweepResult result;
-  result.spec = spec;
-  result.candidate_path = sweep_varies_implicit(spec.key) ? RenderPath::kImplicit : RenderPath::kMesh;
-  const bool changes_reference = sweep_changes_reference(spec.key);
-  for (std::size_t i = 0; i < spec.values.size(); ++i) {
-    const std::string set = concat(spec.key, "=", spec.values[i]);
-    if (stderr_is_terminal()) std::cerr << "sweep " << set << " (" << i + 1 << " of " << spec.values.size() << ")\n";
-    const Scene scene = load_({set});
-    SweepRow row;
-    row.value = spec.values[i];
-    row.candidate = run(scene, result.candidate_path);
-    const std::vector<std::string> ref_sets = changes_reference ? std::vector<std::string>{set}
-                                                                : std::vector<std::string>{};
-    std::vector<std::string> probe = ref_sets;
-    probe.emplace_back(kExactOverride);
-    row.reference_reused = references_.count(join(probe, "\n")) > 0;
-    row.reference = reference(ref_sets);
-    Timings quiet;
-    Pipeline pipeline(scene, cache_, quiet);
-    row.metrics = measure(row.candidate, *row.reference, voxel_mm_of(pipeline.volume()->geometry()));
-    // Rows keep numbers, not images (a 1024² film with its AOVs is 28 MB): the candidate's
-    // film goes, and so does a reference no later row can reuse.
-    row.candidate.film = Film(1, 1);
-    if (changes_reference) {
-      auto stripped = std::make_shared<PathRun>(*row.reference);
-      stripped->film = Film(1, 1);
-      references_.erase(join(probe, "\n"));
-      row.reference = std::move(stripped);
-    }
-    result.rows.push_back(std::move(row));
-  }
-  return result;
-}
-
 // ---- outputs -------------------------------------------------------------------------
 
-std::string compare_metrics_json(const CompareResult& r) {
+std::string compare_metrics_json(const CompareResult& r, const ExperimentResult* experiment) {
   const GeometryErrorMetrics& g = r.metrics.geometry;
   const double speedup_render =
       r.mesh.render_seconds > 0.0 ? r.implicit.render_seconds / r.mesh.render_seconds : 0.0;
@@ -493,31 +447,8 @@ std::string compare_metrics_json(const CompareResult& r) {
       {"paths", {{"mesh", path_json(r.mesh)}, {"implicit", path_json(r.implicit)}}},
       {"speedup", {{"render", speedup_render}, {"total", speedup_total}}},
   };
+  if (experiment) j["sweep"] = experiment_json(*experiment);
   return j.dump(2) + "\n";
-}
-
-std::string sweep_csv(const SweepResult& s) {
-  std::ostringstream out;
-  out << std::setprecision(9);
-  out << "value,candidate,reference_reused,mismatch_fraction,only_candidate,only_reference,both_hit,"
-         "depth_mm_rms,depth_mm_p99,depth_mm_max,depth_vox_rms,depth_vox_p99,depth_vox_max,"
-         "normal_deg_rms,normal_deg_p99,normal_deg_max,image_rmse,psnr_db,ssim";
-  for (std::string_view st : all_standard_stages()) out << ',' << snake(st) << "_s";
-  out << ",trace_s,shade_s,render_s,build_s,total_s,rays_per_s,reference_render_s,reference_total_s\n";
-  for (const SweepRow& row : s.rows) {
-    const GeometryErrorMetrics& g = row.metrics.geometry;
-    out << csv_field(row.value) << ',' << row.candidate.label << ',' << (row.reference_reused ? 1 : 0) << ','
-        << g.mismatch_fraction << ',' << g.only_a << ',' << g.only_b << ',' << g.both_hit << ',' << g.depth_mm.rms
-        << ',' << g.depth_mm.p99 << ',' << g.depth_mm.max << ',' << g.depth_vox.rms << ',' << g.depth_vox.p99 << ','
-        << g.depth_vox.max << ',' << g.normal_deg.rms << ',' << g.normal_deg.p99 << ',' << g.normal_deg.max << ','
-        << row.metrics.image.rmse << ',' << general(row.metrics.image.psnr_db) << ',' << row.metrics.image.ssim;
-    for (std::string_view st : all_standard_stages()) out << ',' << row.candidate.stage_seconds(st);
-    out << ',' << row.candidate.trace_seconds << ',' << row.candidate.shade_seconds << ','
-        << row.candidate.render_seconds << ',' << row.candidate.build_seconds() << ','
-        << row.candidate.total_seconds() << ',' << row.candidate.rays_per_second() << ','
-        << row.reference->render_seconds << ',' << row.reference->total_seconds() << '\n';
-  }
-  return out.str();
 }
 
 std::string compare_table(const CompareResult& r) {
@@ -538,48 +469,11 @@ std::string compare_table(const CompareResult& r) {
   return out.str();
 }
 
-std::string sweep_table(const SweepResult& s) {
-  std::ostringstream out;
-  out << "sweep " << s.spec.key << " (" << (s.candidate_path == RenderPath::kImplicit ? "implicit" : "mesh")
-      << " candidate against implicit exact)\n";
-  std::size_t value_width = 12;
-  for (const SweepRow& row : s.rows) value_width = std::max(value_width, row.value.size() + 2);
-  const int vw = static_cast<int>(value_width);
-  out << "  " << std::left << std::setw(vw) << "value" << std::setw(11) << "mismatch%" << std::setw(14)
-      << "depth rms vx" << std::setw(14) << "depth p99 vx" << std::setw(12) << "normal rms" << std::setw(10)
-      << "PSNR dB" << std::setw(9) << "SSIM" << std::setw(10) << "build s" << "render s" << '\n';
-  for (const SweepRow& row : s.rows) {
-    const GeometryErrorMetrics& g = row.metrics.geometry;
-    out << "  " << std::left << std::setw(vw) << row.value << std::setw(11) << fixed(100.0 * g.mismatch_fraction, 3)
-        << std::setw(14) << fixed(g.depth_vox.rms, 4) << std::setw(14) << fixed(g.depth_vox.p99, 4) << std::setw(12)
-        << fixed(g.normal_deg.rms, 3) << std::setw(10) << fixed(row.metrics.image.psnr_db, 2) << std::setw(9)
-        << fixed(row.metrics.image.ssim, 4) << std::setw(10) << fixed(row.candidate.build_seconds(), 3)
-        << fixed(row.candidate.render_seconds, 3) << '\n';
-  }
-  return out.str();
-}
-
-void write_compare_report(const fs::path& dir, const CompareResult& r, const SweepResult* sweep) {
-  write_text(dir / "metrics.json", compare_metrics_json(r));
+void write_compare_report(const fs::path& dir, const CompareResult& r, const ExperimentResult* sweep) {
+  write_text(dir / "metrics.json", compare_metrics_json(r, sweep));
   if (sweep) {
-    write_text(dir / "sweep.csv", sweep_csv(*sweep));
-    PlotSpec plot;
-    plot.title = concat("sweep ", sweep->spec.key, ": ",
-                        sweep->candidate_path == RenderPath::kImplicit ? "implicit" : "mesh",
-                        " path against implicit exact");
-    plot.x_label = "run time, s (log)";
-    plot.log_x = true;
-    plot.y_label = "depth error RMS, voxels";
-    PlotSeries total{"build + render", {}, {}, {0.12f, 0.36f, 0.70f}, true};
-    PlotSeries render{"render only", {}, {}, {0.80f, 0.30f, 0.10f}, true};
-    for (const SweepRow& row : sweep->rows) {
-      total.points.push_back({row.candidate.total_seconds(), row.metrics.geometry.depth_vox.rms});
-      total.labels.push_back(row.value);
-      render.points.push_back({row.candidate.render_seconds, row.metrics.geometry.depth_vox.rms});
-      render.labels.push_back(row.value);
-    }
-    plot.series = {total, render};
-    write_plot(dir / "sweep.png", plot);
+    write_text(dir / "sweep.csv", experiment_csv(*sweep));
+    write_experiment_plot(dir / "sweep.png", *sweep);
   }
   write_color_image(dir / "mesh.png", r.mesh.film);
   write_color_image(dir / "implicit.png", r.implicit.film);
@@ -621,21 +515,14 @@ void write_compare_report(const fs::path& dir, const CompareResult& r, const Swe
   }
   h << "</table>\n";
   if (sweep) {
-    h << "<h2>Sweep of <code>" << html_escape(sweep->spec.key) << "</code></h2>\n<img alt=\"sweep plot\" src=\""
-      << png_data_uri(dir / "sweep.png") << "\">\n<table>\n<tr><th>value</th><th>mismatch %</th><th>depth RMS, vox"
-      << "</th><th>depth p99, vox</th><th>normal RMS, deg</th><th>PSNR, dB</th><th>SSIM</th><th>build, s</th>"
-      << "<th>render, s</th></tr>\n";
-    for (const SweepRow& row : sweep->rows) {
-      const GeometryErrorMetrics& g = row.metrics.geometry;
-      h << "<tr><td>" << html_escape(row.value) << "</td><td>" << fixed(100.0 * g.mismatch_fraction, 3) << "</td><td>"
-        << fixed(g.depth_vox.rms, 4) << "</td><td>" << fixed(g.depth_vox.p99, 4) << "</td><td>"
-        << fixed(g.normal_deg.rms, 3) << "</td><td>" << fixed(row.metrics.image.psnr_db, 2) << "</td><td>"
-        << fixed(row.metrics.image.ssim, 4) << "</td><td>" << fixed(row.candidate.build_seconds(), 3) << "</td><td>"
-        << fixed(row.candidate.render_seconds, 3) << "</td></tr>\n";
-    }
-    h << "</table>\n";
+    std::vector<std::string> keys;
+    for (const SweepSpec& s : sweep->sweeps) keys.push_back(concat("<code>", html_escape(s.key), "</code>"));
+    h << "<h2>Experiment: " << join(keys, " &times; ") << "</h2>\n<p>Error of the " << html_escape(sweep->channel)
+      << " channel against the converged " << to_string(sweep->reference_path)
+      << " reference (docs/experiments.md); Pareto rows marked *.</p>\n<img alt=\"sweep plot\" src=\""
+      << png_data_uri(dir / "sweep.png") << "\">\n<pre>" << html_escape(experiment_table(*sweep)) << "</pre>\n";
   }
-  h << "<p>Metric definitions: docs/compare.md of colonray.</p>\n</body></html>\n";
+  h << "<p>Metric definitions: docs/compare.md and docs/experiments.md of colonray.</p>\n</body></html>\n";
   write_text(dir / "report.html", h.str());
 }
 

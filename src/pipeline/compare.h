@@ -6,13 +6,9 @@
 // the implicit path (at the scene's [implicit] settings) and measures the mesh path
 // against it: hit mismatch, depth error (mm and voxels), normal angle error, image
 // RMSE / PSNR / SSIM (render/image_metrics.h), and the cost of every stage each path
-// pulled through the pipeline. A sweep repeats it for each value of one scene key,
-// applied as `--set KEY=VALUE`, against the implicit `exact` render: keys under
-// [implicit] vary the implicit candidate (the mesh path does not change), every other
-// key varies the mesh candidate. The reference is rendered once and reused when the
-// key cannot change it (surface.step, surface.decimate, implicit.*), else once a value.
-// All renders of one CompareSession share one StageCache, so a sweep rebuilds only the
-// stages whose parameters the key reaches.
+// pulled through the pipeline. Sweeps (grids of scene keys against converged
+// references) are experiments: experiment.h. All renders of one CompareSession share
+// one StageCache, so a sweep rebuilds only the stages whose parameters its keys reach.
 #pragma once
 
 #include <filesystem>
@@ -48,6 +44,7 @@ struct PathRun {
   Film film{1, 1};    // colour plus the depth and normal AOVs
   RenderStats stats;
   double render_seconds = 0.0;  // wall time of trace + shade
+  double render_cpu_seconds = 0.0;  // process CPU time of trace + shade (all threads)
   double trace_seconds = 0.0;   // render_seconds split by the CPU-time ratio of
   double shade_seconds = 0.0;   // RenderStats (trace vs shade)
   std::vector<StageCost> stages;
@@ -84,27 +81,6 @@ struct SweepSpec {
 // (section.key) and no empty value.
 SweepSpec parse_sweep(const std::string& argument);
 
-// One sweep value. Rows keep the numbers of their renders, not the images: the films
-// of `candidate` and of a reference that only this row uses are released (1 x 1).
-struct SweepRow {
-  std::string value;
-  PathRun candidate;
-  std::shared_ptr<const PathRun> reference;  // shared between rows when reused
-  bool reference_reused = false;
-  CompareMetrics metrics;
-};
-
-struct SweepResult {
-  SweepSpec spec;
-  RenderPath candidate_path = RenderPath::kMesh;
-  std::vector<SweepRow> rows;
-};
-
-// Whether a sweep over `key` varies the implicit candidate (true for implicit.*) and
-// whether the key can change the exact reference render.
-bool sweep_varies_implicit(std::string_view key);
-bool sweep_changes_reference(std::string_view key);
-
 class CompareSession {
  public:
   // `load` returns the scene with extra `--set` overrides applied after the user's (it
@@ -114,37 +90,38 @@ class CompareSession {
   CompareSession(SceneLoader load, Timings& timings);
 
   CompareResult compare();
-  // Loads the scene once per value first, so a bad key or value throws before anything
-  // is rendered.
-  SweepResult sweep(const SweepSpec& spec);
   // Throws SceneError for the first value that does not make a valid scene.
   void validate(const SweepSpec& spec) const;
   // The stage cache all renders of the session share (what was computed, what reused).
   const StageCache& cache() const { return cache_; }
 
- private:
+  // The scene with `extra_sets` applied after the user's.
+  Scene load(const std::vector<std::string>& extra_sets) const { return load_(extra_sets); }
+  // One render of `scene` on `path` through the shared cache, with the depth, normal,
+  // position, ao and shadow AOVs, its stage costs and timings.
   PathRun run(const Scene& scene, RenderPath path);
-  std::shared_ptr<const PathRun> reference(const std::vector<std::string>& extra_sets);
+  // The geometric mean of the spacing of the scene's volume (through the cache).
+  double voxel_mm(const Scene& scene);
 
+ private:
   SceneLoader load_;
   Timings& timings_;
   StageCache cache_;
-  std::map<std::string, std::shared_ptr<const PathRun>> references_;
   // Stage key -> the stages (key, cost) it was built from, for renders that reuse it.
   std::map<std::string, std::vector<std::pair<std::string, StageCost>>> inputs_;
 };
 
-// Writes DIR/metrics.json (always) and, with a sweep, DIR/sweep.csv and DIR/sweep.png,
-// then DIR/mesh.png, implicit.png, difference.png and the self-contained
-// DIR/report.html; every file through AtomicOutput.
-void write_compare_report(const std::filesystem::path& dir, const CompareResult& result,
-                          const SweepResult* sweep);
+struct ExperimentResult;  // experiment.h
 
-// The JSON of metrics.json, the CSV of sweep.csv (header + one line a row) and the
-// stdout tables.
-std::string compare_metrics_json(const CompareResult& result);
-std::string sweep_csv(const SweepResult& sweep);
+// Writes DIR/metrics.json (always; with an experiment its "sweep" object) and, with an
+// experiment, DIR/sweep.csv and DIR/sweep.png, then DIR/mesh.png, implicit.png,
+// difference.png and the self-contained DIR/report.html; every file through AtomicOutput.
+void write_compare_report(const std::filesystem::path& dir, const CompareResult& result,
+                          const ExperimentResult* experiment);
+
+// The JSON of metrics.json (with the experiment's "sweep" object when given) and the
+// stdout table of the plain compare.
+std::string compare_metrics_json(const CompareResult& result, const ExperimentResult* experiment = nullptr);
 std::string compare_table(const CompareResult& result);
-std::string sweep_table(const SweepResult& sweep);
 
 }  // namespace colonray

@@ -1,0 +1,265 @@
+// Experiments against converged references on analytic fixtures.
+//
+// The AO fixture: a point on the inside of a sphere of radius R, rays uniform over the
+// inner hemisphere. A ray at angle θ to the normal meets the sphere again after the
+// chord 2R·cos θ, so it escapes a maximum distance D iff cos θ < D / (2R); cos θ is
+// uniform in [0, 1] under uniform solid angle, so the converged AO factor is D / (2R)
+// at every pixel, and random sampling with N rays has the per-pixel standard deviation
+// √(p(1 − p) / N) exactly.
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "src/core/errors.h"
+#include "src/pipeline/compare.h"
+#include "src/pipeline/experiment.h"
+#include "src/pipeline/pipeline.h"
+#include "tests/ball_scene.h"
+#include "tests/temp_dir.h"
+
+namespace colonray {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr double kAoDistance = 12.0;                          // mm: D = R, so AO = 1/2
+constexpr double kAoTruth = kAoDistance / (2.0 * kRadius);
+
+struct AoBall {
+  TempDir dir;
+  fs::path volume = write_ball(dir.path());
+  std::string text = ball_scene(volume) + "[ao]\nenabled = true\nmax_distance = " + std::to_string(kAoDistance) +
+                     "\nunit = \"mm\"\n";
+  Timings timings;
+  CompareSession session{[this](const std::vector<std::string>& sets) {
+                           return parse_scene(text, "ao_ball.toml", dir.path(), sets);
+                         },
+                         timings};
+  ExperimentOptions options(std::vector<std::string> sweeps) {
+    ExperimentOptions o;
+    for (const std::string& s : sweeps) o.sweeps.push_back(parse_sweep(s));
+    o.reference = RenderPath::kMesh;  // the AO tests measure sampling, not geometry
+    o.convergence.ao_standard_error = 0.002;
+    return o;
+  }
+};
+
+TEST(Experiment, ParetoFrontOfAHandMadeTable) {
+  // (time, error): 0, 1, 3 and 5 are non-dominated; 2 is beaten by 1, 4 by 3, 6 ties 5 on
+  // time with a larger error; 7 is not finite.
+  const std::vector<glm::dvec2> p = {{1.0, 0.50}, {2.0, 0.20}, {2.5, 0.30}, {4.0, 0.05},
+                                     {5.0, 0.06}, {8.0, 0.01}, {8.0, 0.02}, {0.5, std::nan("")}};
+  const std::vector<bool> front = pareto_front(p);
+  EXPECT_EQ(front, (std::vector<bool>{true, true, false, true, false, true, false, false}));
+  EXPECT_EQ(pareto_front({{1.0, 1.0}, {1.0, 1.0}}), (std::vector<bool>{true, true})) << "equal points both stay";
+}
+
+TEST(Experiment, LogLogSlopeOfAPowerLaw) {
+  std::vector<glm::dvec2> p;
+  for (double n : {4.0, 16.0, 64.0, 256.0}) p.emplace_back(n, 0.3 * std::pow(n, -0.5));
+  EXPECT_NEAR(log_log_slope(p), -0.5, 1e-12);
+  EXPECT_TRUE(std::isnan(log_log_slope({{4.0, 0.1}})));
+  EXPECT_TRUE(std::isnan(log_log_slope({{4.0, 0.1}, {4.0, 0.2}})));
+}
+
+TEST(Experiment, PrimaryChannelFollowsTheSweptTechnique) {
+  EXPECT_EQ(primary_channel({parse_sweep("ao.samples=4,8")}), "ao");
+  EXPECT_EQ(primary_channel({parse_sweep("render.path=mesh,implicit"), parse_sweep("ao.samples=4")}), "ao");
+  EXPECT_EQ(primary_channel({parse_sweep("shadows.distance_ahead=10,20")}), "shadow");
+  EXPECT_EQ(primary_channel({parse_sweep("surface.step=1,2")}), "depth");
+  EXPECT_EQ(primary_channel({parse_sweep("implicit.mode=exact,isvr")}), "depth");
+  EXPECT_EQ(primary_channel({parse_sweep("lighting.model=point,tube")}), "image");
+}
+
+TEST(Experiment, ConvergedAoReferenceMeetsItsBoundAndTheAnalyticFactor) {
+  AoBall f;
+  const ExperimentResult x = run_experiment(f.session, f.options({"ao.samples=4"}));
+  ASSERT_EQ(x.references.size(), 1u);
+  const Reference& r = x.references[0];
+  EXPECT_EQ(r.technique, "ao progressive");
+  EXPECT_TRUE(r.bound_met) << "p99 standard error " << r.se_p99;
+  EXPECT_LE(r.se_p99, 0.002);
+  EXPECT_GE(r.passes, 4);
+  EXPECT_EQ(r.samples_per_pixel, r.passes * 256);
+  // The candidate's bias against the reference is the candidate's own mean error, and
+  // the reference itself sits on D / (2R) (the AO channel of the reference is gone with
+  // its film; the row's bias at 4 random samples is within 3 σ/√pixels of 0).
+  const ExperimentRow& row = x.rows[0];
+  const ChannelError& ao = row.errors.at("ao");
+  const double pixel_sd = std::sqrt(kAoTruth * (1.0 - kAoTruth) / 4.0);
+  EXPECT_NEAR(ao.rmse, pixel_sd, 0.1 * pixel_sd) << "random sampling with 4 rays";
+  EXPECT_NEAR(ao.bias, 0.0, 3.0 * pixel_sd / std::sqrt(double(ao.count)) + 0.01);
+}
+
+TEST(Experiment, AoErrorShrinksWithSamplesWithTheMonteCarloSlopeAndQmcSteeper) {
+  AoBall f;
+  ExperimentOptions o = f.options({"ao.sequence=random,sobol", "ao.samples=4,16,64"});
+  o.target_error = 0.03;
+  const ExperimentResult x = run_experiment(f.session, o);
+  ASSERT_EQ(x.rows.size(), 6u);
+  EXPECT_EQ(x.channel, "ao");
+  EXPECT_EQ(x.rows[0].values, (std::vector<std::pair<std::string, std::string>>{{"ao.sequence", "random"},
+                                                                                {"ao.samples", "4"}}));
+  EXPECT_EQ(x.rows[5].values[1].second, "64");
+  ASSERT_EQ(x.references.size(), 1u) << "samples and sequence do not reach the reference";
+  for (std::size_t i = 0; i < 6; i += 3) {
+    EXPECT_GT(x.rows[i].errors.at("ao").rmse, x.rows[i + 1].errors.at("ao").rmse);
+    EXPECT_GT(x.rows[i + 1].errors.at("ao").rmse, x.rows[i + 2].errors.at("ao").rmse);
+  }
+  ASSERT_EQ(x.slopes.size(), 2u);
+  const SlopeFit& random = x.slopes[0].group[0].second == "random" ? x.slopes[0] : x.slopes[1];
+  const SlopeFit& sobol = x.slopes[0].group[0].second == "random" ? x.slopes[1] : x.slopes[0];
+  EXPECT_NEAR(random.slope, -0.5, 0.08);
+  EXPECT_LT(sobol.slope, random.slope - 0.2) << "Sobol' converges faster on a smooth visibility boundary";
+  // The fastest mesh row under 0.03: random needs 0.5/√N <= 0.03, N >= 278 (none of
+  // these), so it is a Sobol' row.
+  ASSERT_TRUE(x.fastest.count("mesh"));
+  EXPECT_EQ(x.rows[x.fastest.at("mesh")].values[0].second, "sobol");
+  for (const ExperimentRow& row : x.rows) {
+    EXPECT_GT(row.candidate.render_seconds, 0.0);
+    EXPECT_GE(row.candidate.render_cpu_seconds, 0.0);
+  }
+}
+
+TEST(Experiment, SeedsSeparateNoiseFromBias) {
+  AoBall f;
+  ExperimentOptions o = f.options({"ao.samples=16"});
+  o.seeds = 4;
+  const ExperimentResult x = run_experiment(f.session, o);
+  ASSERT_TRUE(x.rows[0].noise);
+  const NoiseStats& n = *x.rows[0].noise;
+  const double variance = kAoTruth * (1.0 - kAoTruth) / 16.0;
+  EXPECT_NEAR(n.variance, variance, 0.15 * variance);
+  EXPECT_LT(n.bias_rmse, 0.02) << "random sampling is unbiased";
+  EXPECT_NEAR(n.rmse_of_mean, std::sqrt(variance / 4.0), 0.25 * std::sqrt(variance / 4.0));
+}
+
+TEST(Experiment, SecondRunReadsTheReferenceFromTheDiskCache) {
+  AoBall f;
+  ExperimentOptions o = f.options({"ao.samples=8"});
+  o.cache_dir = f.dir.path() / "cache";
+  o.scene_identity = f.text;
+  const ExperimentResult first = run_experiment(f.session, o);
+  EXPECT_EQ(first.cache_misses, 1u);
+  EXPECT_EQ(first.cache_hits, 0u);
+  EXPECT_FALSE(first.references[0].from_disk);
+  const ExperimentResult second = run_experiment(f.session, o);
+  EXPECT_EQ(second.cache_hits, 1u);
+  EXPECT_TRUE(second.references[0].from_disk);
+  EXPECT_EQ(second.references[0].passes, first.references[0].passes);
+  EXPECT_DOUBLE_EQ(second.rows[0].errors.at("ao").rmse, first.rows[0].errors.at("ao").rmse)
+      << "the same candidate against the same reference";
+  // Anything that defines the reference changes the key: another distance misses.
+  o.sweeps = {parse_sweep("ao.max_distance=6")};
+  const ExperimentResult other = run_experiment(f.session, o);
+  EXPECT_EQ(other.cache_hits, 0u);
+  EXPECT_EQ(other.cache_misses, 1u);
+  std::size_t files = 0;
+  for (const auto& e : fs::directory_iterator(o.cache_dir)) files += e.path().extension() == ".ref";
+  EXPECT_EQ(files, 2u);
+  // A damaged entry is a miss, not an error.
+  for (const auto& e : fs::directory_iterator(o.cache_dir)) std::ofstream(e.path()) << "colonray-reference 1\n{";
+  EXPECT_EQ(run_experiment(f.session, o).cache_misses, 1u);
+}
+
+TEST(Experiment, MetricsJsonSweepObjectAndCsvFollowTheDocumentedSchema) {
+  AoBall f;
+  ExperimentOptions o = f.options({"ao.samples=4,16"});
+  o.seeds = 2;
+  o.target_error = 0.5;
+  const CompareResult plain = f.session.compare();
+  const ExperimentResult x = run_experiment(f.session, o);
+  const nlohmann::json j = nlohmann::json::parse(compare_metrics_json(plain, &x));
+  ASSERT_TRUE(j.contains("sweep"));
+  const nlohmann::json& s = j["sweep"];
+  EXPECT_EQ(s["keys"], nlohmann::json::array({"ao.samples"}));
+  EXPECT_EQ(s["channel"], "ao");
+  EXPECT_EQ(s["reference"]["kind"], "converged");
+  EXPECT_EQ(s["reference"]["path"], "mesh");
+  EXPECT_DOUBLE_EQ(s["reference"]["ao_standard_error"].get<double>(), 0.002);
+  for (const char* k : {"technique", "passes", "samples_per_pixel", "se_p99", "se_rms", "bound_met", "render_s",
+                        "cpu_s", "from_disk"}) {
+    EXPECT_TRUE(s["reference"]["renders"][0].contains(k)) << k;
+  }
+  ASSERT_EQ(s["rows"].size(), 2u);
+  for (const nlohmann::json& row : s["rows"]) {
+    EXPECT_EQ(row["values"]["ao.samples"].get<std::string>().empty(), false);
+    for (const char* k : {"render_s", "cpu_s", "build_s", "total_s", "pareto", "candidate", "path"}) {
+      EXPECT_TRUE(row.contains(k)) << k;
+    }
+    for (const char* ch : {"ao", "image", "depth", "normal"}) {
+      for (const char* k : {"rmse", "bias", "p99"}) EXPECT_TRUE(row["errors"][ch][k].is_number()) << ch << "." << k;
+    }
+    EXPECT_TRUE(row["errors"]["image"].contains("ssim"));
+    EXPECT_TRUE(row["noise"]["variance"].is_number());
+    EXPECT_TRUE(row["stages"]["bvh_build"].contains("reused"));
+    EXPECT_TRUE(row["truth"].is_null()) << "no phantom, no analytic truth";
+  }
+  EXPECT_TRUE(s["rows"][1]["stages"]["bvh_build"]["reused"].get<bool>()) << "the second row reuses the BVH";
+  EXPECT_EQ(s["slopes"].size(), 1u);
+  EXPECT_EQ(s["fastest"]["mesh"]["row"], 0);
+  // sweep.csv: the same rows flat, every line with the header's field count.
+  std::istringstream csv(experiment_csv(x));
+  std::string header, line;
+  std::getline(csv, header);
+  EXPECT_EQ(header.rfind("ao.samples,candidate,path,", 0), 0u) << header;
+  const auto fields = std::count(header.begin(), header.end(), ',');
+  int lines = 0;
+  while (std::getline(csv, line)) {
+    EXPECT_EQ(std::count(line.begin(), line.end(), ','), fields) << line;
+    ++lines;
+  }
+  EXPECT_EQ(lines, 2);
+}
+
+TEST(Experiment, BadOptionsFailBeforeRendering) {
+  AoBall f;
+  ExperimentOptions o = f.options({"ao.samples=4"});
+  o.seeds = 0;
+  EXPECT_THROW(run_experiment(f.session, o), InvalidInput);
+  o = f.options({"ao.samples=4", "ao.samples=8"});
+  EXPECT_THROW(run_experiment(f.session, o), InvalidInput);
+  o = f.options({"ao.samples=4,0"});
+  EXPECT_THROW(run_experiment(f.session, o), SceneError);
+  o = f.options({"ao.samples=4"});
+  o.target_error = -1.0;
+  EXPECT_THROW(run_experiment(f.session, o), InvalidInput);
+  EXPECT_EQ(f.session.cache().runs().size(), 0u) << "nothing was computed";
+}
+
+TEST(Experiment, PhantomHitsAgainstTheAnalyticSurface) {
+  // The small phantom, a small frame: both paths' hits lie within a fraction of a voxel
+  // of the noise-free field's iso-surface, the reference (implicit exact) too.
+  Timings timings;
+  CompareSession session(
+      [](const std::vector<std::string>& sets) {
+        std::vector<std::string> all = {"volume.phantom.size=\"small\"", "camera.width=48", "camera.height=40"};
+        all.insert(all.end(), sets.begin(), sets.end());
+        return default_scene(all);
+      },
+      timings);
+  const Scene scene = session.load({});
+  ASSERT_TRUE(scene.volume.phantom);
+  ExperimentOptions o;
+  o.sweeps = {parse_sweep("render.path=mesh,implicit")};
+  const ExperimentResult x = run_experiment(session, o);
+  ASSERT_EQ(x.rows.size(), 2u);
+  EXPECT_EQ(x.rows[1].candidate.path, RenderPath::kImplicit);
+  for (const ExperimentRow& row : x.rows) {
+    ASSERT_TRUE(row.truth.available) << row.candidate.label;
+    EXPECT_GT(row.truth.mm.count, 100u);
+    EXPECT_LT(row.truth.vox.rms, 0.5) << row.candidate.label;
+    EXPECT_GT(row.truth.mm.rms, 0.0) << "20 HU noise moves the sampled surface";
+  }
+  ASSERT_TRUE(x.references[0].truth.available);
+  EXPECT_LT(x.references[0].truth.vox.rms, 0.5);
+  EXPECT_EQ(x.rows[1].errors.at("depth").max, 0.0) << "implicit exact against itself";
+}
+
+}  // namespace
+}  // namespace colonray
