@@ -82,10 +82,12 @@ TEST(Experiment, ConvergedAoReferenceMeetsItsBoundAndTheAnalyticFactor) {
   ASSERT_EQ(x.references.size(), 1u);
   const Reference& r = x.references[0];
   EXPECT_EQ(r.technique, "ao progressive");
-  EXPECT_TRUE(r.bound_met) << "p99 standard error " << r.se_p99;
-  EXPECT_LE(r.se_p99, 0.002);
-  EXPECT_GE(r.passes, 4);
-  EXPECT_EQ(r.samples_per_pixel, r.passes * 256);
+  EXPECT_TRUE(r.bound_met) << "rms standard error " << r.se_rms;
+  EXPECT_LE(r.se_rms, 0.002);
+  EXPECT_LE(r.se_rms, r.se_p99);
+  EXPECT_GE(r.passes, 2);
+  EXPECT_EQ(r.samples_per_pixel, r.passes * 1024);
+  EXPECT_NEAR(r.ao_mean, kAoTruth, 0.01) << "D / (2R) on the inside of a sphere";
   // The candidate's bias against the reference is the candidate's own mean error, and
   // the reference itself sits on D / (2R) (the AO channel of the reference is gone with
   // its film; the row's bias at 4 random samples is within 3 σ/√pixels of 0).
@@ -115,7 +117,14 @@ TEST(Experiment, AoErrorShrinksWithSamplesWithTheMonteCarloSlopeAndQmcSteeper) {
   const SlopeFit& random = x.slopes[0].group[0].second == "random" ? x.slopes[0] : x.slopes[1];
   const SlopeFit& sobol = x.slopes[0].group[0].second == "random" ? x.slopes[1] : x.slopes[0];
   EXPECT_NEAR(random.slope, -0.5, 0.08);
-  EXPECT_LT(sobol.slope, random.slope - 0.2) << "Sobol' converges faster on a smooth visibility boundary";
+  // On this fixture visibility depends on u1 alone (cos θ = 1 − u1) and the band edge
+  // u1 = 1/2 falls on the van der Corput strata: Sobol' is nearly exact from 4 samples,
+  // its error is the mesh's normals and the reference's own noise (RMS standard error
+  // <= 0.002), so its slope flattens; it stays far below random sampling.
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_LT(x.rows[3 + i].errors.at("ao").rmse, 0.25 * x.rows[i].errors.at("ao").rmse) << x.rows[i].values[1].second;
+  }
+  EXPECT_LT(sobol.slope, -0.3);
   // The fastest mesh row under 0.03: random needs 0.5/√N <= 0.03, N >= 278 (none of
   // these), so it is a Sobol' row.
   ASSERT_TRUE(x.fastest.count("mesh"));

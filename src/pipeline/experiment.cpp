@@ -11,6 +11,7 @@
 
 #include <tbb/parallel_for.h>
 
+#include "src/core/check.h"
 #include "src/core/errors.h"
 #include "src/io/plot.h"
 #include "src/phantom/phantom.h"
@@ -299,7 +300,7 @@ nlohmann::json reference_meta(const Reference& r) {
   return {{"label", r.label},          {"technique", r.technique}, {"render_s", r.render_seconds},
           {"cpu_s", r.cpu_seconds},    {"passes", r.passes},       {"samples_per_pixel", r.samples_per_pixel},
           {"se_p99", r.se_p99},        {"se_rms", r.se_rms},       {"se_max", r.se_max},
-          {"bound_met", r.bound_met}};
+          {"bound_met", r.bound_met},  {"ao_mean", finite_or_null(r.ao_mean)}};
 }
 
 // The reference of one plan: one render, or AO passes until the bound holds.
@@ -363,11 +364,11 @@ Reference compute_reference(CompareSession& session, const ReferencePlan& plan, 
     ref.se_p99 = s.p99;
     ref.se_max = s.max;
     ref.se_rms = se.empty() ? 0.0 : std::sqrt(se2 / static_cast<double>(se.size()));
-    ref.bound_met = ref.se_p99 <= c.ao_standard_error;
+    ref.bound_met = ref.se_rms <= c.ao_standard_error;
     if (ref.passes >= c.ao_min_passes && ref.bound_met) break;
     if (stderr_is_terminal()) {
       std::cerr << "reference: " << ref.passes << " passes, " << ref.passes * c.ao_pass_samples
-                << " AO samples a pixel, p99 standard error " << fixed(ref.se_p99, 5) << " (bound "
+                << " AO samples a pixel, standard error rms " << fixed(ref.se_rms, 5) << " (bound "
                 << c.ao_standard_error << ")\n";
     }
   }
@@ -377,6 +378,9 @@ Reference compute_reference(CompareSession& session, const ReferencePlan& plan, 
   const double k = ref.passes;
   std::vector<float>& a = film->channel(film->find_channel("ao")).data;
   std::vector<float>& se = film->channel(film->add_channel("ao_se", 0.0f)).data;
+  double ao_sum = 0.0;
+  for (std::size_t i : hits) ao_sum += sum[i] / k;
+  ref.ao_mean = hits.empty() ? kNaN : ao_sum / static_cast<double>(hits.size());
   for (std::size_t i = 0; i < a.size(); ++i) {
     a[i] = static_cast<float>(sum[i] / k);
     film->color()[i] = glm::vec3(color[i] / k);
@@ -511,6 +515,7 @@ ExperimentResult run_experiment(CompareSession& session, const ExperimentOptions
         ref.se_rms = m.value("se_rms", 0.0);
         ref.se_max = m.value("se_max", 0.0);
         ref.bound_met = m.value("bound_met", true);
+        if (m.contains("ao_mean") && m["ao_mean"].is_number()) ref.ao_mean = m["ao_mean"].get<double>();
         ref.film = std::make_shared<const Film>(std::move(e->film));
         ref.from_disk = true;
         row.reference_reused = true;
@@ -771,8 +776,9 @@ std::string experiment_table(const ExperimentResult& x) {
     const Reference& r = x.references[i];
     out << "  reference " << i << ": " << r.label << ", " << r.technique;
     if (r.samples_per_pixel > 0) {
-      out << ", " << r.passes << " passes, " << r.samples_per_pixel << " AO samples a pixel, standard error p99 "
-          << fixed(r.se_p99, 5) << " rms " << fixed(r.se_rms, 5) << " (bound " << x.convergence.ao_standard_error
+      out << ", " << r.passes << " passes, " << r.samples_per_pixel << " AO samples a pixel, standard error rms "
+          << fixed(r.se_rms, 5) << " p99 " << fixed(r.se_p99, 5) << " (bound on the rms "
+          << x.convergence.ao_standard_error
           << (r.bound_met ? ", met" : ", NOT met: sample cap") << ")";
     }
     out << ", " << fixed(r.render_seconds, 2) << " s" << (r.from_disk ? " (from the cache)" : "");

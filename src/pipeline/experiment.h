@@ -11,9 +11,11 @@
 //     decimation;
 //   - ambient occlusion converges progressively: passes of `ao_pass_samples` Sobol'
 //     samples, each with its own Cranley–Patterson rotation (render.seed), so the passes
-//     are independent unbiased estimates; the per-pixel standard error is the spread of
-//     the passes over √passes, and passes are added until its 99th percentile over the
-//     hit pixels is at most `ao_standard_error` or `ao_max_samples` is reached;
+//     are independent unbiased estimates (randomised QMC: one large pass converges faster
+//     than many small ones, N^-0.75 against N^-0.5 on a visibility edge); the per-pixel
+//     standard error of their mean is their spread over √passes, and passes are added
+//     until its RMS over the hit pixels (the noise it adds to a measured RMSE) is at most
+//     `ao_standard_error` or `ao_max_samples` is reached; its p99 and max are reported;
 //   - behind-the-wall probes (threshold projection, wall thickness, transparency) march
 //     at `fine_step_mm` (transparency.step_vox scenes at `fine_step_vox`);
 //   - hard shadows, depth and normals are deterministic and take the reference path's
@@ -42,9 +44,9 @@
 namespace colonray {
 
 struct ConvergenceOptions {
-  double ao_standard_error = 0.002;  // bound on the p99 of the per-pixel standard error of the AO factor
-  int ao_pass_samples = 256;         // Sobol' samples a pass
-  int ao_min_passes = 4;             // the spread of fewer passes is no estimate
+  double ao_standard_error = 0.002;  // bound on the RMS per-pixel standard error of the AO factor
+  int ao_pass_samples = 1024;        // Sobol' samples a pass
+  int ao_min_passes = 2;             // a standard error needs two independent passes
   int ao_max_samples = 16384;        // per pixel: the cap when the bound is not met
   double fine_step_mm = 0.02;        // behind-the-wall probes
   double fine_step_vox = 0.02;
@@ -93,6 +95,7 @@ struct Reference {
   int passes = 1;
   int samples_per_pixel = 0;     // AO samples a pixel (0 without AO)
   double se_p99 = 0.0, se_rms = 0.0, se_max = 0.0;  // per-pixel standard error of the AO factor
+  double ao_mean = std::numeric_limits<double>::quiet_NaN();  // mean converged AO factor over hit pixels
   bool bound_met = true;
   bool from_disk = false;        // read from the cache this run
   TruthError truth;
