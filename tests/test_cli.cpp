@@ -303,10 +303,10 @@ TEST(Cli, LegendIsWrittenForCurvatureAndRefusedForViewForumBeforeRendering) {
 TEST(Cli, CompareWritesTheReportAndPrintsTheTables) {
   TempDir dir;
   std::ofstream(dir.path() / "s.toml") << kSmallScene;
-  const Result r = run("compare s.toml --report rep --sweep surface.step=1,2 -q", dir.path());
+  const Result r = run("compare s.toml --report rep --sweep surface.step=1,2 --no-cache -q", dir.path());
   ASSERT_EQ(r.exit_code, 0) << r.output;
   for (const char* part : {"hit mismatch", "depth error, voxels", "normal error, degrees", "PSNR", "marching cubes",
-                           "min/max bricks", "bvh build", "sweep surface.step"}) {
+                           "min/max bricks", "bvh build", "experiment surface.step"}) {
     EXPECT_TRUE(contains(r.output, part)) << part << " missing in:\n" << r.output;
   }
   for (const char* name : {"report.html", "metrics.json", "sweep.csv", "sweep.png", "mesh.png", "implicit.png",

@@ -66,7 +66,7 @@ int run_compare(const CompareArgs& args, const CommonArgs& common) {
                               2 * options.convergence.ao_pass_samples, " to ", 1 << 20));
   }
   options.convergence.ao_max_samples = args.ao_max_samples;
-  if (!args.no_cache) options.cache_dir = args.cache.empty() ? default_reference_cache_dir() : args.cache;
+  if (!args.no_cache) options.cache_dir = args.cache.empty() ? default_reference_cache_dir() : std::filesystem::path(args.cache);
   if (args.sweeps.empty() && (args.seeds > 1 || options.target_error)) {
     throw InvalidInput("--seeds and --target-error measure sweep rows; give at least one --sweep");
   }

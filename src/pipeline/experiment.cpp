@@ -732,7 +732,7 @@ std::string experiment_csv(const ExperimentResult& x) {
   out << "candidate,path,reference_index,reference_reused,render_s,cpu_s,build_s,total_s,mismatch_fraction";
   for (const std::string& ch : channel_names()) out << ',' << ch << "_rmse," << ch << "_bias," << ch << "_p99," << ch << "_max";
   out << ",image_psnr_db,image_ssim,noise_variance,noise_std,noise_bias_rmse,truth_mm_rms,truth_mm_p99,truth_vox_rms,"
-         "reference_se_p99,reference_samples,pareto";
+         "reference_se_rms,reference_samples,pareto";
   for (std::string_view st : all_standard_stages()) out << ',' << snake(st) << "_s," << snake(st) << "_reused";
   out << '\n';
   auto opt = [](bool has, double v) { return has ? general(v) : std::string(); };
@@ -754,7 +754,7 @@ std::string experiment_csv(const ExperimentResult& x) {
         << ',' << opt(bool(row.noise), row.noise ? row.noise->std : 0) << ','
         << opt(bool(row.noise), row.noise ? row.noise->bias_rmse : 0) << ','
         << opt(row.truth.available, row.truth.mm.rms) << ',' << opt(row.truth.available, row.truth.mm.p99) << ','
-        << opt(row.truth.available, row.truth.vox.rms) << ',' << general(ref.se_p99) << ',' << ref.samples_per_pixel
+        << opt(row.truth.available, row.truth.vox.rms) << ',' << general(ref.se_rms) << ',' << ref.samples_per_pixel
         << ',' << (row.pareto ? 1 : 0);
     for (std::string_view st : all_standard_stages()) {
       bool reused = false;
@@ -785,7 +785,7 @@ std::string experiment_table(const ExperimentResult& x) {
     if (r.truth.available) out << ", truth rms " << fixed(r.truth.mm.rms, 4) << " mm";
     out << '\n';
   }
-  std::size_t w = 10;
+  std::size_t w = join(keys, " ").size() + 2;
   for (const ExperimentRow& row : x.rows) {
     std::vector<std::string> v;
     for (const auto& kv : row.values) v.push_back(kv.second);
@@ -882,8 +882,8 @@ void write_experiment_plot(const fs::path& file, const ExperimentResult& x) {
   for (const auto& [t, e] : front) pareto.points.emplace_back(t, e);
   PlotSpec plot;
   plot.title = concat(x.channel, " error against run time, converged ", path_name(x.reference_path), " reference");
-  plot.x_label = positive ? "render time, s (log)" : "render time, s";
-  plot.y_label = concat(x.channel, " RMSE", positive ? " (log)" : "");
+  plot.x_label = "render time, s";
+  plot.y_label = concat(x.channel, " RMSE");
   plot.log_x = positive;
   plot.log_y = positive;
   plot.series = std::move(curves);
