@@ -334,7 +334,12 @@ TEST(Cli, CompareBadSweepIsExitTwoAndLeavesNoReport) {
   };
   for (const Case& c : {Case{"surface.step", "--sweep surface.step"}, Case{"step=1,2", "section.key"},
                         Case{"surface.step=1,,2", "empty"}, Case{"surface.nope=1,2", "nope"},
-                        Case{"surface.step=1,0", "surface.step"}, Case{"implicit.mode=exact,newton", "newton"}}) {
+                        Case{"surface.step=1,0", "surface.step"}, Case{"implicit.mode=exact,newton", "newton"},
+                        Case{"surface.step=1 --sweep surface.step=2", "swept twice"},
+                        Case{"surface.step=1 --reference exact", "--reference exact"},
+                        Case{"surface.step=1 --seeds 0", "--seeds 0"},
+                        Case{"surface.step=1 --target-error -1", "--target-error"},
+                        Case{"surface.step=1 --reference-ao-se 0", "--reference-ao-se"}}) {
     const Result r = run(std::string("compare s.toml --report rep --sweep ") + c.sweep, dir.path());
     EXPECT_EQ(r.exit_code, 2) << c.sweep << ": " << r.output;
     EXPECT_TRUE(contains(r.output, c.message)) << c.sweep << ": " << r.output;

@@ -180,7 +180,7 @@ TEST(Experiment, MetricsJsonSweepObjectAndCsvFollowTheDocumentedSchema) {
   AoBall f;
   ExperimentOptions o = f.options({"ao.samples=4,16"});
   o.seeds = 2;
-  o.target_error = 0.5;
+  o.target_error = 0.2;  // 4 random rays err by 0.25, 16 by 0.125: only the second row qualifies
   const CompareResult plain = f.session.compare();
   const ExperimentResult x = run_experiment(f.session, o);
   const nlohmann::json j = nlohmann::json::parse(compare_metrics_json(plain, &x));
@@ -211,7 +211,7 @@ TEST(Experiment, MetricsJsonSweepObjectAndCsvFollowTheDocumentedSchema) {
   }
   EXPECT_TRUE(s["rows"][1]["stages"]["bvh_build"]["reused"].get<bool>()) << "the second row reuses the BVH";
   EXPECT_EQ(s["slopes"].size(), 1u);
-  EXPECT_EQ(s["fastest"]["mesh"]["row"], 0);
+  EXPECT_EQ(s["fastest"]["mesh"]["row"], 1);
   // sweep.csv: the same rows flat, every line with the header's field count.
   std::istringstream csv(experiment_csv(x));
   std::string header, line;
@@ -239,6 +239,30 @@ TEST(Experiment, BadOptionsFailBeforeRendering) {
   o.target_error = -1.0;
   EXPECT_THROW(run_experiment(f.session, o), InvalidInput);
   EXPECT_EQ(f.session.cache().runs().size(), 0u) << "nothing was computed";
+}
+
+TEST(Experiment, ProbeStepsConvergeAgainstAFineStepReference) {
+  // Threshold projection on the ball: 40 HU lies (40 + 650) / 175 = 3.94 mm behind the
+  // wall everywhere, so a coarse step errs by up to a step and the colour with it.
+  TempDir dir;
+  const fs::path volume = write_ball(dir.path());
+  const std::string text = ball_scene(volume) +
+                           "[shading]\nmodel = \"threshold_projection\"\n[threshold_projection]\nthreshold = 40.0\n"
+                           "max_depth = 6.0\n";
+  Timings timings;
+  CompareSession session([&](const std::vector<std::string>& sets) { return parse_scene(text, "tp.toml", dir.path(), sets); },
+                         timings);
+  ExperimentOptions o;
+  o.sweeps = {parse_sweep("threshold_projection.step=1.3,0.1")};
+  o.reference = RenderPath::kMesh;
+  const ExperimentResult x = run_experiment(session, o);
+  ASSERT_EQ(x.references.size(), 1u) << "the step does not reach the reference";
+  EXPECT_EQ(x.references[0].technique, "fine step");
+  EXPECT_EQ(x.channel, "image");
+  ASSERT_TRUE(x.rows[0].errors.count("behind_wall"));
+  EXPECT_GT(x.rows[0].errors.at("behind_wall").rmse, 2.0 * x.rows[1].errors.at("behind_wall").rmse);
+  EXPECT_GT(x.rows[0].errors.at("behind_wall").rmse, 0.0);
+  EXPECT_EQ(x.rows[0].errors.at("depth").max, 0.0) << "same mesh, same hits";
 }
 
 TEST(Experiment, PhantomHitsAgainstTheAnalyticSurface) {

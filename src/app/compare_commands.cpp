@@ -71,6 +71,8 @@ int run_compare(const CompareArgs& args, const CommonArgs& common) {
     throw InvalidInput("--seeds and --target-error measure sweep rows; give at least one --sweep");
   }
 
+  if (!options.sweeps.empty()) validate_experiment_options(options);
+
   const CompareSession::SceneLoader load = [&args](const std::vector<std::string>& extra) {
     std::vector<std::string> sets = args.sets;
     sets.insert(sets.end(), extra.begin(), extra.end());

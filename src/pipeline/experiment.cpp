@@ -442,7 +442,7 @@ double log_log_slope(const std::vector<glm::dvec2>& points) {
   return (n * sxy - sx * sy) / den;
 }
 
-ExperimentResult run_experiment(CompareSession& session, const ExperimentOptions& o) {
+void validate_experiment_options(const ExperimentOptions& o) {
   if (o.sweeps.empty()) throw InvalidInput("an experiment needs at least one --sweep");
   if (o.seeds < 1) throw InvalidInput(concat("--seeds ", o.seeds, ": expected at least 1"));
   if (o.target_error && !(*o.target_error > 0.0 && std::isfinite(*o.target_error))) {
@@ -459,7 +459,11 @@ ExperimentResult run_experiment(CompareSession& session, const ExperimentOptions
   for (const SweepSpec& s : o.sweeps) {
     if (!seen.insert(s.key).second) throw InvalidInput(concat("--sweep ", s.key, ": the key is swept twice"));
   }
+}
 
+ExperimentResult run_experiment(CompareSession& session, const ExperimentOptions& o) {
+  validate_experiment_options(o);
+  const ConvergenceOptions& conv = o.convergence;
   ExperimentResult result;
   result.sweeps = o.sweeps;
   result.reference_path = o.reference;

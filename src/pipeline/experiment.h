@@ -166,7 +166,11 @@ std::vector<bool> pareto_front(const std::vector<glm::dvec2>& time_error);
 // at distinct x).
 double log_log_slope(const std::vector<glm::dvec2>& points);
 
-// Runs the grid. Loads every row's scene first, so a bad key or value throws (SceneError)
+// Throws InvalidInput for seeds < 1, no sweep or a repeated sweep key, a non-positive
+// target error or convergence settings out of range.
+void validate_experiment_options(const ExperimentOptions& options);
+
+// Runs the grid (validate_experiment_options first). Loads every row's scene first, so a bad key or value throws (SceneError)
 // before anything is rendered. Throws InvalidInput for seeds < 1, an empty or repeated
 // sweep key, or a non-positive target error.
 ExperimentResult run_experiment(CompareSession& session, const ExperimentOptions& options);
