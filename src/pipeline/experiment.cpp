@@ -613,7 +613,7 @@ ExperimentResult run_experiment(CompareSession& session, const ExperimentOptions
   std::vector<glm::dvec2> points;
   for (const ExperimentRow& row : result.rows) {
     const auto it = row.errors.find(result.channel);
-    points.emplace_back(row.candidate.render_seconds, it == row.errors.end() ? kNaN : it->second.rmse);
+    points.emplace_back(row.candidate.render_cpu_seconds, it == row.errors.end() ? kNaN : it->second.rmse);
   }
   const std::vector<bool> front = pareto_front(points);
   for (std::size_t i = 0; i < result.rows.size(); ++i) result.rows[i].pareto = front[i];
@@ -828,7 +828,8 @@ std::string experiment_table(const ExperimentResult& x) {
       } else {
         std::vector<std::string> v;
         for (const auto& kv : x.rows[it->second].values) v.push_back(concat(kv.first, "=", kv.second));
-        out << join(v, " ") << " (" << fixed(x.rows[it->second].candidate.render_seconds, 3) << " s)\n";
+        out << join(v, " ") << " (" << fixed(x.rows[it->second].candidate.render_cpu_seconds, 2) << " CPU-s, "
+            << fixed(x.rows[it->second].candidate.render_seconds, 2) << " s wall)\n";
       }
     }
   }
@@ -875,7 +876,7 @@ void write_experiment_plot(const fs::path& file, const ExperimentResult& x) {
       curves.push_back(PlotSeries{n, {}, {}, palette[curves.size() % std::size(palette)], true});
     }
     PlotSeries& s = curves[curve_index[n]];
-    const glm::dvec2 p(row.candidate.render_seconds, it->second.rmse);
+    const glm::dvec2 p(row.candidate.render_cpu_seconds, it->second.rmse);
     s.points.push_back(p);
     s.labels.push_back(label);
     positive = positive && p.x > 0.0 && p.y > 0.0;
@@ -886,7 +887,7 @@ void write_experiment_plot(const fs::path& file, const ExperimentResult& x) {
   for (const auto& [t, e] : front) pareto.points.emplace_back(t, e);
   PlotSpec plot;
   plot.title = concat(x.channel, " error against run time, converged ", path_name(x.reference_path), " reference");
-  plot.x_label = "render time, s";
+  plot.x_label = "render CPU time, s (all threads)";
   plot.y_label = concat(x.channel, " RMSE");
   plot.log_x = positive;
   plot.log_y = positive;

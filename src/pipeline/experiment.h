@@ -110,7 +110,7 @@ struct ExperimentRow {
   std::map<std::string, ChannelError> errors;  // "ao", "shadow", "image", "depth", "normal", "behind_wall"
   std::optional<NoiseStats> noise;
   TruthError truth;
-  bool pareto = false;           // on the front of (render_s, primary channel RMSE)
+  bool pareto = false;           // on the front of (render CPU seconds, primary channel RMSE)
 };
 
 // A convergence slope: least-squares log10(RMSE) against log10(ao.samples) over the rows
@@ -143,8 +143,8 @@ struct ExperimentResult {
   std::vector<ExperimentRow> rows;
   std::vector<SlopeFit> slopes;
   std::optional<double> target_error;
-  // Per candidate label: the row with the smallest render_s whose primary RMSE is at
-  // most target_error (absent when none reaches it).
+  // Per candidate path ("mesh", "implicit"): the row with the least render CPU time whose
+  // primary RMSE is at most target_error (absent when none reaches it).
   std::map<std::string, std::size_t> fastest;
   std::filesystem::path cache_dir;
   std::size_t cache_hits = 0, cache_misses = 0;
@@ -179,7 +179,7 @@ ExperimentResult run_experiment(CompareSession& session, const ExperimentOptions
 nlohmann::json experiment_json(const ExperimentResult& result);
 std::string experiment_csv(const ExperimentResult& result);
 std::string experiment_table(const ExperimentResult& result);
-// DIR/sweep.png: primary RMSE against render time, log-log, one curve per candidate
+// DIR/sweep.png: primary RMSE against render CPU time, log-log, one curve per candidate
 // path and ao.sequence (or the last key), the Pareto front marked.
 void write_experiment_plot(const std::filesystem::path& file, const ExperimentResult& result);
 
