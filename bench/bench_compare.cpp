@@ -7,15 +7,13 @@
 // Each frame is rendered `--repeat` times (default 5) through the pipeline's own
 // render (camera, tile integrator, shading, AOVs: exactly what `colonray render` and
 // `colonray compare` run) and the median wall time is reported, with the process CPU
-// time a frame (getrusage; steadier than wall time on a shared machine); stages are built
+// time a frame (process_cpu_seconds; steadier than wall time on a shared machine); stages are built
 // once and timed by the pipeline. Run:
 //   bench_compare [--size N] [--repeat R] [--threads T] [--no-variants | --mesh-only]
 // (--no-variants: only step 1, no step-2 and decimated meshes; decimating the
 // 2 M-face mesh takes about 35 s; --mesh-only: only the mesh frames, for a profiler).
 // A plain program rather than Google Benchmark: one frame is ~0.1–2 s, the build
 // stages are what they are once, and the figures need the two films for the errors.
-#include <sys/resource.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -32,13 +30,6 @@
 
 namespace colonray {
 namespace {
-
-double process_cpu_seconds() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return static_cast<double>(usage.ru_utime.tv_sec + usage.ru_stime.tv_sec) +
-         1e-6 * static_cast<double>(usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
-}
 
 struct Frame {
   Film film{1, 1};
@@ -111,7 +102,7 @@ int run(int argc, char** argv) {
 
   if (mesh_only) {
     (void)exact_pipeline.tracer(RenderPath::kMesh);
-    // Process CPU time (getrusage) of the frames: on a shared machine it moves much less
+    // Process CPU time of the frames: on a shared machine it moves much less
     // than wall time, so it is what A/B comparisons of the frame's code should read.
     const double cpu0 = process_cpu_seconds();
     const Frame mesh = render_repeated(exact_pipeline, RenderPath::kMesh, repeat);

@@ -27,6 +27,7 @@
 #include "render/embree_device.h"
 #include "render/integrator.h"
 #include "render/mesh_tracer.h"
+#include "src/core/progress.h"
 #include "src/pipeline/pipeline.h"
 
 namespace colonray {
@@ -34,12 +35,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-double process_cpu_seconds() {
-  timespec ts{};
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
-}
 
 // CPU seconds (all threads) of the fastest run of the last best_of(): on a shared,
 // loaded machine the wall time overstates the cost; CPU / 2 is the wall time the run

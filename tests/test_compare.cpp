@@ -18,6 +18,7 @@
 #include "src/pipeline/experiment.h"
 #include "src/pipeline/pipeline.h"
 #include "tests/ball_scene.h"
+#include "tests/csv_rows.h"
 #include "tests/temp_dir.h"
 
 namespace colonray {
@@ -271,15 +272,8 @@ TEST(Compare, ReportIsSelfContainedWithEmbeddedImages) {
   EXPECT_NE(text.find("linear-gradient"), std::string::npos) << "the heat map legend";
   // sweep.csv: a header and one line a value, each with the header's field count.
   std::ifstream csv(out / "sweep.csv");
-  std::string header, line;
-  std::getline(csv, header);
-  const auto fields = std::count(header.begin(), header.end(), ',');
-  int lines = 0;
-  while (std::getline(csv, line)) {
-    EXPECT_EQ(std::count(line.begin(), line.end(), ','), fields) << line;
-    ++lines;
-  }
-  EXPECT_EQ(lines, 2);
+  std::string header;
+  EXPECT_EQ(csv_rows_like_header(csv, header), 2);
   EXPECT_NE(header.find("depth_rmse"), std::string::npos);
   EXPECT_NE(header.find("marching_cubes_s"), std::string::npos);
 }

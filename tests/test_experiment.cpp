@@ -20,6 +20,7 @@
 #include "src/pipeline/experiment.h"
 #include "src/pipeline/pipeline.h"
 #include "tests/ball_scene.h"
+#include "tests/csv_rows.h"
 #include "tests/temp_dir.h"
 
 namespace colonray {
@@ -214,16 +215,9 @@ TEST(Experiment, MetricsJsonSweepObjectAndCsvFollowTheDocumentedSchema) {
   EXPECT_EQ(s["fastest"]["mesh"]["row"], 1);
   // sweep.csv: the same rows flat, every line with the header's field count.
   std::istringstream csv(experiment_csv(x));
-  std::string header, line;
-  std::getline(csv, header);
+  std::string header;
+  EXPECT_EQ(csv_rows_like_header(csv, header), 2);
   EXPECT_EQ(header.rfind("ao.samples,candidate,path,", 0), 0u) << header;
-  const auto fields = std::count(header.begin(), header.end(), ',');
-  int lines = 0;
-  while (std::getline(csv, line)) {
-    EXPECT_EQ(std::count(line.begin(), line.end(), ','), fields) << line;
-    ++lines;
-  }
-  EXPECT_EQ(lines, 2);
 }
 
 TEST(Experiment, BadOptionsFailBeforeRendering) {

@@ -61,6 +61,10 @@ int run_compare(const CompareArgs& args, const CommonArgs& common) {
     throw InvalidInput(concat("--reference-ao-se ", args.ao_standard_error, ": expected a number in (0, 1)"));
   }
   options.convergence.ao_standard_error = args.ao_standard_error;
+  if (args.ao_pass_samples < 1 || args.ao_pass_samples > 4096) {
+    throw InvalidInput(concat("--reference-ao-pass-samples ", args.ao_pass_samples, ": expected 1 to 4096"));
+  }
+  options.convergence.ao_pass_samples = args.ao_pass_samples;
   if (args.ao_max_samples < 2 * options.convergence.ao_pass_samples || args.ao_max_samples > (1 << 20)) {
     throw InvalidInput(concat("--reference-ao-max-samples ", args.ao_max_samples, ": expected ",
                               2 * options.convergence.ao_pass_samples, " to ", 1 << 20));

@@ -111,6 +111,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   compare_cmd->add_option("--reference-ao-max-samples", compare.ao_max_samples, "Converged AO reference: sample cap a pixel")
       ->capture_default_str();
+  compare_cmd->add_option("--reference-ao-pass-samples", compare.ao_pass_samples, "Converged AO reference: Sobol' samples a pass")
+      ->capture_default_str();
   compare_cmd->add_option("--cache", compare.cache, "Folder of the converged-reference cache (default $XDG_CACHE_HOME/colonray/references or ~/.cache/colonray/references)");
   compare_cmd->add_flag("--no-cache", compare.no_cache, "Neither read nor write the reference cache");
   add_set_option(compare_cmd, compare.sets);
