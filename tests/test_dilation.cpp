@@ -139,6 +139,25 @@ double expected_dilated_surface_mm(const PlanarWall& w, const GaussianSplatParam
   return 0.0;
 }
 
+// Checks the displacement of every vertex at least `margin` voxels from the x and y faces
+// (the kernel is clipped near them) against `expected`; returns how many were checked.
+std::size_t expect_interior_displacement(const DilatedSurface& surface, int margin, double expected, double tolerance,
+                                         const std::string& what) {
+  const auto handle = find_vertex_property<float>(surface.mesh, vertex_property::kDisplacement);
+  EXPECT_TRUE(handle.has_value());
+  if (!handle) return 0;
+  std::size_t checked = 0;
+  for (const auto vh : surface.mesh.vertices()) {
+    const auto& pt = surface.mesh.point(vh);
+    const double i = pt[0] / 0.7, j = pt[1] / 0.7;
+    if (i < margin || i > 39 - margin || j < margin || j > 39 - margin) continue;
+    ++checked;
+    EXPECT_NEAR(surface.mesh.property(*handle, vh), expected, tolerance) << what << ", vertex at " << pt[0] << ", " << pt[1];
+    if (std::abs(surface.mesh.property(*handle, vh) - expected) > tolerance) break;
+  }
+  return checked;
+}
+
 void expect_planar_displacement(const GaussianSplatParams& splat, bool filter_wall) {
   const PlanarWall w = planar_wall();
   const WallMasks m = planar_masks(w.volume);
@@ -231,17 +250,7 @@ TEST(Dilation, ContrastWeightedDisplacementFollowsTheAmountOfContrast) {
     const double z_new = expected_contrast_surface_mm(w, p.contrast, excess);
     const double expected = w.surface_mm - z_new;
     const DilatedSurface surface = extract_dilated_surface(w.volume, dilated, kIso);
-    const auto handle = find_vertex_property<float>(surface.mesh, vertex_property::kDisplacement);
-    ASSERT_TRUE(handle.has_value());
-    std::size_t checked = 0;
-    for (const auto vh : surface.mesh.vertices()) {
-      const auto& pt = surface.mesh.point(vh);
-      const double i = pt[0] / 0.7, j = pt[1] / 0.7;
-      if (i < 9 || i > 30 || j < 9 || j > 30) continue;  // the kernel is clipped near the faces
-      ++checked;
-      ASSERT_NEAR(surface.mesh.property(*handle, vh), expected, 2e-3) << plane_hu << " HU plane";
-    }
-    EXPECT_GT(checked, 300u);
+    EXPECT_GT(expect_interior_displacement(surface, 9, expected, 2e-3, concat(plane_hu, " HU plane")), 300u);
     // More contrast, more displacement; never as far as the kernel's reach (the surface
     // stays inside it) for these amounts.
     EXPECT_GT(expected, previous + 0.2) << plane_hu << " HU plane";
