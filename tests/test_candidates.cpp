@@ -218,6 +218,11 @@ TEST(Candidates, SmallPhantomEveryContrastCoveredFlatLesionIsFound) {
     EXPECT_EQ(elevated.contrast_flat.found, elevated.contrast_flat.lesions)
         << "seed " << seed << ", missed " << testing::PrintToString(elevated.contrast_flat.missed);
     EXPECT_LE(elevated.false_positives, cluster.false_positives) << "seed " << seed;
+    // Sensitivity alone passes a detector that makes every noise blob a candidate: bound
+    // the false positives by what docs/lesions.md promises (§8.3: at most 10 per scan for
+    // the thesis method; at most 3 on average for contrast-elevated, here per scan).
+    EXPECT_LE(cluster.false_positives, 10u) << "seed " << seed;
+    EXPECT_LE(elevated.false_positives, 3u) << "seed " << seed;
     // The hero: 2.5 mm high under a 1.2 mm film; its measured elevation follows.
     const LesionTruth* hero = phantom.truth.find_lesion("hero");
     ASSERT_NE(hero, nullptr);

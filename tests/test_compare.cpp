@@ -63,7 +63,24 @@ TEST(Compare, AnalyticBallGivesFiniteMetricsWithinTheMarchingCubesBound) {
   EXPECT_DOUBLE_EQ(r.metrics.voxel_mm, kSpacing);
   ASSERT_TRUE(finite(g.depth_mm) && finite(g.depth_vox) && finite(g.normal_deg));
   EXPECT_LT(g.depth_vox.max, kMarchingCubesBoundVox);
-  EXPECT_LE(g.depth_vox.rms, g.depth_vox.max);
+  // The depth RMS recomputed here from the two films (rms <= max, asserted before, holds
+  // by construction): a plausible bug is a metric over the wrong pixels or in the wrong unit.
+  {
+    const Film& a = r.mesh.film;
+    const Film& b = r.implicit.film;
+    const std::vector<float>& da = a.channel(a.find_channel("depth")).data;
+    const std::vector<float>& db = b.channel(b.find_channel("depth")).data;
+    ASSERT_EQ(da.size(), db.size());
+    double sum = 0.0, worst = 0.0;
+    for (std::size_t p = 0; p < da.size(); ++p) {
+      const double d = std::abs(static_cast<double>(da[p]) - static_cast<double>(db[p]));
+      sum += d * d;
+      worst = std::max(worst, d);
+    }
+    EXPECT_NEAR(g.depth_mm.rms, std::sqrt(sum / static_cast<double>(da.size())), 1e-6);
+    EXPECT_NEAR(g.depth_mm.max, worst, 1e-6);
+    EXPECT_GT(g.depth_mm.rms, 0.0) << "marching cubes is not the trilinear surface: the depths differ";
+  }
   EXPECT_NEAR(g.depth_mm.rms, g.depth_vox.rms * kSpacing, 1e-12);
   // Both normals are the interpolated volume gradient (barycentric over vertex
   // gradients on the mesh, trilinear on the implicit path): a few degrees at most.
