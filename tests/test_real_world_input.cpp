@@ -507,6 +507,16 @@ TEST(RealWorldHeaders, NrrdAndMetaImageDirectionsAreCheckedBeforeItk) {
   EXPECT_TRUE(r.invalid_input && contains(r.error, "singular")) << r.error;
   r = mha("1 0 0 0 1 0 0 0 1", "0 -inf 0");
   EXPECT_TRUE(r.invalid_input && contains(r.error, "Offset holds -inf")) << r.error;
+  // MetaIO reads NDims numbers per array field: it hung on this one (found by fuzzing).
+  const fs::path hang = fs::path(COLONRAY_SOURCE_DIR) / "tests/fuzz/regressions/metaimage/ndims-5616863434.mha";
+  r = read(hang);
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "NDims is \"5616863434\"; expected 1 to 10")) << r.error;
+  // GDCM aborted the process on Columns with another VR than US (found by fuzzing).
+  TempDir slice_dir;
+  fs::copy_file(fs::path(COLONRAY_SOURCE_DIR) / "tests/fuzz/regressions/dicom/columns-with-wrong-vr.dcm",
+                slice_dir.path() / "slice.dcm");
+  r = read(slice_dir.path() / "slice.dcm");
+  EXPECT_TRUE(contains(r.error, "(0028,0011)") && contains(r.error, "expected US")) << r.error;
 }
 
 TEST(RealWorldHeaders, HugeClaimsAreRefusedBeforeAllocatingAgainstARaisableLimit) {

@@ -94,6 +94,22 @@ constexpr std::array kKeptTags = {kSopClass,     kModality,        kSeriesDescri
                                   kColumns,      kPixelSpacing,    kBitsAllocated,     kBitsStored,
                                   kPixelRepresentation, kRescaleIntercept, kRescaleSlope};
 
+// The value representations GDCM insists on for the image attributes it reads: it aborts
+// the process on an assertion when one of them has another VR (found by fuzzing).
+struct ExpectedVr {
+  std::uint32_t tag;
+  char vr[3];
+};
+constexpr ExpectedVr kExpectedVrs[] = {
+    {kSopClass, "UI"},        {kModality, "CS"},          {kSliceThickness, "DS"},    {kSpacingBetweenSlices, "DS"},
+    {kSeriesUid, "UI"},       {kPosition, "DS"},          {kOrientation, "DS"},       {kSamplesPerPixel, "US"},
+    {kPhotometric, "CS"},     {kFrames, "IS"},            {kFrameIncrementPointer, "AT"}, {kRows, "US"},
+    {kColumns, "US"},         {kPixelSpacing, "DS"},      {kBitsAllocated, "US"},     {kBitsStored, "US"},
+    {tag(0x0028, 0x0102), "US"},  // HighBit
+    {tag(0x0028, 0x0006), "US"},  // PlanarConfiguration
+    {kPixelRepresentation, "US"}, {kRescaleIntercept, "DS"}, {kRescaleSlope, "DS"},
+};
+
 std::string tag_name(std::uint32_t t) {
   std::ostringstream s;
   s << '(' << std::hex << std::uppercase << std::setfill('0') << std::setw(4) << (t >> 16) << ','
@@ -348,6 +364,14 @@ class DicomWalker {
       if ((h.tag >> 16) == 0xFFFE) fail(h.tag, pos, "is an item tag outside a sequence (malformed file)");
       const bool sq = (explicit_vr && h.vr[0] == 'S' && h.vr[1] == 'Q');
       const bool un = (explicit_vr && h.vr[0] == 'U' && h.vr[1] == 'N');
+      if (top && explicit_vr) {
+        for (const ExpectedVr& e : kExpectedVrs) {
+          if (e.tag == h.tag && (h.vr[0] != e.vr[0] || h.vr[1] != e.vr[1])) {
+            fail(h.tag, pos, concat("has the value representation ", std::string(h.vr, 2), "; expected ", e.vr,
+                                    " (malformed file)"));
+          }
+        }
+      }
       if (top && h.tag == kPixelData) {
         f_.has_pixel_data = true;
         if (h.undefined) {

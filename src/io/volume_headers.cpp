@@ -776,6 +776,15 @@ DataLayout inspect_metaimage_header(const fs::path& path) {
       }
     }
     check_metaimage_geometry(path, key, value);
+    if (key == "NDims") {
+      // MetaIO reads NDims numbers for every array field: a huge NDims makes it hang.
+      char* stop = nullptr;
+      const long n = std::strtol(value.c_str(), &stop, 10);
+      if (stop == value.c_str() || *stop != '\0' || n < 1 || n > 10) {
+        throw InvalidInput(concat(path.string(), ": MetaImage NDims is \"", value.substr(0, 40),
+                                  "\"; expected 1 to 10 dimensions"));
+      }
+    }
     if (key == "CompressedData") compressed = lower(value) == "true";
     if (key == "BinaryData") binary = lower(value) == "true";
     if (key == "HeaderSize") {
