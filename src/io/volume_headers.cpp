@@ -744,9 +744,16 @@ DataLayout inspect_metaimage_header(const fs::path& path) {
   while (pos < text.size()) {
     std::size_t end = text.find('\n', pos);
     if (end == std::string::npos) end = text.size();
-    const std::string line = trim(std::string_view(text).substr(pos, end - pos));
+    const std::string_view raw_line = std::string_view(text).substr(pos, end - pos);
+    const std::string line = trim(raw_line);
     pos = std::min(end + 1, text.size());
+    // MetaIO reads a key up to the next '=' across lines into a 255-byte buffer with
+    // strcpy: NUL bytes or a long key overflow it (found by fuzzing). No real header has either.
+    if (raw_line.find('\0') != std::string_view::npos) header_error(path, "the MetaImage header holds a NUL byte");
     if (line.empty()) continue;
+    if (line.find('=') != std::string::npos && line.find('=') > 200) {
+      header_error(path, "a MetaImage header key is longer than 200 characters");
+    }
     const std::size_t eq = line.find('=');
     if (eq == std::string::npos) {
       header_error(path, concat("malformed MetaImage header line \"", line.substr(0, 80), "\""));
