@@ -736,6 +736,12 @@ Volume read_series(const FolderScan& scan, const std::string& uid, const std::ve
       throw InvalidInput(concat(f->path.string(), ": has a FrameIncrementPointer (0028,0009) but no NumberOfFrames "
                                 "(0028,0008); expected a single-frame image without frame pointers"));
     }
+    // The same for an RT Dose (GDCM reads its NumberOfFrames for the grid spacing).
+    constexpr const char* kRtDose = "1.2.840.10008.5.1.4.1.1.481.2";
+    if ((f->text(kSopClass) == kRtDose || f->text(kMediaStorageSop) == kRtDose) && !f->has(kFrames)) {
+      throw InvalidInput(concat(f->path.string(), ": is an RT Dose without NumberOfFrames (0028,0008); expected a CT "
+                                "slice (a dose grid is no HU volume)"));
+    }
   }
   const int rows = require_us(first, kRows, "Rows");
   const int columns = require_us(first, kColumns, "Columns");
