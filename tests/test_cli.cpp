@@ -338,7 +338,7 @@ TEST(Cli, CompareBadSweepIsExitTwoAndLeavesNoReport) {
                         Case{"surface.step=1 --sweep surface.step=2", "swept twice"},
                         Case{"surface.step=1 --reference exact", "--reference exact"},
                         Case{"surface.step=1 --seeds 0", "--seeds 0"},
-                        Case{"surface.step=1 --target-error -1", "--target-error"},
+                        Case{"surface.step=1 --target-error 0", "--target-error 0"},
                         Case{"surface.step=1 --reference-ao-se 0", "--reference-ao-se"}}) {
     const Result r = run(std::string("compare s.toml --report rep --sweep ") + c.sweep, dir.path());
     EXPECT_EQ(r.exit_code, 2) << c.sweep << ": " << r.output;

@@ -46,6 +46,7 @@ struct AoBall {
     for (const std::string& s : sweeps) o.sweeps.push_back(parse_sweep(s));
     o.reference = RenderPath::kMesh;  // the AO tests measure sampling, not geometry
     o.convergence.ao_standard_error = 0.002;
+    o.convergence.ao_pass_samples = 256;  // enough here: visibility depends on u1 alone
     return o;
   }
 };
@@ -87,7 +88,7 @@ TEST(Experiment, ConvergedAoReferenceMeetsItsBoundAndTheAnalyticFactor) {
   EXPECT_LE(r.se_rms, 0.002);
   EXPECT_LE(r.se_rms, r.se_p99);
   EXPECT_GE(r.passes, 2);
-  EXPECT_EQ(r.samples_per_pixel, r.passes * 1024);
+  EXPECT_EQ(r.samples_per_pixel, r.passes * 256);
   EXPECT_NEAR(r.ao_mean, kAoTruth, 0.01) << "D / (2R) on the inside of a sphere";
   // The candidate's bias against the reference is the candidate's own mean error, and
   // the reference itself sits on D / (2R) (the AO channel of the reference is gone with
