@@ -15,6 +15,7 @@
 #include <fstream>
 #include <functional>
 #include <limits>
+#include <cerrno>
 #include <optional>
 #include <sstream>
 
@@ -738,6 +739,7 @@ DataLayout inspect_metaimage_header(const fs::path& path) {
   std::uint64_t data_start = 0;
   bool compressed = false;
   bool binary = true;
+  std::optional<std::uint64_t> compressed_size;
   std::int64_t header_size = 0;
   std::size_t pos = 0;
   bool any_field = false;
@@ -793,6 +795,18 @@ DataLayout inspect_metaimage_header(const fs::path& path) {
       }
     }
     if (key == "CompressedData") compressed = lower(value) == "true";
+    if (key == "CompressedDataSize") {
+      // MetaIO allocates this many bytes before reading (found by fuzzing): check it
+      // against the file below, before ITK sees the header.
+      char* stop = nullptr;
+      errno = 0;
+      const unsigned long long n = std::strtoull(value.c_str(), &stop, 10);
+      if (value.empty() || value[0] == '-' || stop != value.c_str() + value.size() || errno == ERANGE) {
+        header_error(path, concat("MetaImage CompressedDataSize is \"", value.substr(0, 40),
+                                  "\"; expected a whole number of bytes"));
+      }
+      compressed_size = n;
+    }
     if (key == "BinaryData") binary = lower(value) == "true";
     if (key == "HeaderSize") {
       try {
@@ -807,6 +821,18 @@ DataLayout inspect_metaimage_header(const fs::path& path) {
     if (text.size() == kMaxTextHeader) header_error(path, "the MetaImage header is longer than 1 MiB");
     header_error(path, "the MetaImage header has no ElementDataFile line (truncated?)");
   }
+  // The compressed stream cannot be longer than what the data file holds after the header.
+  const auto check_compressed_size = [&](const DataLayout& l) {
+    if (!compressed_size) return;
+    std::error_code ec;
+    const std::uint64_t size = fs::file_size(l.file, ec);
+    if (ec) return;  // a missing data file is reported when it is read
+    const std::uint64_t available = size > l.file_offset ? size - l.file_offset : 0;
+    if (*compressed_size > available) {
+      header_error(path, concat("MetaImage CompressedDataSize is ", *compressed_size, " bytes but ", l.file.string(),
+                                " holds only ", available, " bytes of data"));
+    }
+  };
   DataLayout layout;
   layout.encoding = compressed ? DataLayout::Encoding::kCompressed
                                : (binary ? DataLayout::Encoding::kRaw : DataLayout::Encoding::kText);
@@ -814,6 +840,7 @@ DataLayout inspect_metaimage_header(const fs::path& path) {
   if (v == "LOCAL" || v == "Local" || v == "local") {
     layout.file = path;
     layout.file_offset = data_start;
+    check_compressed_size(layout);
     return layout;
   }
   if (v.starts_with("LIST") || v.find('%') != std::string::npos) {
@@ -829,6 +856,7 @@ DataLayout inspect_metaimage_header(const fs::path& path) {
   } else if (header_size > 0) {
     layout.file_offset = static_cast<std::uint64_t>(header_size);
   }
+  check_compressed_size(layout);
   return layout;
 }
 
