@@ -829,8 +829,8 @@ DataLayout inspect_metaimage_header(const fs::path& path) {
     if (ec) return;  // a missing data file is reported when it is read
     const std::uint64_t available = size > l.file_offset ? size - l.file_offset : 0;
     if (*compressed_size > available) {
-      header_error(path, concat("MetaImage CompressedDataSize is ", *compressed_size, " bytes but ", l.file.string(),
-                                " holds only ", available, " bytes of data"));
+      header_error(path, concat("truncated: MetaImage CompressedDataSize is ", *compressed_size, " bytes but ",
+                                l.file.string(), " holds only ", available, " bytes of data"));
     }
   };
   DataLayout layout;
