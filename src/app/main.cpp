@@ -148,6 +148,7 @@ int main(int argc, char** argv) {
   evaluate_cmd->add_option("--froc", evaluate.froc, "Also write the FROC points (one per candidate score) as CSV");
 
   // CLI11 reports a mistyped command as "a subcommand is required"; name the word instead.
+  const auto commands = cli.get_subcommands([](const CLI::App*) { return true; });
   for (int a = 1; a < argc; ++a) {
     const std::string word = argv[a];
     if (word == "--threads") {
@@ -155,7 +156,6 @@ int main(int argc, char** argv) {
       continue;
     }
     if (word.empty() || word[0] == '-') continue;
-    const auto commands = cli.get_subcommands([](const CLI::App*) { return true; });
     if (std::none_of(commands.begin(), commands.end(), [&](const CLI::App* c) { return c->get_name() == word; })) {
       std::cerr << "colonray: error: unknown command '" << word << "'; expected one of:";
       for (const CLI::App* c : commands) std::cerr << ' ' << c->get_name();
@@ -184,7 +184,7 @@ int main(int argc, char** argv) {
       if (*candidates_cmd) return app::run_candidates(candidates, common);
       if (*evaluate_cmd) return app::run_evaluate(evaluate, common);
       if (*compare_cmd) return app::run_compare(compare, common);
-      return kExitFailure;
+      throw InternalError("no command selected although CLI11 requires one");
     });
   } catch (const std::exception& e) {
     const ExitReport report = exit_report(e);
