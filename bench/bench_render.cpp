@@ -205,11 +205,18 @@ BENCHMARK(BM_BareEmbree)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
-// Args: threads, aovs (0/1).
+// Args: threads, aovs (0/1), shadows (0/1: hard shadows of the ViewForum light, one
+// shadow ray per hit, the rays of a 4 x 4 block traced as one packet).
 void BM_RenderFrame(benchmark::State& state) {
   const BenchScene& s = bench_scene();
   const int threads = static_cast<int>(state.range(0));
-  const std::unique_ptr<PhongShader> shader = make_viewforum_shader();
+  std::unique_ptr<PhongShader> shader = make_viewforum_shader();
+  if (state.range(2) != 0) {
+    PhongOcclusion occlusion;
+    occlusion.shadows = true;
+    std::vector<std::shared_ptr<const Light>> lights(shader->lights().begin(), shader->lights().end());
+    shader = std::make_unique<PhongShader>(shader->params(), std::move(lights), occlusion);
+  }
   ShadingServices services;
   services.tracer = s.tracer.get();
   Film film(kImageSize, kImageSize);
@@ -226,10 +233,12 @@ void BM_RenderFrame(benchmark::State& state) {
   state.counters["Mrays/s"] = benchmark::Counter(kRaysPerFrame * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
 }
 BENCHMARK(BM_RenderFrame)
-    ->ArgNames({"threads", "aovs"})
-    ->Args({1, 0})
-    ->Args({2, 0})
-    ->Args({2, 1})
+    ->ArgNames({"threads", "aovs", "shadows"})
+    ->Args({1, 0, 0})
+    ->Args({2, 0, 0})
+    ->Args({2, 1, 0})
+    ->Args({1, 0, 1})
+    ->Args({2, 0, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
@@ -317,9 +326,11 @@ class SummaryReporter : public benchmark::ConsoleReporter {
 void print_summary(const SummaryReporter& r) {
   const double bare1 = r.seconds("BM_BareEmbree/threads:1/robust:1/quality:1/real_time");
   const double bare2 = r.seconds("BM_BareEmbree/threads:2/robust:1/quality:1/real_time");
-  const double full1 = r.seconds("BM_RenderFrame/threads:1/aovs:0/real_time");
-  const double full2 = r.seconds("BM_RenderFrame/threads:2/aovs:0/real_time");
-  const double aov2 = r.seconds("BM_RenderFrame/threads:2/aovs:1/real_time");
+  const double full1 = r.seconds("BM_RenderFrame/threads:1/aovs:0/shadows:0/real_time");
+  const double full2 = r.seconds("BM_RenderFrame/threads:2/aovs:0/shadows:0/real_time");
+  const double aov2 = r.seconds("BM_RenderFrame/threads:2/aovs:1/shadows:0/real_time");
+  const double shadow1 = r.seconds("BM_RenderFrame/threads:1/aovs:0/shadows:1/real_time");
+  const double shadow2 = r.seconds("BM_RenderFrame/threads:2/aovs:0/shadows:1/real_time");
   std::printf("\nsummary (%d x %d primary rays, %zu triangles, MEDIUM + ROBUST):\n", kImageSize,
               kImageSize, bench_scene().triangles.size());
   auto line = [](const char* what, double bare, double full) {
@@ -333,6 +344,18 @@ void print_summary(const SummaryReporter& r) {
   line("1 thread", bare1, full1);
   line("2 threads", bare2, full2);
   line("2 thr+AOV", bare2, aov2);
+  line("shadow 1t", bare1, shadow1);
+  line("shadow 2t", bare2, shadow2);
+  // The goals, as ratios to the bare packet trace of the same rays (one run).
+  auto goal = [](const char* what, double bare, double frame, double target) {
+    if (bare <= 0.0 || frame <= 0.0) return;
+    std::printf("  %-34s %5.2fx bare (goal <= %.1fx): %s\n", what, frame / bare, target,
+                frame / bare <= target ? "met" : "missed");
+  };
+  goal("shaded ViewForum frame, 1 thread", bare1, full1, 1.3);
+  goal("shaded ViewForum frame, 2 threads", bare2, full2, 1.3);
+  goal("with hard shadows, 1 thread", bare1, shadow1, 2.3);
+  goal("with hard shadows, 2 threads", bare2, shadow2, 2.3);
   if (tracer1 > 0.0 && tracer2 > 0.0 && bare1 > 0.0 && bare2 > 0.0) {
     std::printf("  hit records (MeshTracer::intersect vs bare): %+5.1f %% (1 thread), %+5.1f %% (2 threads)\n",
                 100.0 * (tracer1 / bare1 - 1.0), 100.0 * (tracer2 / bare2 - 1.0));

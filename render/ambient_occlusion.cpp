@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "render/tracer.h"
+#include "src/core/check.h"
 #include "src/core/errors.h"
 #include "src/core/random.h"
 
@@ -153,39 +154,94 @@ glm::dvec3 AoSampler::direction_in(const glm::dvec2& u, const glm::dvec3& t, con
   return sin_theta * std::cos(phi) * t + sin_theta * std::sin(phi) * b + cos_theta * normal;
 }
 
+void AoSampler::write_rays(Rng& rng, const glm::dvec2& rotation_offset, const glm::dvec3& origin, const glm::dvec3& t,
+                           const glm::dvec3& b, const glm::dvec3& normal, const glm::dvec3& geometric_normal,
+                           int first, int count, Ray* rays) const {
+  for (int k = 0; k < count; ++k) {
+    glm::dvec3 d = direction_in(next_sample(rng, rotation_offset, first + k), t, b, normal);
+    if (params_.compensate) {
+      const double below = glm::dot(d, geometric_normal);
+      if (below < 0.0) d -= 2.0 * below * geometric_normal;
+    }
+    Ray& r = rays[k];
+    r.origin = origin;
+    r.direction = d;
+    r.tnear = 0.0;
+    r.tfar = max_distance_mm_;
+  }
+}
+
 double AoSampler::occlusion_factor(const SurfaceTracer& tracer, const glm::dvec3& position,
                                    const glm::dvec3& normal, const glm::dvec3& geometric_normal,
                                    std::uint64_t seed, std::uint64_t a, std::uint64_t b_key) const {
+  const Query query{position, normal, geometric_normal, a, b_key};
+  double factor = 0.0;
+  occlusion_factors(tracer, std::span<const Query>(&query, 1), seed, std::span<double>(&factor, 1));
+  return factor;
+}
+
+void AoSampler::occlusion_factors(const SurfaceTracer& tracer, std::span<const Query> queries, std::uint64_t seed,
+                                  std::span<double> factors) const {
+  CHECK(factors.size() == queries.size(), "occlusion_factors: ", queries.size(), " queries but ", factors.size(),
+        " results");
+  // A batch holds whole points while they fit (points with few rays share packets) and
+  // one point's rays in slices of kBatch otherwise; every ray of a point is counted in
+  // its own factor, so the grouping changes no result.
   std::array<Ray, kBatch> rays;
   std::array<std::uint8_t, kBatch> hit{};
+  std::array<std::size_t, kBatch> owner{};
   const double offset = tracer.secondary_ray_offset();
-  const glm::dvec3 origin = position + offset * geometric_normal;
-  int occluded = 0;
   const int n = params_.samples;
-  glm::dvec3 t, b;
-  basis(normal, t, b);
-  const std::uint64_t key = hash_combine(seed, a);
-  Rng rng(key, b_key, kSampleStream);
-  const glm::dvec2 rotation_offset = rotation(key, b_key);
-  for (int first = 0; first < n; first += kBatch) {
-    const int count = std::min(kBatch, n - first);
-    for (int k = 0; k < count; ++k) {
-      glm::dvec3 d = direction_in(next_sample(rng, rotation_offset, first + k), t, b, normal);
-      if (params_.compensate) {
-        const double below = glm::dot(d, geometric_normal);
-        if (below < 0.0) d -= 2.0 * below * geometric_normal;
+  std::array<int, kBatch> occluded_count{};
+  std::size_t q = 0;
+  while (q < queries.size()) {
+    // Rays of as many whole points as fit, or the slices of one large point.
+    const std::size_t group_first = q;
+    std::size_t used = 0;
+    auto flush = [&]() {
+      tracer.occluded(std::span<const Ray>(rays.data(), used), std::span<std::uint8_t>(hit.data(), used));
+      for (std::size_t k = 0; k < used; ++k) occluded_count[owner[k] - group_first] += hit[k];
+      used = 0;
+    };
+    if (n > kBatch) {
+      const Query& query = queries[q];
+      glm::dvec3 t, b;
+      basis(query.normal, t, b);
+      const std::uint64_t key = hash_combine(seed, query.a);
+      Rng rng(key, query.b, kSampleStream);
+      const glm::dvec2 rotation_offset = rotation(key, query.b);
+      const glm::dvec3 origin = query.position + offset * query.geometric_normal;
+      occluded_count[0] = 0;
+      for (int first = 0; first < n; first += kBatch) {
+        const int count = std::min(kBatch, n - first);
+        write_rays(rng, rotation_offset, origin, t, b, query.normal, query.geometric_normal, first, count, rays.data());
+        std::fill(owner.begin(), owner.begin() + count, q);
+        used = static_cast<std::size_t>(count);
+        flush();
       }
-      Ray& r = rays[static_cast<std::size_t>(k)];
-      r.origin = origin;
-      r.direction = d;
-      r.tnear = 0.0;
-      r.tfar = max_distance_mm_;
+      ++q;
+    } else {
+      std::size_t points = 0;
+      while (q < queries.size() && used + static_cast<std::size_t>(n) <= rays.size()) {
+        const Query& query = queries[q];
+        glm::dvec3 t, b;
+        basis(query.normal, t, b);
+        const std::uint64_t key = hash_combine(seed, query.a);
+        Rng rng(key, query.b, kSampleStream);
+        const glm::dvec2 rotation_offset = rotation(key, query.b);
+        const glm::dvec3 origin = query.position + offset * query.geometric_normal;
+        write_rays(rng, rotation_offset, origin, t, b, query.normal, query.geometric_normal, 0, n, rays.data() + used);
+        std::fill(owner.begin() + static_cast<std::ptrdiff_t>(used), owner.begin() + static_cast<std::ptrdiff_t>(used) + n, q);
+        occluded_count[points++] = 0;
+        used += static_cast<std::size_t>(n);
+        ++q;
+      }
+      flush();
     }
-    tracer.occluded(std::span<const Ray>(rays.data(), static_cast<std::size_t>(count)),
-                    std::span<std::uint8_t>(hit.data(), static_cast<std::size_t>(count)));
-    for (int k = 0; k < count; ++k) occluded += hit[static_cast<std::size_t>(k)];
+    for (std::size_t i = group_first; i < q; ++i) {
+      factors[i] = 1.0 - static_cast<double>(occluded_count[i - group_first]) / static_cast<double>(n);
+    }
   }
-  return 1.0 - static_cast<double>(occluded) / static_cast<double>(n);
 }
 
 }  // namespace colonray

@@ -94,10 +94,28 @@ struct AoSampler {
                           const glm::dvec3& normal, const glm::dvec3& geometric_normal,
                           std::uint64_t seed, std::uint64_t a, std::uint64_t b) const;
 
+  // One point of occlusion_factors(): the arguments of occlusion_factor().
+  struct Query {
+    glm::dvec3 position{0.0};
+    glm::dvec3 normal{0.0};
+    glm::dvec3 geometric_normal{0.0};
+    std::uint64_t a = 0, b = 0;
+  };
+  // occlusion_factor() of every query, equal to it query by query, with the rays of
+  // several points sent to the tracer together so a point with fewer rays than a packet
+  // (4 or 8) does not trace mostly empty packets. Thread-safe; allocates nothing.
+  void occlusion_factors(const SurfaceTracer& tracer, std::span<const Query> queries, std::uint64_t seed,
+                         std::span<double> factors) const;
+
   // 1 − strength·(1 − ao).
   double applied(double ao) const { return 1.0 - static_cast<double>(params_.strength) * (1.0 - ao); }
 
  private:
+  // Writes the rays of samples [first, first + count) of one point; `rng` stands at
+  // sample `first`.
+  void write_rays(Rng& rng, const glm::dvec2& rotation_offset, const glm::dvec3& origin, const glm::dvec3& t,
+                  const glm::dvec3& b, const glm::dvec3& normal, const glm::dvec3& geometric_normal, int first,
+                  int count, Ray* rays) const;
   // The per-point Cranley–Patterson offset (0 for random and stratified).
   glm::dvec2 rotation(std::uint64_t key, std::uint64_t b) const;
   // Sample `index` of a point whose stream `rng` stands at position 2·index.

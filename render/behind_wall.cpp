@@ -17,20 +17,6 @@ namespace {
 // clamp at 1 for D < 1/kDiffuseProbe (four times the ViewForum light).
 constexpr float kDiffuseProbe = 0.25f;
 
-PhongParams diffuse_probe(PhongParams p) {
-  p.wall_color = glm::vec3(kDiffuseProbe);
-  p.ks = glm::vec3(0.0f);
-  return p;
-}
-
-PhongParams specular_probe(PhongParams p) {
-  p.wall_color = glm::vec3(0.0f);
-  return p;
-}
-
-std::vector<std::shared_ptr<const Light>> lights_of(const PhongShader& base) {
-  return {base.lights().begin(), base.lights().end()};
-}
 
 void check_positive(double v, const char* what) {
   if (!std::isfinite(v) || !(v > 0.0)) {
@@ -77,11 +63,14 @@ double crossing(double d0, double v0, double d1, double v1, double level) {
 PhongLightingProbe::PhongLightingProbe(const PhongShader& base)
     : wall_color_(base.params().wall_color),
       background_(base.params().background),
-      diffuse_(std::make_unique<PhongShader>(diffuse_probe(base.params()), lights_of(base))),
-      specular_(std::make_unique<PhongShader>(specular_probe(base.params()), lights_of(base))) {}
+      base_(std::make_unique<PhongShader>(base)) {}
 
 WallLighting PhongLightingProbe::evaluate(const ShadingPoint& point, const ShadingServices& services) const {
-  return {diffuse_->shade(point, services) / kDiffuseProbe, specular_->shade(point, services)};
+  const ShadingPoint* one[1] = {&point};
+  glm::vec3 diffuse, specular;
+  base_->shade_block_split(one, services, kDiffuseProbe, std::span<glm::vec3>(&diffuse, 1),
+                           std::span<glm::vec3>(&specular, 1));
+  return {diffuse / kDiffuseProbe, specular};
 }
 
 glm::vec3 lit_wall(const WallLighting& lighting, const glm::vec3& color, float gain) {

@@ -10,7 +10,7 @@
 // PhongShader (its parameters and lights, whatever lights, shadows or AO the lighting work
 // puts into it) is linear in the wall colour C before its final clamp,
 // I(C) = C ⊙ D + S. PhongLightingProbe recovers D (ambient + diffuse light) and S (the
-// highlight) from two PhongShaders built from the base, and every shader here is
+// highlight) in one pass of the base's lights, shadow rays and AO, and every shader here is
 //   colour = clamp(C ⊙ D·g + S)
 // with its own wall colour C (and light gain g, 1 except for the candidate lighting
 // style), or, for plain transparency, the composite of lit samples described at
@@ -52,8 +52,7 @@ class PhongLightingProbe {
  private:
   glm::vec3 wall_color_;
   glm::vec3 background_;
-  std::unique_ptr<PhongShader> diffuse_;   // C = 1/4, ks = 0: D/4
-  std::unique_ptr<PhongShader> specular_;  // C = 0: S
+  std::unique_ptr<PhongShader> base_;  // D and S in one pass (PhongShader::shade_block_split)
 };
 
 // clamp(color ⊙ D·gain + S) per channel to [0, 1].

@@ -145,15 +145,17 @@ void set_volumetric_curvature_attributes(const VolumetricCurvature& curvature, s
   if (cv) hit.attributes.set(Attribute::kCurvedness, static_cast<float>(s.curvedness));
 }
 
-std::optional<ShaderLegend> CurvatureShader::legend() const {
-  if (params_.coloring == CurvatureColoring::kCurvedness) {
-    return ShaderLegend{colormap_, curvedness_ticks(params_.curvedness_max, params_.curvedness_max / 5.0),
+std::optional<ShaderLegend> CurvatureShader::legend() const { return curvature_legend(params_); }
+
+ShaderLegend curvature_legend(const CurvatureShaderParams& params) {
+  const Colormap map = checked_colormap(params);
+  if (params.coloring == CurvatureColoring::kCurvedness) {
+    return ShaderLegend{map, curvedness_ticks(params.curvedness_max, params.curvedness_max / 5.0),
                         "curvedness (1/mm)"};
   }
-  return ShaderLegend{colormap_, shape_index_ticks(),
-                      params_.coloring == CurvatureColoring::kShapeIndex
-                          ? "shape index"
-                          : "shape index (polyp window SI and CV tinted)"};
+  return ShaderLegend{map, shape_index_ticks(),
+                      params.coloring == CurvatureColoring::kShapeIndex ? "shape index"
+                                                                        : "shape index (polyp window SI and CV tinted)"};
 }
 
 }  // namespace colonray

@@ -92,6 +92,10 @@ class CurvatureShader final : public Shader {
   std::unique_ptr<PhongShader> phong_;
 };
 
+// The legend of the colours `params` paint (what CurvatureShader::legend() gives),
+// without building a shader. Throws InvalidInput for the parameters the shader rejects.
+ShaderLegend curvature_legend(const CurvatureShaderParams& params);
+
 // The ViewForum look (render/phong_shader.h) with curvature colours.
 std::unique_ptr<CurvatureShader> make_viewforum_curvature_shader(
     const CurvatureShaderParams& params = {}, const ViewForumParams& viewforum = {});

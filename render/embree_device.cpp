@@ -201,4 +201,13 @@ RTCIntersectContext make_intersect_context(bool coherent) {
   return context;
 }
 
+std::string_view to_string(BvhQuality quality) {
+  switch (quality) {
+    case BvhQuality::kLow: return "low";
+    case BvhQuality::kMedium: return "medium";
+    case BvhQuality::kHigh: return "high";
+  }
+  return "unknown";
+}
+
 }  // namespace colonray

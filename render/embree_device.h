@@ -65,6 +65,8 @@ class EmbreeDevice {
 };
 
 enum class BvhQuality : std::uint8_t { kLow, kMedium, kHigh };
+// "low", "medium", "high" (the scene key render.bvh_quality).
+std::string_view to_string(BvhQuality quality);
 
 struct EmbreeSceneOptions {
   // LOW builds about 3x faster than MEDIUM, HIGH about 4x slower and traces packets a

@@ -108,16 +108,29 @@ void LesionShader::shade_block(std::span<const ShadingPoint* const> points, cons
                            [this](const ShadingPoint& p) { return surface_color(p.hit.attributes); });
 }
 
-std::vector<LegendTick> LesionShader::legend_ticks() const {
+namespace {
+
+std::vector<LegendTick> ticks_of(const LesionShaderParams& params, const Colormap& map) {
   std::vector<LegendTick> ticks;
-  const double lo = colormap_.lo(), hi = colormap_.hi();
-  const bool dilation = params_.coloring == LesionColoring::kDilation;
+  const double lo = map.lo(), hi = map.hi();
+  const bool dilation = params.coloring == LesionColoring::kDilation;
   const double step = dilation ? (hi > 8.0 ? 2.0 : 1.0) : 100.0;
   for (double v = std::ceil(lo / step) * step; v <= hi + 1e-9 && ticks.size() < 64; v += step) {
     ticks.push_back({v, dilation ? concat(static_cast<int>(std::lround(v)), " mm")
                                  : concat(static_cast<int>(std::lround(v)), " HU")});
   }
   return ticks;
+}
+
+}  // namespace
+
+std::vector<LegendTick> LesionShader::legend_ticks() const { return ticks_of(params_, colormap_); }
+
+std::optional<ShaderLegend> LesionShader::legend() const { return lesion_legend(params_); }
+
+ShaderLegend lesion_legend(const LesionShaderParams& params) {
+  const Colormap map = checked_colormap(params);
+  return ShaderLegend{map, ticks_of(params, map), map.name()};
 }
 
 std::unique_ptr<LesionShader> make_viewforum_lesion_shader(const LesionShaderParams& params,

@@ -77,7 +77,7 @@ class LesionShader final : public Shader {
   // every 100 HU (contrast).
   std::vector<LegendTick> legend_ticks() const;
   // colormap() with legend_ticks(), titled by the map's name.
-  std::optional<ShaderLegend> legend() const override { return ShaderLegend{colormap_, legend_ticks(), colormap_.name()}; }
+  std::optional<ShaderLegend> legend() const override;
 
  private:
   LesionShaderParams params_;
@@ -86,6 +86,10 @@ class LesionShader final : public Shader {
   Colormap colormap_;
   std::unique_ptr<PhongShader> phong_;
 };
+
+// The legend of the colours `params` paint (what LesionShader::legend() gives), without
+// building a shader. Throws InvalidInput for the parameters the shader rejects.
+ShaderLegend lesion_legend(const LesionShaderParams& params);
 
 // The ViewForum look with lesion colours.
 std::unique_ptr<LesionShader> make_viewforum_lesion_shader(const LesionShaderParams& params = {},

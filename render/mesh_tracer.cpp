@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 
+#include "meshing/marching_cubes.h"
 #include "src/core/check.h"
 #include "src/core/errors.h"
 
@@ -91,7 +92,8 @@ std::vector<AttributeBinding> default_attribute_bindings(std::uint32_t mask) {
   return bindings;
 }
 
-MeshTracer::MeshTracer(const SurfaceMesh& mesh, const MeshTracerOptions& options) {
+MeshBvh::MeshBvh(const SurfaceMesh& mesh, const EmbreeSceneOptions& options,
+                 std::shared_ptr<const EmbreeDevice> device) {
   const std::size_t nv = mesh.n_vertices();
   const std::size_t nf = mesh.n_faces();
   CHECK(nv < std::numeric_limits<std::uint32_t>::max() && nf < std::numeric_limits<std::uint32_t>::max(),
@@ -99,8 +101,6 @@ MeshTracer::MeshTracer(const SurfaceMesh& mesh, const MeshTracerOptions& options
 
   // Points in double (for hit positions), normals as given.
   vertices_.resize(nv);
-  glm::dvec3 lo(std::numeric_limits<double>::infinity());
-  glm::dvec3 hi(-std::numeric_limits<double>::infinity());
   for (std::size_t i = 0; i < nv; ++i) {
     const auto vh = mesh.vertex_handle(static_cast<int>(i));
     const SurfaceMesh::Point& p = mesh.point(vh);
@@ -113,8 +113,6 @@ MeshTracer::MeshTracer(const SurfaceMesh& mesh, const MeshTracerOptions& options
       const SurfaceMesh::Normal& n = mesh.normal(vh);
       vertices_[i].normal = glm::vec3(n[0], n[1], n[2]);
     }
-    lo = glm::min(lo, vertices_[i].position);
-    hi = glm::max(hi, vertices_[i].position);
   }
 
   triangles_.reserve(nf);
@@ -136,10 +134,87 @@ MeshTracer::MeshTracer(const SurfaceMesh& mesh, const MeshTracerOptions& options
                                          static_cast<std::uint32_t>(mesh.to_vertex_handle(h2).idx())};
     triangles_.push_back(t);
   }
+  build(options, std::move(device));
+}
 
+MeshBvh::MeshBvh(const IsoSurface& surface, const EmbreeSceneOptions& options,
+                 std::shared_ptr<const EmbreeDevice> device) {
+  const std::size_t nv = surface.positions.size();
+  CHECK(nv < std::numeric_limits<std::uint32_t>::max() &&
+            surface.triangles.size() < std::numeric_limits<std::uint32_t>::max(),
+        "surface too large for 32-bit indices: ", nv, " vertices, ", surface.triangles.size(), " triangles");
+  vertices_.resize(nv);
+  for (std::size_t i = 0; i < nv; ++i) {
+    vertices_[i].position = surface.positions[i];
+    if (!finite3(vertices_[i].position)) {
+      throw InvalidInput(concat("iso-surface: vertex ", i, " is not finite (", surface.positions[i].x, ", ",
+                                surface.positions[i].y, ", ", surface.positions[i].z,
+                                "); expected world coordinates in mm"));
+    }
+    if (i < surface.normals.size()) vertices_[i].normal = surface.normals[i];
+  }
+  for (std::size_t f = 0; f < surface.triangles.size(); ++f) {
+    const std::array<std::uint32_t, 3>& t = surface.triangles[f];
+    if (t[0] >= nv || t[1] >= nv || t[2] >= nv) {
+      throw InvalidInput(concat("iso-surface: triangle ", f, " names vertex ", std::max({t[0], t[1], t[2]}), " of ",
+                                nv));
+    }
+  }
+  triangles_ = surface.triangles;
+  build(options, std::move(device));
+}
+
+void MeshBvh::build(const EmbreeSceneOptions& options, std::shared_ptr<const EmbreeDevice> device) {
+  const std::size_t nv = vertices_.size();
+  glm::dvec3 lo(std::numeric_limits<double>::infinity());
+  glm::dvec3 hi(-std::numeric_limits<double>::infinity());
+  for (const VertexRecord& r : vertices_) {
+    lo = glm::min(lo, r.position);
+    hi = glm::max(hi, r.position);
+  }
+  // Local frame: anchor at the bounding-box centre.
+  std::vector<glm::vec3> local(nv);
+  double max_abs_local = 0.0;
+  if (nv > 0) {
+    anchor_ = 0.5 * (lo + hi);
+    extent_ = glm::length(hi - lo);
+    for (std::size_t i = 0; i < nv; ++i) {
+      local[i] = glm::vec3(vertices_[i].position - anchor_);
+      max_abs_local = std::max({max_abs_local, std::abs(static_cast<double>(local[i].x)),
+                                std::abs(static_cast<double>(local[i].y)),
+                                std::abs(static_cast<double>(local[i].z))});
+    }
+  }
+  secondary_ray_offset_ = secondary_ray_offset_for(extent_, max_abs_local);
+  if (!device) device = std::make_shared<const EmbreeDevice>();
+  scene_ = std::make_unique<EmbreeScene>(std::move(device), options);
+  scene_->add_triangle_mesh(local, triangles_);
+  scene_->commit();
+}
+
+MeshTracer::MeshTracer(const SurfaceMesh& mesh, const MeshTracerOptions& options)
+    : bvh_(std::make_shared<const MeshBvh>(mesh, options.scene, options.device)) {
+  bind_attributes(mesh, options.attributes);
+}
+
+MeshTracer::MeshTracer(std::shared_ptr<const MeshBvh> bvh, const SurfaceMesh* attribute_mesh,
+                       const std::vector<AttributeBinding>& attributes)
+    : bvh_(std::move(bvh)) {
+  if (!bvh_) throw InvalidInput("mesh tracer: the BVH is null");
+  if (attributes.empty()) return;
+  if (!attribute_mesh) throw InvalidInput("mesh tracer: attributes are bound but no mesh holds them");
+  if (attribute_mesh->n_vertices() != bvh_->vertex_count()) {
+    throw InvalidInput(concat("mesh tracer: the attribute mesh has ", attribute_mesh->n_vertices(),
+                              " vertices but the BVH ", bvh_->vertex_count(), "; expected the BVH's surface"));
+  }
+  bind_attributes(*attribute_mesh, attributes);
+}
+
+void MeshTracer::bind_attributes(const SurfaceMesh& mesh, const std::vector<AttributeBinding>& attributes) {
+  const std::size_t nv = mesh.n_vertices();
   // Attributes to carry: copy the property values so the mesh may change afterwards.
   std::uint32_t bound_mask = 0;
-  for (const AttributeBinding& binding : options.attributes) {
+  for (const AttributeBinding& binding : attributes) {
     const int index = static_cast<int>(binding.attribute);
     if (index < 0 || index >= kAttributeCount) {
       throw InvalidInput(concat("attribute binding for property \"", binding.property,
@@ -177,36 +252,17 @@ MeshTracer::MeshTracer(const SurfaceMesh& mesh, const MeshTracerOptions& options
     }
     attributes_.push_back(std::move(bound));
   }
-
-  // Local frame: anchor at the bounding-box centre.
-  std::vector<glm::vec3> local(nv);
-  double max_abs_local = 0.0;
-  if (nv > 0) {
-    anchor_ = 0.5 * (lo + hi);
-    extent_ = glm::length(hi - lo);
-    for (std::size_t i = 0; i < nv; ++i) {
-      local[i] = glm::vec3(vertices_[i].position - anchor_);
-      max_abs_local = std::max({max_abs_local, std::abs(static_cast<double>(local[i].x)),
-                                std::abs(static_cast<double>(local[i].y)),
-                                std::abs(static_cast<double>(local[i].z))});
-    }
-  }
-  secondary_ray_offset_ = secondary_ray_offset_for(extent_, max_abs_local);
-
-  auto device = options.device ? options.device : std::make_shared<const EmbreeDevice>();
-  scene_ = std::make_unique<EmbreeScene>(std::move(device), options.scene);
-  scene_->add_triangle_mesh(local, triangles_);
-  scene_->commit();
 }
 
 void MeshTracer::fill_hit(const Ray& ray, std::uint32_t primitive, float u, float v,
                           const glm::vec3& ng, SurfaceHit& hit) const {
-  CHECK(primitive < triangles_.size(), "Embree returned primitive ", primitive, " of ",
-        triangles_.size());
-  const std::array<std::uint32_t, 3>& tri = triangles_[primitive];
-  const VertexRecord& r0 = vertices_[tri[0]];
-  const VertexRecord& r1 = vertices_[tri[1]];
-  const VertexRecord& r2 = vertices_[tri[2]];
+  const MeshBvh& bvh = *bvh_;
+  CHECK(primitive < bvh.triangles_.size(), "Embree returned primitive ", primitive, " of ",
+        bvh.triangles_.size());
+  const std::array<std::uint32_t, 3>& tri = bvh.triangles_[primitive];
+  const MeshBvh::VertexRecord& r0 = bvh.vertices_[tri[0]];
+  const MeshBvh::VertexRecord& r1 = bvh.vertices_[tri[1]];
+  const MeshBvh::VertexRecord& r2 = bvh.vertices_[tri[2]];
   const glm::dvec3& p0 = r0.position;
   const glm::dvec3& p1 = r1.position;
   const glm::dvec3& p2 = r2.position;
@@ -254,7 +310,7 @@ void MeshTracer::fill_hit(const Ray& ray, std::uint32_t primitive, float u, floa
 
 void MeshTracer::intersect(std::span<const Ray> rays, std::span<SurfaceHit> hits) const {
   CHECK(hits.size() == rays.size(), "intersect: ", rays.size(), " rays but ", hits.size(), " hits");
-  if (triangles_.empty()) {
+  if (bvh_->triangles_.empty()) {
     for (std::size_t i = 0; i < rays.size(); ++i) {
       check_ray(rays[i]);
       hits[i] = SurfaceHit{};
@@ -278,7 +334,7 @@ void MeshTracer::intersect(std::span<const Ray> rays, std::span<SurfaceHit> hits
         set_packet_lane_inactive(packet, lane, valid);
       }
     }
-    rtcIntersect16(valid, scene_->handle(), &context, &packet);
+    rtcIntersect16(valid, bvh_->scene_->handle(), &context, &packet);
     for (int lane = 0; lane < n; ++lane) {
       const std::size_t i = first + static_cast<std::size_t>(lane);
       SurfaceHit& hit = hits[i];
@@ -291,13 +347,13 @@ void MeshTracer::intersect(std::span<const Ray> rays, std::span<SurfaceHit> hits
                hit);
     }
   }
-  scene_->device().check("rtcIntersect16");
+  bvh_->scene_->device().check("rtcIntersect16");
 }
 
 void MeshTracer::occluded(std::span<const Ray> rays, std::span<std::uint8_t> occluded) const {
   CHECK(occluded.size() == rays.size(), "occluded: ", rays.size(), " rays but ", occluded.size(),
         " results");
-  if (triangles_.empty()) {
+  if (bvh_->triangles_.empty()) {
     for (std::size_t i = 0; i < rays.size(); ++i) {
       check_ray(rays[i]);
       occluded[i] = 0;
@@ -320,14 +376,14 @@ void MeshTracer::occluded(std::span<const Ray> rays, std::span<std::uint8_t> occ
         set_packet_lane_inactive(packet, lane, valid);
       }
     }
-    rtcOccluded16(valid, scene_->handle(), &context, &packet);
+    rtcOccluded16(valid, bvh_->scene_->handle(), &context, &packet);
     for (int lane = 0; lane < n; ++lane) {
       // Embree marks an occluded ray by setting tfar to -inf.
       occluded[first + static_cast<std::size_t>(lane)] =
           valid[lane] != 0 && packet.tfar[lane] == -kInfinity ? 1 : 0;
     }
   }
-  scene_->device().check("rtcOccluded16");
+  bvh_->scene_->device().check("rtcOccluded16");
 }
 
 }  // namespace colonray

@@ -66,6 +66,54 @@ const char* default_vertex_property(Attribute attribute);
 // (bit i = 1u << i for Attribute i, as Shader::required_attributes()).
 std::vector<AttributeBinding> default_attribute_bindings(std::uint32_t mask);
 
+struct IsoSurface;
+
+// The BVH over one surface and the vertex records hit records are made from: what the
+// surface alone determines. Tracers whose hits carry different attributes share one
+// (Pipeline::tracer), so changing the shading never rebuilds the BVH.
+class MeshBvh {
+ public:
+  // From the OpenMesh surface: points, vertex normals and faces as
+  // MeshTracer(const SurfaceMesh&) describes. Throws InvalidInput if the mesh holds
+  // deleted faces or a point is not finite; EmbreeError if Embree fails. A null
+  // `device` makes one with Embree's defaults.
+  MeshBvh(const SurfaceMesh& mesh, const EmbreeSceneOptions& options,
+          std::shared_ptr<const EmbreeDevice> device = nullptr);
+  // Straight from marching-cubes output, with no OpenMesh surface in between: the same
+  // vertices, normals and triangles in the same order, hence the same primitive ids
+  // and hits as to_surface_mesh(surface) would give. Throws InvalidInput for a
+  // non-finite point or a triangle naming a vertex out of range.
+  MeshBvh(const IsoSurface& surface, const EmbreeSceneOptions& options,
+          std::shared_ptr<const EmbreeDevice> device = nullptr);
+
+  const glm::dvec3& anchor() const { return anchor_; }
+  double extent() const { return extent_; }
+  double secondary_ray_offset() const { return secondary_ray_offset_; }
+  std::size_t triangle_count() const { return triangles_.size(); }
+  std::size_t vertex_count() const { return vertices_.size(); }
+  const EmbreeScene& scene() const { return *scene_; }
+  glm::vec3 local_from_world(const glm::dvec3& world) const { return glm::vec3(world - anchor_); }
+
+ private:
+  friend class MeshTracer;
+  // Anchor, offset and the Embree scene, once vertices_ and triangles_ are filled.
+  void build(const EmbreeSceneOptions& options, std::shared_ptr<const EmbreeDevice> device);
+
+  glm::dvec3 anchor_{0.0};
+  double extent_ = 0.0;
+  double secondary_ray_offset_ = kMinSecondaryRayOffsetMm;
+  // Position and normal side by side: a primary hit usually lands on a triangle no
+  // neighbouring pixel touched, so hit records are bound by cache misses, and one
+  // record a vertex halves them (bench_render).
+  struct VertexRecord {
+    glm::dvec3 position{0.0};  // world mm
+    glm::vec3 normal{0.0f};    // unit, into the lumen (as given)
+  };
+  std::vector<VertexRecord> vertices_;
+  std::vector<std::array<std::uint32_t, 3>> triangles_;
+  std::unique_ptr<EmbreeScene> scene_;
+};
+
 struct MeshTracerOptions {
   EmbreeSceneOptions scene;
   std::vector<AttributeBinding> attributes;  // empty: no attributes on hits
@@ -83,26 +131,31 @@ class MeshTracer final : public SurfaceTracer {
   // exist or has the wrong type (float; int for kContrast), or an attribute is bound
   // twice; EmbreeError if Embree fails.
   explicit MeshTracer(const SurfaceMesh& mesh, const MeshTracerOptions& options = {});
+  // Over a BVH built before, with the bound properties read from `attribute_mesh`,
+  // whose vertices must be the BVH's (the same surface with vertex properties added;
+  // may be null when `attributes` is empty). Throws InvalidInput for a null BVH, a
+  // mesh with another vertex count, or a binding as above.
+  MeshTracer(std::shared_ptr<const MeshBvh> bvh, const SurfaceMesh* attribute_mesh,
+             const std::vector<AttributeBinding>& attributes);
 
   // Closest hits, 16 rays a packet. Rays with tnear > tfar miss. Throws InternalError
   // for a non-finite origin or direction or a negative tnear (a caller's bug).
   void intersect(std::span<const Ray> rays, std::span<SurfaceHit> hits) const override;
   void occluded(std::span<const Ray> rays, std::span<std::uint8_t> occluded) const override;
-  double secondary_ray_offset() const override { return secondary_ray_offset_; }
+  double secondary_ray_offset() const override { return bvh_->secondary_ray_offset(); }
   std::string_view name() const override { return "mesh"; }
 
   // World position (mm) of the local frame's origin: the bounding-box centre.
-  const glm::dvec3& anchor() const { return anchor_; }
+  const glm::dvec3& anchor() const { return bvh_->anchor(); }
   // Bounding-box diagonal of the mesh points, mm (0 for an empty mesh).
-  double extent() const { return extent_; }
-  std::size_t triangle_count() const { return triangles_.size(); }
-  std::size_t vertex_count() const { return vertices_.size(); }
+  double extent() const { return bvh_->extent(); }
+  std::size_t triangle_count() const { return bvh_->triangle_count(); }
+  std::size_t vertex_count() const { return bvh_->vertex_count(); }
   // The Embree scene, in the local frame, for callers that trace it directly (the
   // benchmark's bare-Embree baseline).
-  const EmbreeScene& scene() const { return *scene_; }
-  glm::vec3 local_from_world(const glm::dvec3& world) const {
-    return glm::vec3(world - anchor_);
-  }
+  const EmbreeScene& scene() const { return bvh_->scene(); }
+  const std::shared_ptr<const MeshBvh>& bvh() const { return bvh_; }
+  glm::vec3 local_from_world(const glm::dvec3& world) const { return bvh_->local_from_world(world); }
 
  private:
   struct BoundAttribute {
@@ -111,23 +164,12 @@ class MeshTracer final : public SurfaceTracer {
     std::vector<float> values;    // one per vertex
   };
 
+  void bind_attributes(const SurfaceMesh& mesh, const std::vector<AttributeBinding>& attributes);
   void fill_hit(const Ray& ray, std::uint32_t primitive, float u, float v, const glm::vec3& ng,
                 SurfaceHit& hit) const;
 
-  glm::dvec3 anchor_{0.0};
-  double extent_ = 0.0;
-  double secondary_ray_offset_ = kMinSecondaryRayOffsetMm;
-  // Position and normal side by side: a primary hit usually lands on a triangle no
-  // neighbouring pixel touched, so hit records are bound by cache misses, and one
-  // record a vertex halves them (bench_render).
-  struct VertexRecord {
-    glm::dvec3 position{0.0};  // world mm
-    glm::vec3 normal{0.0f};    // unit, into the lumen (as given)
-  };
-  std::vector<VertexRecord> vertices_;
-  std::vector<std::array<std::uint32_t, 3>> triangles_;
+  std::shared_ptr<const MeshBvh> bvh_;
   std::vector<BoundAttribute> attributes_;
-  std::unique_ptr<EmbreeScene> scene_;
 };
 
 }  // namespace colonray

@@ -116,12 +116,28 @@ void PhongShader::shade_block(std::span<const ShadingPoint* const> points, const
 
 void PhongShader::shade_block_with_colors(std::span<const ShadingPoint* const> points, const ShadingServices& services,
                                           std::span<const glm::vec3> walls, std::span<glm::vec3> colors) const {
+  block_kernel(points, services, walls, colors, nullptr);
+}
+
+void PhongShader::shade_block_split(std::span<const ShadingPoint* const> points, const ShadingServices& services,
+                                    float probe_wall, std::span<glm::vec3> diffuse, std::span<glm::vec3> specular) const {
+  CHECK(points.size() <= kMaxBlockPoints && specular.size() == points.size(), "Phong split block of ", points.size(),
+        " points (at most ", kMaxBlockPoints, "), ", specular.size(), " outputs");
+  std::array<glm::vec3, kMaxBlockPoints> walls;
+  std::fill(walls.begin(), walls.end(), glm::vec3(probe_wall));
+  block_kernel(points, services, std::span<const glm::vec3>(walls.data(), points.size()), diffuse, specular.data());
+}
+
+void PhongShader::block_kernel(std::span<const ShadingPoint* const> points, const ShadingServices& services,
+                               std::span<const glm::vec3> walls, std::span<glm::vec3> colors,
+                               glm::vec3* specular_out) const {
   CHECK(points.size() <= kMaxBlockPoints && walls.size() == points.size() && colors.size() == points.size(),
         "Phong block of ", points.size(), " points (at most ", kMaxBlockPoints, "), ", walls.size(), " colours, ",
         colors.size(), " outputs");
   constexpr std::size_t kMaxBatchedLights = 8;
   struct State {
     glm::dvec3 view, normal, geometric, wall, color;
+    glm::dvec3 highlight{0.0};  // the specular sum, kept apart for specular_out
     std::size_t blocked_lights = 0;
   };
   std::array<State, kMaxBlockPoints> state;
@@ -141,13 +157,26 @@ void PhongShader::shade_block_with_colors(std::span<const ShadingPoint* const> p
       st.normal = -st.normal;
       st.geometric = -st.geometric;
     }
+  }
+  // Per-pixel AO of the whole block in one call, so points with few rays share packets.
+  std::array<double, kMaxBlockPoints> traced_ao;
+  if (occlusion_.ao) {
+    CHECK(services.tracer != nullptr, "ambient occlusion needs ShadingServices::tracer");
+    std::array<AoSampler::Query, kMaxBlockPoints> queries;
+    for (std::size_t p = 0; p < n; ++p) {
+      queries[p] = {points[p]->hit.position, state[p].normal, state[p].geometric,
+                    static_cast<std::uint64_t>(points[p]->pixel_x), static_cast<std::uint64_t>(points[p]->pixel_y)};
+    }
+    occlusion_.ao->occlusion_factors(*services.tracer, std::span<const AoSampler::Query>(queries.data(), n),
+                                     services.seed, std::span<double>(traced_ao.data(), n));
+  }
+  for (std::size_t p = 0; p < n; ++p) {
+    const ShadingPoint& point = *points[p];
+    State& st = state[p];
     st.wall = glm::dvec3(walls[p]);
     double ao = 1.0, ao_applied = 1.0;
     if (occlusion_.ao) {
-      CHECK(services.tracer != nullptr, "ambient occlusion needs ShadingServices::tracer");
-      ao = occlusion_.ao->occlusion_factor(*services.tracer, point.hit.position, st.normal, st.geometric, services.seed,
-                                           static_cast<std::uint64_t>(point.pixel_x),
-                                           static_cast<std::uint64_t>(point.pixel_y));
+      ao = traced_ao[p];
       ao_applied = occlusion_.ao->applied(ao);
     } else if (occlusion_.baked_ao) {
       CHECK(point.hit.attributes.has(Attribute::kAmbientOcclusion),
@@ -214,13 +243,18 @@ void PhongShader::shade_block_with_colors(std::span<const ShadingPoint* const> p
           const double n_dot_h = std::max(0.0, glm::dot(st.normal, half) / std::sqrt(half_length2));
           const double highlight = integer_shininess_ > 0 ? integer_power(n_dot_h, integer_shininess_)
                                                           : std::pow(n_dot_h, params_.shininess);
-          st.color += intensity * specular_ * highlight;
+          if (specular_out) {
+            st.highlight += intensity * specular_ * highlight;
+          } else {
+            st.color += intensity * specular_ * highlight;
+          }
         }
       }
     }
   }
   for (std::size_t p = 0; p < n; ++p) {
     colors[p] = glm::clamp(glm::vec3(state[p].color), glm::vec3(0.0f), glm::vec3(1.0f));
+    if (specular_out) specular_out[p] = glm::clamp(glm::vec3(state[p].highlight), glm::vec3(0.0f), glm::vec3(1.0f));
     if (points[p]->shadow_out && !lights_.empty()) {
       *points[p]->shadow_out = 1.0f - static_cast<float>(state[p].blocked_lights) / static_cast<float>(lights_.size());
     }

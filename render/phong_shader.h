@@ -100,6 +100,13 @@ class PhongShader final : public Shader {
   void shade_block_with_colors(std::span<const ShadingPoint* const> points, const ShadingServices& services,
                                std::span<const glm::vec3> walls, std::span<glm::vec3> colors) const;
   static constexpr std::size_t kMaxBlockPoints = 16;
+  // The lighting split the behind-the-wall shaders compose (render/behind_wall.h), from
+  // one pass of lights, shadow rays and AO: per point, `diffuse` is what shade_block
+  // gives for a wall of colour `probe_wall` with ks = 0 and `specular` what it gives
+  // for a black wall, both clamped to [0, 1] as shade_block clamps (at most
+  // kMaxBlockPoints points).
+  void shade_block_split(std::span<const ShadingPoint* const> points, const ShadingServices& services,
+                         float probe_wall, std::span<glm::vec3> diffuse, std::span<glm::vec3> specular) const;
   // Any number of points, each with the wall colour wall_of(point): what a shader that
   // only changes the wall colour (curvature, lesions) does in its shade_block.
   template <typename WallOf>
@@ -122,6 +129,11 @@ class PhongShader final : public Shader {
   std::span<const std::shared_ptr<const Light>> lights() const { return lights_; }
 
  private:
+  // The Phong sum for walls[p]; with `specular_out`, the highlight goes there instead of
+  // into `colors` (shade_block_split).
+  void block_kernel(std::span<const ShadingPoint* const> points, const ShadingServices& services,
+                    std::span<const glm::vec3> walls, std::span<glm::vec3> colors, glm::vec3* specular_out) const;
+
   PhongParams params_;
   std::vector<std::shared_ptr<const Light>> lights_;
   PhongOcclusion occlusion_;

@@ -119,6 +119,30 @@ TEST(AmbientOcclusion, CupBottomMatchesTheAnalyticOcclusionWithin3Sigma) {
   }
 }
 
+// Points of a block traced together (their rays sharing packets) give each point's own
+// factor exactly, for sample counts below, at and above a batch, and the batch of cup
+// bottoms keeps the analytic mean.
+TEST(AmbientOcclusion, BatchedPointsEqualOnePointAtATime) {
+  const BothPaths cup = testing::make_cup(kCupRadius, 0.5);
+  const SurfaceHit hit = testing::trace_one(cup.path(0), glm::dvec3(0.0), glm::dvec3(0, 0, -1));
+  ASSERT_TRUE(hit.hit);
+  for (const int samples : {1, 4, 5, 128, 200}) {
+    const AoSampler s = sampler(samples, AoDistribution::kUniform, AoSequence::kSobol, 2.5 * kCupRadius);
+    std::vector<AoSampler::Query> queries;
+    for (std::uint64_t k = 0; k < 37; ++k) queries.push_back({hit.position, hit.normal, hit.geometric_normal, k, 3 * k});
+    std::vector<double> batched(queries.size());
+    s.occlusion_factors(cup.path(0), queries, 9, batched);
+    double mean = 0.0;
+    for (std::size_t i = 0; i < queries.size(); ++i) {
+      const double one = s.occlusion_factor(cup.path(0), hit.position, hit.normal, hit.geometric_normal, 9,
+                                            queries[i].a, queries[i].b);
+      ASSERT_EQ(batched[i], one) << samples << " samples, point " << i;
+      mean += one / static_cast<double>(queries.size());
+    }
+    if (samples >= 128) EXPECT_NEAR(mean, 1.0 - 1.0 / std::sqrt(2.0), 0.02 + kDiscretisation) << samples;
+  }
+}
+
 TEST(AmbientOcclusion, DomeOf45DegreesOrLessLeavesTheCupOpen) {
   const BothPaths cup = testing::make_cup(kCupRadius, 0.5);
   for (int path = 0; path < 2; ++path) {

@@ -96,9 +96,10 @@ TEST(Compare, AnalyticBallGivesFiniteMetricsWithinTheMarchingCubesBound) {
   EXPECT_GT(r.metrics.image.ssim, 0.98);
   EXPECT_TRUE(std::isfinite(r.metrics.image.rmse));
   // Every stage each path needs was timed.
-  for (std::string_view s : {stage::kVolume, stage::kMarchingCubes, stage::kMeshBuild, stage::kBvh}) {
+  for (std::string_view s : {stage::kVolume, stage::kMarchingCubes, stage::kBvh}) {
     EXPECT_GT(r.mesh.stage_seconds(s), 0.0) << s;
   }
+  EXPECT_EQ(r.mesh.stage_seconds(stage::kMeshBuild), 0.0) << "a plain render builds no OpenMesh surface";
   EXPECT_GT(r.implicit.stage_seconds(stage::kBricks), 0.0);
   EXPECT_GT(r.implicit.stage_seconds(stage::kVolume), 0.0) << "the volume's cost, also when it came from the cache";
   EXPECT_GT(r.mesh.render_seconds, 0.0);

@@ -147,14 +147,14 @@ TEST(LesionScene, TheLesionScenesOfTheRepositoryParse) {
   const std::string dir = std::string(COLONRAY_SOURCE_DIR) + "/scenes/";
   const Scene d = load_scene(dir + "lesion_dilation.toml");
   EXPECT_EQ(d.surface.source, SurfaceSource::kDilatedLesions);
-  EXPECT_EQ(d.shading.model, "dilation");
+  EXPECT_EQ(d.shading.model, ShadingModel::kDilation);
   const Scene c = load_scene(dir + "contrast_clusters.toml");
   EXPECT_EQ(c.surface.source, SurfaceSource::kDilatedClusters);
-  EXPECT_EQ(c.shading.model, "contrast");
+  EXPECT_EQ(c.shading.model, ShadingModel::kContrast);
   EXPECT_FALSE(c.lesions.clusters.keep_large);
   const Scene k = load_scene(dir + "contrast_clusters_keep_large.toml");
   EXPECT_TRUE(k.lesions.clusters.keep_large);
-  EXPECT_EQ(k.shading.model, "contrast");
+  EXPECT_EQ(k.shading.model, ShadingModel::kContrast);
 }
 
 // ---- the shader ------------------------------------------------------------------------

@@ -1,6 +1,8 @@
 // The lighting sections of a scene ([lighting], [lighting.rim], [shadows], [ao]) through
 // the pipeline on a small phantom: every model renders on both paths, baked AO is a
 // stage of its own that lighting changes re-use, and bad keys name their place.
+#include <cmath>
+
 #include <gtest/gtest.h>
 
 #include "render/lights.h"
@@ -102,6 +104,53 @@ TEST(LightingPipeline, ShadowedPixelsAreExactlyTheAmbientOnlyColour) {
   }
   EXPECT_GE(dark, 10u) << dark << " of " << hits << " lit pixels in shadow";
   EXPECT_LT(dark, hits / 2) << dark << " of " << hits << " lit pixels in shadow: self-shadowing?";
+}
+
+// For every shading model: hard shadows and AO change the image exactly where the
+// light is occluded (the "shadow" / "ao" AOV below 1) and nowhere else, so no model
+// ignores the occlusion its Phong base computes.
+TEST(LightingPipeline, ShadowsAndAoChangeEveryShadingModelWhereOccluded) {
+  StageCache cache;
+  Timings timings;
+  for (const ShadingModel model : kShadingModels) {
+    const std::string name(to_string(model));
+    auto render = [&](std::vector<std::string> extra) {
+      std::vector<std::string> all = {concat("shading.model=\"", name, "\""), "lighting.model=\"point\"",
+                                      "lighting.position=[0.0, 0.0, 10.0]", "camera.width=40", "camera.height=40",
+                                      "output.aovs=[\"shadow\", \"ao\", \"depth\"]"};
+      all.insert(all.end(), extra.begin(), extra.end());
+      return Pipeline(small_scene(all), cache, timings).render();
+    };
+    const Film plain = render({});
+    const Film shadowed = render({"shadows.light=\"model\""});
+    const Film occluded = render({"ao.enabled=true", "ao.samples=8", "ao.max_distance=10"});
+    const std::vector<float>& lit = shadowed.channel(shadowed.find_channel("shadow")).data;
+    const std::vector<float>& open = occluded.channel(occluded.find_channel("ao")).data;
+    std::size_t in_shadow = 0, shadow_changed = 0, in_ao = 0, ao_changed = 0;
+    const std::vector<float>& depth = plain.channel(plain.find_channel("depth")).data;
+    for (std::size_t i = 0; i < plain.pixel_count(); ++i) {
+      const glm::vec3 p = plain.color()[i];
+      if (!std::isfinite(depth[i])) continue;  // a miss: background in every render
+      if (lit[i] < 1.0f) {
+        ++in_shadow;
+        shadow_changed += shadowed.color()[i] != p ? 1 : 0;
+      } else {
+        ASSERT_EQ(shadowed.color()[i], p) << name << ": pixel " << i << " is lit but its colour changed";
+      }
+      if (open[i] < 1.0f) {
+        ++in_ao;
+        ao_changed += occluded.color()[i] != p ? 1 : 0;
+      } else {
+        ASSERT_EQ(occluded.color()[i], p) << name << ": pixel " << i << " is unoccluded but its colour changed";
+      }
+    }
+    EXPECT_GE(in_shadow, 10u) << name;
+    EXPECT_GE(in_ao, 10u) << name;
+    EXPECT_GE(shadow_changed, in_shadow * 9 / 10) << name << ": " << shadow_changed << " of " << in_shadow
+                                                  << " shadowed pixels changed colour";
+    EXPECT_GE(ao_changed, in_ao * 9 / 10) << name << ": " << ao_changed << " of " << in_ao
+                                          << " occluded pixels changed colour";
+  }
 }
 
 TEST(LightingPipeline, BakedAoIsItsOwnStageThatLightingChangesReuse) {

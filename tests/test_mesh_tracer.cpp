@@ -8,7 +8,9 @@
 
 #include <gtest/gtest.h>
 
+#include "meshing/marching_cubes.h"
 #include "render/embree_device.h"
+#include "src/core/volume.h"
 #include "src/core/errors.h"
 #include "src/core/random.h"
 #include "tests/mesh_fixtures.h"
@@ -578,6 +580,81 @@ TEST(MeshTracer, InterpolatesFloatAttributesAndTakesTheNearestLabel) {
     EXPECT_EQ(h.attributes.get(Attribute::kContrast), static_cast<float>(iy * 11 + ix + 1))
         << "at " << h.position.x << ", " << h.position.y;
   }
+}
+
+// Marching cubes of a tissue ball (radius 6 mm, anisotropic voxels) in air.
+IsoSurface ball_iso_surface() {
+  VolumeGeometry g;
+  g.dims = {26, 24, 20};
+  g.spacing = {0.7, 0.8, 1.0};
+  g.origin = {100.0, -50.0, 200.0};
+  Volume v(g, -1000.0f);
+  const glm::dvec3 centre = g.world_from_voxel(glm::dvec3(12.5, 11.5, 9.5));
+  for (int k = 0; k < g.dims.z; ++k)
+    for (int j = 0; j < g.dims.y; ++j)
+      for (int i = 0; i < g.dims.x; ++i) {
+        const double r = glm::length(g.world_from_voxel(glm::dvec3(i, j, k)) - centre);
+        v.at(i, j, k) = static_cast<float>(std::clamp(-650.0 + 200.0 * (6.0 - r), -1000.0, 100.0));
+      }
+  MarchingCubesOptions options;
+  options.iso = -650.0f;
+  return marching_cubes(v, options);
+}
+
+TEST(MeshBvh, BuiltFromMarchingCubesGivesTheHitsOfTheOpenMeshSurface) {
+  const IsoSurface iso = ball_iso_surface();
+  ASSERT_GT(iso.triangle_count(), 500u);
+  const MeshTracer from_mesh(to_surface_mesh(iso));
+  const MeshTracer from_iso(std::make_shared<const MeshBvh>(iso, EmbreeSceneOptions{}), nullptr, {});
+  EXPECT_EQ(from_iso.triangle_count(), iso.triangle_count());
+  EXPECT_EQ(from_iso.vertex_count(), iso.vertex_count());
+  EXPECT_EQ(from_iso.anchor(), from_mesh.anchor());
+  EXPECT_EQ(from_iso.secondary_ray_offset(), from_mesh.secondary_ray_offset());
+  // Rays from around the ball towards random points near its centre: every field of
+  // every hit record must be identical, the primitive ids included.
+  const glm::dvec3 centre = from_mesh.anchor();
+  Rng rng(11);
+  std::vector<Ray> rays;
+  for (int i = 0; i < 400; ++i) {
+    const glm::dvec3 o = centre + glm::dvec3(rng.uniform(-15, 15), rng.uniform(-15, 15), rng.uniform(-15, 15));
+    const glm::dvec3 target = centre + glm::dvec3(rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-3, 3));
+    rays.push_back(Ray{o, glm::normalize(target - o), 0.0, 1e9});
+  }
+  const std::vector<SurfaceHit> a = trace(from_mesh, rays);
+  const std::vector<SurfaceHit> b = trace(from_iso, rays);
+  int hits = 0;
+  for (std::size_t i = 0; i < rays.size(); ++i) {
+    ASSERT_EQ(a[i].hit, b[i].hit) << "ray " << i;
+    if (!a[i].hit) continue;
+    ++hits;
+    EXPECT_EQ(a[i].primitive, b[i].primitive) << "ray " << i;
+    EXPECT_EQ(a[i].t, b[i].t) << "ray " << i;
+    EXPECT_EQ(a[i].position, b[i].position) << "ray " << i;
+    EXPECT_EQ(a[i].normal, b[i].normal) << "ray " << i;
+    EXPECT_EQ(a[i].geometric_normal, b[i].geometric_normal) << "ray " << i;
+  }
+  EXPECT_GT(hits, 300) << "rays from outside aimed at the ball's core must mostly hit it";
+}
+
+TEST(MeshBvh, TracersWithDifferentAttributesShareOneBvh) {
+  const IsoSurface iso = ball_iso_surface();
+  SurfaceMesh mesh = to_surface_mesh(iso);
+  const auto si = ensure_vertex_property<float>(mesh, vertex_property::kShapeIndex);
+  for (const auto vh : mesh.vertices()) mesh.property(si, vh) = 0.25f;
+  const auto bvh = std::make_shared<const MeshBvh>(iso, EmbreeSceneOptions{});
+  const MeshTracer plain(bvh, nullptr, {});
+  const MeshTracer with_si(bvh, &mesh, default_attribute_bindings(1u << static_cast<int>(Attribute::kShapeIndex)));
+  EXPECT_EQ(plain.bvh(), with_si.bvh());
+  const std::vector<Ray> rays = {Ray{bvh->anchor() + glm::dvec3(0, 0, -20), {0, 0, 1}, 0.0, 1e9}};
+  const SurfaceHit h = trace(with_si, rays)[0];
+  ASSERT_TRUE(h.hit);
+  EXPECT_FLOAT_EQ(h.attributes.get(Attribute::kShapeIndex), 0.25f);
+  EXPECT_FALSE(trace(plain, rays)[0].attributes.has(Attribute::kShapeIndex));
+  // A mesh of another surface cannot lend its properties to this BVH.
+  const SurfaceMesh other = testing::make_plane({0, 0, 0}, {1, 0, 0}, {0, 1, 0}, 5.0, 2);
+  EXPECT_THROW(MeshTracer(bvh, &other, default_attribute_bindings(1u << static_cast<int>(Attribute::kShapeIndex))),
+               InvalidInput);
+  EXPECT_THROW(MeshTracer(nullptr, nullptr, {}), InvalidInput);
 }
 
 TEST(MeshTracer, RejectsMissingOrMistypedPropertiesAndDeletedFaces) {

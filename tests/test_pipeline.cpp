@@ -36,17 +36,96 @@ TEST(Pipeline, RenderPullsOnlyTheStagesOfItsPath) {
   EXPECT_EQ(film.width(), 32);
   EXPECT_EQ(cache.computed(stage::kVolume), 1);
   EXPECT_EQ(cache.computed(stage::kMarchingCubes), 1);
-  EXPECT_EQ(cache.computed(stage::kMeshBuild), 1);
   EXPECT_EQ(cache.computed(stage::kBvh), 1);
   EXPECT_TRUE(film.channels().empty()) << "no AOV was asked for";
   // And nothing else: a plausible bug is a stage pulled by every render (curvature or
   // masks computed "in case", bricks built for the mesh path, AO baked without AO).
   for (const std::string_view unneeded :
-       {stage::kDecimate, stage::kBricks, stage::kAnnotate, stage::kCenterline, stage::kWallMasks,
+       {stage::kMeshBuild, stage::kHitAttributes, stage::kDecimate, stage::kBricks, stage::kAnnotate,
+        stage::kCenterline, stage::kWallMasks,
         stage::kWallFilter, stage::kContrastClusters, stage::kDilatedVolume, stage::kDilatedSurface,
         stage::kCandidates, stage::kAoBake, stage::kCenterlineIndex}) {
     EXPECT_EQ(cache.requested(unneeded), 0) << unneeded << " was requested by a plain mesh-path render";
   }
+}
+
+TEST(Pipeline, AttributesAndDecimationBuildTheOpenMeshSurfaceAndShareTheBvh) {
+  StageCache cache;
+  Timings timings;
+  Pipeline plain(small_scene({"output.aovs=[\"depth\"]"}), cache, timings);
+  const Film a = plain.render();
+  EXPECT_EQ(cache.requested(stage::kMeshBuild), 0);
+  // The curvature shading reads shape index and curvedness off the vertices: the
+  // OpenMesh surface and its attributes are built, the BVH is the plain render's.
+  Pipeline curvature(small_scene({"shading.model=\"curvature\"", "output.aovs=[\"depth\"]"}), cache, timings);
+  const Film b = curvature.render();
+  EXPECT_EQ(cache.computed(stage::kMeshBuild), 1);
+  EXPECT_EQ(cache.computed(stage::kAnnotate), 1);
+  EXPECT_EQ(cache.computed(stage::kHitAttributes), 1);
+  EXPECT_EQ(cache.computed(stage::kBvh), 1) << "a shading change must not rebuild the BVH";
+  EXPECT_EQ(cache.requested(stage::kBvh), 2);
+  // The same surface: depths are identical pixel for pixel.
+  const std::vector<float>& da = a.channel(a.find_channel("depth")).data;
+  const std::vector<float>& db = b.channel(b.find_channel("depth")).data;
+  ASSERT_EQ(da.size(), db.size());
+  for (std::size_t p = 0; p < da.size(); ++p) ASSERT_EQ(da[p], db[p]) << "pixel " << p;
+  // Decimation needs the OpenMesh surface; its BVH is a new one over the decimated mesh.
+  Pipeline decimated(small_scene({"surface.decimate=0.5"}), cache, timings);
+  decimated.render();
+  EXPECT_EQ(cache.computed(stage::kDecimate), 1);
+  EXPECT_EQ(cache.computed(stage::kBvh), 2);
+  EXPECT_EQ(cache.computed(stage::kMeshBuild), 1);
+}
+
+TEST(Pipeline, BvhQualityIsAKeyOfTheBvhAloneAndKeepsTheSurface) {
+  StageCache cache;
+  Timings timings;
+  Pipeline medium(small_scene({"output.aovs=[\"depth\"]"}), cache, timings);
+  Pipeline low(small_scene({"render.bvh_quality=\"low\"", "output.aovs=[\"depth\"]"}), cache, timings);
+  EXPECT_EQ(low.scene().render.bvh_quality, BvhQuality::kLow);
+  EXPECT_EQ(medium.scene().render.bvh_quality, BvhQuality::kMedium);
+  const Film a = medium.render();
+  const Film b = low.render();
+  EXPECT_EQ(cache.computed(stage::kMarchingCubes), 1);
+  EXPECT_EQ(cache.computed(stage::kBvh), 2);
+  // Another BVH over the same triangles: the same hits, to float rounding of the
+  // traversal (ties on shared edges may pick the neighbouring triangle at equal t).
+  const std::vector<float>& da = a.channel(a.find_channel("depth")).data;
+  const std::vector<float>& db = b.channel(b.find_channel("depth")).data;
+  int hits = 0;
+  for (std::size_t p = 0; p < da.size(); ++p) {
+    ASSERT_EQ(std::isfinite(da[p]), std::isfinite(db[p])) << "pixel " << p;
+    if (!std::isfinite(da[p])) continue;
+    ++hits;
+    EXPECT_NEAR(da[p], db[p], 1e-4f) << "pixel " << p;
+  }
+  EXPECT_GT(hits, 900);
+  try {
+    small_scene({"render.bvh_quality=\"fast\""});
+    FAIL() << "an unknown quality must be refused";
+  } catch (const SceneError& e) {
+    EXPECT_NE(std::string(e.what()).find("render.bvh_quality"), std::string::npos) << e.what();
+  }
+}
+
+TEST(StageCache, HandsResultsBackOnlyAsTheirTypeAndEvictsTheLeastRecentlyUsed) {
+  StageCache cache;
+  EXPECT_EQ(cache.capacity(), StageCache::kDefaultCapacity);
+  auto make_int = [](int v) { return [v]() { return std::make_shared<const int>(v); }; };
+  EXPECT_EQ(*cache.get<int>("s", "a", make_int(1), nullptr), 1);
+  EXPECT_EQ(*cache.get<int>("s", "a", make_int(2), nullptr), 1) << "cached";
+  EXPECT_THROW(cache.get<double>("s", "a", [] { return std::make_shared<const double>(0.5); }, nullptr),
+               InternalError);
+  cache.set_capacity(2);
+  const auto b = cache.get<int>("s", "b", make_int(3), nullptr);
+  (void)cache.get<int>("s", "a", make_int(4), nullptr);  // a is now more recent than b
+  (void)cache.get<int>("s", "c", make_int(5), nullptr);  // over capacity: b goes
+  EXPECT_EQ(cache.size(), 2u);
+  EXPECT_EQ(*b, 3) << "a caller's result outlives its eviction";
+  EXPECT_EQ(*cache.get<int>("s", "b", make_int(6), nullptr), 6) << "b was evicted and computed again";
+  EXPECT_EQ(*cache.get<int>("s", "c", make_int(7), nullptr), 5) << "c was kept";
+  EXPECT_EQ(cache.computed("s"), 4);
+  EXPECT_THROW(cache.set_capacity(0), InvalidInput);
 }
 
 TEST(Pipeline, MeshExportNeverBuildsTheBvh) {

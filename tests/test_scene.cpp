@@ -43,7 +43,7 @@ TEST(Scene, MinimalSceneGetsDefaults) {
   EXPECT_EQ(s.camera.pinhole.position, glm::dvec3(1, 2, 3));
   EXPECT_DOUBLE_EQ(s.camera.pinhole.fov_degrees, PinholeCameraParams{}.fov_degrees);
   EXPECT_EQ(s.render.path, RenderPath::kMesh);
-  EXPECT_EQ(s.shading.model, "viewforum");
+  EXPECT_EQ(s.shading.model, ShadingModel::kViewForum);
   EXPECT_TRUE(s.output.aovs.empty());
   EXPECT_EQ(s.where("camera.position").str(), "test.toml:7:12");
   EXPECT_EQ(s.where("camera.fov").str(), "test.toml");  // kept its default

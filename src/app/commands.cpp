@@ -65,7 +65,7 @@ int run_render(const RenderArgs& args, const CommonArgs& common) {
   if (!pipeline.scene().output.legend.empty()) {
     if (!legend) {
       throw SceneError(concat(pipeline.scene().where("output.legend").str(), ": output.legend: shading.model = \"",
-                              pipeline.scene().shading.model, "\" colours the wall by no value; there is no legend"));
+                              to_string(pipeline.scene().shading.model), "\" colours the wall by no value; there is no legend"));
     }
   }
   const Film film = pipeline.render();

@@ -13,13 +13,20 @@ namespace {
 
 std::unique_ptr<WallColorShader> model_shader(const Scene& scene, const PhongShader& base) {
   const BehindWallSpec& b = scene.behind_wall;
-  const std::string& model = scene.shading.model;
-  if (model == "threshold_projection") return std::make_unique<ThresholdProjectionShader>(b.threshold_projection, base);
-  if (model == "wall_thickness") return std::make_unique<WallThicknessShader>(b.wall_thickness, base);
-  if (model == "transparency" || model == "transparency_color") {
-    TransferFunction transfer =
-        b.transparency.transfer.empty() ? TransferFunction::default_scale() : TransferFunction(b.transparency.transfer);
-    return std::make_unique<TransparencyShader>(b.transparency.params, std::move(transfer), base);
+  switch (scene.shading.model) {
+    case ShadingModel::kThresholdProjection:
+      return std::make_unique<ThresholdProjectionShader>(b.threshold_projection, base);
+    case ShadingModel::kWallThickness: return std::make_unique<WallThicknessShader>(b.wall_thickness, base);
+    case ShadingModel::kTransparency:
+    case ShadingModel::kTransparencyColor: {
+      TransferFunction transfer = b.transparency.transfer.empty() ? TransferFunction::default_scale()
+                                                                  : TransferFunction(b.transparency.transfer);
+      return std::make_unique<TransparencyShader>(b.transparency.params, std::move(transfer), base);
+    }
+    case ShadingModel::kViewForum:
+    case ShadingModel::kCurvature:
+    case ShadingModel::kDilation:
+    case ShadingModel::kContrast: break;
   }
   return std::make_unique<WallColorShader>(base);  // viewforum: the plain wall colour
 }
@@ -59,11 +66,11 @@ std::unique_ptr<Shader> make_behind_wall_shader(const Scene& scene, const PhongS
 
 std::optional<BehindWallLegend> behind_wall_legend(const Scene& scene) {
   const BehindWallSpec& b = scene.behind_wall;
-  if (scene.shading.model == "threshold_projection") {
+  if (scene.shading.model == ShadingModel::kThresholdProjection) {
     return BehindWallLegend{threshold_depth_colormap(b.threshold_projection.max_depth_mm),
                             mm_ticks(b.threshold_projection.max_depth_mm)};
   }
-  if (scene.shading.model == "wall_thickness") {
+  if (scene.shading.model == ShadingModel::kWallThickness) {
     return BehindWallLegend{wall_thickness_colormap(b.wall_thickness.colormap_max_mm),
                             mm_ticks(b.wall_thickness.colormap_max_mm)};
   }

@@ -264,12 +264,12 @@ ReferencePlan plan_reference(const Scene& row_scene, const std::vector<std::stri
     plan.sets.emplace_back("surface.step=1");
     plan.sets.emplace_back("surface.decimate=1");
   }
-  const std::string& model = row_scene.shading.model;
+  const ShadingModel model = row_scene.shading.model;
   if (is_behind_wall_model(model)) {
     plan.technique = "fine step";
-    if (model == "threshold_projection") plan.sets.push_back(concat("threshold_projection.step=", number_text(c.fine_step_mm)));
-    if (model == "wall_thickness") plan.sets.push_back(concat("wall_thickness.step=", number_text(c.fine_step_mm)));
-    if (model == "transparency" || model == "transparency_color") {
+    if (model == ShadingModel::kThresholdProjection) plan.sets.push_back(concat("threshold_projection.step=", number_text(c.fine_step_mm)));
+    if (model == ShadingModel::kWallThickness) plan.sets.push_back(concat("wall_thickness.step=", number_text(c.fine_step_mm)));
+    if (model == ShadingModel::kTransparency || model == ShadingModel::kTransparencyColor) {
       plan.sets.push_back(row_scene.locations.count("transparency.step_vox")
                               ? concat("transparency.step_vox=", number_text(c.fine_step_vox))
                               : concat("transparency.step=", number_text(c.fine_step_mm)));

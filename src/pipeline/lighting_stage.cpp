@@ -190,11 +190,11 @@ std::unique_ptr<Shader> Pipeline::make_shader(const Camera& camera, RenderPath p
   }
 
   // 4. The wall colour of [shading] model on that lit Phong.
-  if (scene_.shading.model == "curvature") {
+  if (scene_.shading.model == ShadingModel::kCurvature) {
     return make_viewforum_curvature_shader(scene_.shading.curvature, viewforum, std::move(lights), l.rim,
                                            std::move(occlusion));
   }
-  if (scene_.shading.model == "dilation" || scene_.shading.model == "contrast") {
+  if (is_lesion_model(scene_.shading.model)) {
     return make_viewforum_lesion_shader(scene_.shading.lesion, viewforum, std::move(lights), l.rim,
                                         std::move(occlusion));
   }

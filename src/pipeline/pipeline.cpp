@@ -430,6 +430,8 @@ std::shared_ptr<const SurfaceMesh> Pipeline::annotated_mesh(std::vector<std::str
 std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint32_t attribute_mask) {
   switch (path) {
     case RenderPath::kMesh: {
+      const std::shared_ptr<const MeshBvh> bvh = mesh_bvh();
+      if (attribute_mask == 0) return std::make_shared<const MeshTracer>(bvh, nullptr, std::vector<AttributeBinding>{});
       std::vector<std::string> properties;
       const std::vector<AttributeBinding> bindings = default_attribute_bindings(attribute_mask);
       for (const AttributeBinding& b : bindings) properties.push_back(b.property);
@@ -437,15 +439,13 @@ std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint
                                                (1u << static_cast<int>(Attribute::kCurvedness)));
       const bool baked_ao = attribute_mask & (1u << static_cast<int>(Attribute::kAmbientOcclusion));
       return cache_.get<SurfaceTracer>(
-          stage::kBvh,
-          concat(surface_key(), " | embree ", attribute_mask_key(attribute_mask), " ",
-                 curvature ? curvature_key() : std::string(), lesion_attributes_key(properties),
-                 baked_ao ? concat(" ", ao_key()) : std::string()),
-          [this, properties, bindings]() -> std::shared_ptr<const SurfaceTracer> {
+          stage::kHitAttributes,
+          concat(surface_key(), " | embree quality=", to_string(scene_.render.bvh_quality), " ",
+                 attribute_mask_key(attribute_mask), " ", curvature ? curvature_key() : std::string(),
+                 lesion_attributes_key(properties), baked_ao ? concat(" ", ao_key()) : std::string()),
+          [this, bvh, properties, bindings]() -> std::shared_ptr<const SurfaceTracer> {
             const std::shared_ptr<const SurfaceMesh> mesh = annotated_mesh(properties);
-            MeshTracerOptions options;
-            options.attributes = bindings;
-            return std::make_shared<const MeshTracer>(*mesh, options);
+            return std::make_shared<const MeshTracer>(bvh, mesh.get(), bindings);
           },
           &timings_);
     }
@@ -499,6 +499,20 @@ std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint
     }
   }
   throw InternalError("unknown render path");
+}
+
+std::shared_ptr<const MeshBvh> Pipeline::mesh_bvh() {
+  return cache_.get<MeshBvh>(
+      stage::kBvh, concat(surface_key(), " | embree quality=", to_string(scene_.render.bvh_quality)),
+      [this]() -> std::shared_ptr<const MeshBvh> {
+        EmbreeSceneOptions options;
+        options.quality = scene_.render.bvh_quality;
+        // The OpenMesh build costs more than marching cubes and adds nothing the BVH
+        // needs; it runs only when decimation (or an attribute, an export) asks for it.
+        if (scene_.surface.decimate == 1.0) return std::make_shared<const MeshBvh>(*iso_surface(), options);
+        return std::make_shared<const MeshBvh>(*surface_mesh(), options);
+      },
+      &timings_);
 }
 
 std::string Pipeline::centerline_key() const {
@@ -557,32 +571,20 @@ std::unique_ptr<Camera> Pipeline::make_camera() {
   return std::make_unique<PinholeCamera>(c.pinhole);
 }
 
-std::unique_ptr<Shader> Pipeline::make_shader() const {
-  const CameraSpec& c = scene_.camera;
-  const int w = c.type == CameraType::kUnfoldedCube ? 4 * c.face_size : c.type == CameraType::kFlattenedWall ? c.flattened.columns : c.pinhole.width;
-  return make_shader(w, c.type == CameraType::kUnfoldedCube ? 3 * c.face_size : c.pinhole.height);
-}
-
-std::unique_ptr<Shader> Pipeline::make_shader(int width, int height) const {
-  // Behind-the-wall models and candidate visualization (wall task, issue 9), on the
-  // ordinary look's lighting.
-  if (std::unique_ptr<Shader> s = make_behind_wall_shader(scene_, *make_viewforum_shader(scene_.shading.viewforum),
-                                                          width, height)) {
-    return s;
-  }
-  if (scene_.shading.model == "curvature") {
-    return make_viewforum_curvature_shader(scene_.shading.curvature, scene_.shading.viewforum);
-  }
-  if (scene_.shading.model == "dilation" || scene_.shading.model == "contrast") {
-    return make_viewforum_lesion_shader(scene_.shading.lesion, scene_.shading.viewforum);
-  }
-  return make_viewforum_shader(scene_.shading.viewforum);
-}
-
 std::optional<ShaderLegend> Pipeline::legend() const {
-  if (std::optional<ShaderLegend> l = make_shader()->legend()) return l;
-  if (std::optional<BehindWallLegend> b = behind_wall_legend(scene_)) {
-    return ShaderLegend{b->colormap, b->ticks, b->colormap.name()};
+  switch (scene_.shading.model) {
+    case ShadingModel::kCurvature: return curvature_legend(scene_.shading.curvature);
+    case ShadingModel::kDilation:
+    case ShadingModel::kContrast: return lesion_legend(scene_.shading.lesion);
+    case ShadingModel::kThresholdProjection:
+    case ShadingModel::kWallThickness:
+      if (std::optional<BehindWallLegend> b = behind_wall_legend(scene_)) {
+        return ShaderLegend{b->colormap, b->ticks, b->colormap.name()};
+      }
+      return std::nullopt;
+    case ShadingModel::kViewForum:
+    case ShadingModel::kTransparency:
+    case ShadingModel::kTransparencyColor: return std::nullopt;
   }
   return std::nullopt;
 }

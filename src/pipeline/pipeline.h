@@ -30,6 +30,8 @@
 
 namespace colonray {
 
+class MeshBvh;
+
 // What the volume stage produces: the HU volume, and its ground truth for a phantom.
 struct VolumeStage {
   std::shared_ptr<const Volume> volume;
@@ -44,6 +46,8 @@ inline constexpr std::string_view kMarchingCubes = "marching cubes";
 inline constexpr std::string_view kMeshBuild = "mesh build";
 inline constexpr std::string_view kDecimate = "decimate";
 inline constexpr std::string_view kBvh = "bvh build";
+// The hit attributes a shading reads, bound onto the BVH of the surface.
+inline constexpr std::string_view kHitAttributes = "hit attributes";
 inline constexpr std::string_view kBricks = "min/max bricks";
 inline constexpr std::string_view kAnnotate = "mesh attributes";
 inline constexpr std::string_view kCenterline = "centerline";
@@ -94,6 +98,10 @@ class Pipeline {
   // (annotated) mesh for RenderPath::kMesh; the iso-surface caster with its min/max
   // bricks (no mesh, no BVH) for kImplicit, with attributes evaluated at each hit.
   std::shared_ptr<const SurfaceTracer> tracer(RenderPath path, std::uint32_t attribute_mask = 0);
+  // The Embree BVH of the mesh path at [render] bvh_quality. It depends on the surface
+  // alone (never on shading or attributes); without decimation it is built straight
+  // from the marching-cubes output, so a plain render builds no OpenMesh surface.
+  std::shared_ptr<const MeshBvh> mesh_bvh();
 
   // The lumen centerline: read from [centerline] path, or extracted from the volume.
   std::shared_ptr<const Centerline> centerline();
@@ -119,19 +127,14 @@ class Pipeline {
   // position/look_at (SceneError if the scene gives none), or the flattened wall along
   // the centerline.
   std::unique_ptr<Camera> make_camera();
-  // The shader of [shading] with the ViewForum light only (no [lighting], [shadows] or
-  // [ao]); renders use make_shader(camera).
-  std::unique_ptr<Shader> make_shader() const;
   // The legend of the wall colour map when the shading colours the wall by a value
-  // (curvature, lesion, threshold-projection and wall-thickness models), else empty.
+  // (curvature, lesion, threshold-projection and wall-thickness models), else empty;
+  // read from the scene's description of the colour map, no shader is built.
   std::optional<ShaderLegend> legend() const;
-  // The same for an image of width × height pixels (a screen-space magic lens centres on
-  // it); make_shader() uses the [camera] size.
-  std::unique_ptr<Shader> make_shader(int width, int height) const;
 
-  // --- lighting, shadows, ambient occlusion (lighting task; lighting_stage.cpp) ---
-  // The shader of [shading] lit by [lighting] (model, rim), with [shadows] and [ao], for
-  // one frame seen by `camera`: lights fixed to the camera (three-point) or placed ahead
+  // --- lighting, shadows, ambient occlusion (lighting_stage.cpp) ---
+  // The one shader factory: the model of [shading] lit by [lighting] (model, rim), with
+  // [shadows] and [ao], for one frame seen by `camera`: lights fixed to the camera (three-point) or placed ahead
   // of it on the centerline (the shadow light) follow it, so a fly-through moves them.
   // Throws SceneError naming the key when a model needs what the camera or path cannot
   // give (three-point or the shadow light with a flattened-wall camera; baked AO on

@@ -1,5 +1,7 @@
 #include "src/pipeline/stage_cache.h"
 
+#include "src/core/errors.h"
+
 namespace colonray {
 
 namespace {
@@ -13,15 +15,49 @@ StageCache::NestedTimer::~NestedTimer() {
   if (parent_) parent_->children_seconds_ += watch_.seconds();
 }
 
-std::shared_ptr<const void> StageCache::find(const std::string& key) const {
+std::shared_ptr<const void> StageCache::find(const std::string& key, std::type_index type) {
   std::lock_guard lock(mutex_);
   const auto it = results_.find(key);
-  return it == results_.end() ? nullptr : it->second;
+  if (it == results_.end()) return nullptr;
+  if (it->second.type != type) {
+    throw InternalError(concat("stage cache: the key \"", key, "\" holds a ", it->second.type.name(), " but a ",
+                               type.name(), " was asked for; two stages share a key"));
+  }
+  it->second.last_use = ++clock_;
+  return it->second.value;
 }
 
-void StageCache::store(const std::string& key, std::shared_ptr<const void> value) {
+void StageCache::store(const std::string& key, std::shared_ptr<const void> value, std::type_index type) {
   std::lock_guard lock(mutex_);
-  results_[key] = std::move(value);
+  results_.insert_or_assign(key, Entry{std::move(value), type, ++clock_});
+  evict();
+}
+
+void StageCache::evict() {
+  while (results_.size() > capacity_) {
+    auto oldest = results_.begin();
+    for (auto it = results_.begin(); it != results_.end(); ++it) {
+      if (it->second.last_use < oldest->second.last_use) oldest = it;
+    }
+    results_.erase(oldest);
+  }
+}
+
+void StageCache::set_capacity(std::size_t results) {
+  if (results == 0) throw InvalidInput("stage cache: the capacity must be at least one result");
+  std::lock_guard lock(mutex_);
+  capacity_ = results;
+  evict();
+}
+
+std::size_t StageCache::capacity() const {
+  std::lock_guard lock(mutex_);
+  return capacity_;
+}
+
+std::size_t StageCache::size() const {
+  std::lock_guard lock(mutex_);
+  return results_.size();
 }
 
 void StageCache::record(Run run, Timings* timings) {

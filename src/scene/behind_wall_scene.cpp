@@ -9,13 +9,6 @@ namespace fs = std::filesystem;
 using scene_detail::Range;
 using scene_detail::TableReader;
 
-bool is_behind_wall_model(std::string_view model) {
-  for (std::string_view m : kBehindWallModels) {
-    if (m == model) return true;
-  }
-  return false;
-}
-
 namespace scene_detail {
 namespace {
 
@@ -141,7 +134,7 @@ void read_candidates(TableReader& t, const fs::path& directory, CandidateVisualS
 
 }  // namespace
 
-void read_behind_wall_sections(TableReader& root, const fs::path& directory, const std::string& model,
+void read_behind_wall_sections(TableReader& root, const fs::path& directory, ShadingModel model,
                                BehindWallSpec& spec) {
   if (std::optional<TableReader> t = root.table("threshold_projection")) read_threshold_projection(*t, spec.threshold_projection);
   if (std::optional<TableReader> t = root.table("transparency")) read_transparency(*t, spec.transparency);
@@ -151,19 +144,20 @@ void read_behind_wall_sections(TableReader& root, const fs::path& directory, con
     if (!is_behind_wall_model(model)) {
       t->fail("shape", concat("[magic_lens] shows a behind-the-wall shading inside the lens; set shading.model to one of "
                               "threshold_projection, transparency, transparency_color, wall_thickness (got \"",
-                              model, "\")"));
+                              to_string(model), "\")"));
     }
   }
   if (std::optional<TableReader> t = root.table("candidates")) {
     read_candidates(*t, directory, spec.candidates);
-    if (model != "viewforum" && model != "threshold_projection" && model != "wall_thickness" &&
-        model != "transparency_color") {
+    if (model != ShadingModel::kViewForum && model != ShadingModel::kThresholdProjection &&
+        model != ShadingModel::kWallThickness && model != ShadingModel::kTransparencyColor) {
       t->fail("path", concat("[candidates] tints the wall colour: it combines with shading.model viewforum, "
-                             "threshold_projection, wall_thickness or transparency_color, not \"", model, "\""));
+                             "threshold_projection, wall_thickness or transparency_color, not \"", to_string(model),
+                             "\""));
     }
   }
   spec.transparency.params.mode =
-      model == "transparency_color" ? TransparencyMode::kColorMapping : TransparencyMode::kTransparent;
+      model == ShadingModel::kTransparencyColor ? TransparencyMode::kColorMapping : TransparencyMode::kTransparent;
 }
 
 }  // namespace scene_detail

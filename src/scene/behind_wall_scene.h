@@ -13,7 +13,7 @@ namespace colonray::scene_detail {
 // [candidates] from the root table, for shading.model `model` (SceneError naming the key
 // for bad values, a lens without a behind-the-wall model, or candidates on a shading that
 // has no wall colour).
-void read_behind_wall_sections(TableReader& root, const std::filesystem::path& directory, const std::string& model,
+void read_behind_wall_sections(TableReader& root, const std::filesystem::path& directory, ShadingModel model,
                                BehindWallSpec& spec);
 
 }  // namespace colonray::scene_detail

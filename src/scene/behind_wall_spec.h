@@ -11,13 +11,10 @@
 
 #include "render/behind_wall.h"
 #include "render/candidate_shader.h"
+#include "src/scene/shading_model.h"
 
 namespace colonray {
 
-// shading.model values served by these sections.
-inline constexpr std::string_view kBehindWallModels[] = {"threshold_projection", "transparency",
-                                                          "transparency_color", "wall_thickness"};
-bool is_behind_wall_model(std::string_view model);
 
 struct TransparencySpec {
   TransparencyParams params;               // mode follows shading.model

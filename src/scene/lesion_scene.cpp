@@ -121,8 +121,8 @@ SurfaceSource read_surface_source(TableReader& t) {
                                    : SurfaceSource::kOriginal;
 }
 
-void read_lesion_shading(TableReader& t, const std::string& model, LesionShaderParams& p) {
-  p.coloring = model == "contrast" ? LesionColoring::kContrast : LesionColoring::kDilation;
+void read_lesion_shading(TableReader& t, ShadingModel model, LesionShaderParams& p) {
+  p.coloring = model == ShadingModel::kContrast ? LesionColoring::kContrast : LesionColoring::kDilation;
   p.dilation_max_mm = t.number("dilation_max", p.dilation_max_mm, Range{0.0, 1000.0, true, false});
   p.contrast_strength = static_cast<float>(t.number("contrast_strength", p.contrast_strength, Range::closed(0.0, 1.0)));
   if (t.has("contrast_hu")) {
@@ -131,7 +131,7 @@ void read_lesion_shading(TableReader& t, const std::string& model, LesionShaderP
     p.contrast_hu_min = v[0];
     p.contrast_hu_max = v[1];
   }
-  const bool dilation = model == "dilation", contrast = model == "contrast";
+  const bool dilation = model == ShadingModel::kDilation, contrast = model == ShadingModel::kContrast;
   if (!dilation && t.has("dilation_max")) t.fail("dilation_max", "applies only to shading.model = \"dilation\"");
   for (const char* key : {"contrast_strength", "contrast_hu"}) {
     if (!contrast && t.has(key)) t.fail(key, "applies only to shading.model = \"contrast\"");

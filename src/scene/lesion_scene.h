@@ -5,6 +5,7 @@
 
 #include "render/lesion_shader.h"
 #include "src/scene/lesion_spec.h"
+#include "src/scene/shading_model.h"
 #include "src/scene/table_reader.h"
 
 namespace colonray::scene_detail {
@@ -16,6 +17,6 @@ SurfaceSource read_surface_source(TableReader& t);
 // The [shading] keys of the "dilation" and "contrast" models (dilation_max,
 // contrast_strength, contrast_hu); keys of those models given with
 // another model are errors.
-void read_lesion_shading(TableReader& t, const std::string& model, LesionShaderParams& params);
+void read_lesion_shading(TableReader& t, ShadingModel model, LesionShaderParams& params);
 
 }  // namespace colonray::scene_detail

@@ -183,9 +183,12 @@ void read_range(TableReader& t, std::string_view key, double& lo, double& hi) {
 }
 
 void read_shading(TableReader& t, ShadingSpec& s) {
-  s.model = t.string("model", s.model,
-                     {"viewforum", "curvature", "dilation", "contrast", "threshold_projection", "transparency",
-                      "transparency_color", "wall_thickness"});
+  std::vector<std::string_view> names;
+  for (ShadingModel m : kShadingModels) names.push_back(to_string(m));
+  const std::string model = t.string("model", std::string(to_string(s.model)), names);
+  for (ShadingModel m : kShadingModels) {
+    if (model == to_string(m)) s.model = m;
+  }
   scene_detail::read_lesion_shading(t, s.model, s.lesion);
   CurvatureShaderParams& c = s.curvature;
   const std::string coloring = t.string("coloring", "shape_index", {"shape_index", "curvedness", "polyp"});
@@ -197,7 +200,7 @@ void read_shading(TableReader& t, ShadingSpec& s) {
   read_range(t, "polyp_curvedness", c.highlight.cv_min, c.highlight.cv_max);
   c.highlight.color = t.color("polyp_color", c.highlight.color);
   c.highlight.strength = static_cast<float>(t.number("polyp_strength", c.highlight.strength, Range::closed(0.0, 1.0)));
-  if (s.model != "curvature") {
+  if (s.model != ShadingModel::kCurvature) {
     for (const char* key : {"coloring", "curvedness_max", "polyp_shape_index", "polyp_curvedness", "polyp_color",
                             "polyp_strength"}) {
       if (t.has(key)) t.fail(key, "applies only to shading.model = \"curvature\"");
@@ -224,7 +227,9 @@ void read_render(TableReader& t, RenderSpec& r) {
   r.threads = t.integer("threads", r.threads, 0, 1024);
   r.seed = static_cast<std::uint64_t>(t.integer64("seed", static_cast<std::int64_t>(r.seed), 0,
                                                   std::numeric_limits<std::int64_t>::max()));
-  t.finish({"path", "threads", "seed"});
+  const std::string quality = t.string("bvh_quality", std::string(to_string(r.bvh_quality)), {"low", "medium", "high"});
+  r.bvh_quality = quality == "low" ? BvhQuality::kLow : quality == "high" ? BvhQuality::kHigh : BvhQuality::kMedium;
+  t.finish({"path", "threads", "seed", "bvh_quality"});
 }
 
 void read_implicit(TableReader& t, ImplicitSpec& im) {

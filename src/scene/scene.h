@@ -20,6 +20,7 @@
 #include "render/camera_path.h"
 #include "render/flattened_wall_camera.h"
 #include "render/curvature_shader.h"
+#include "render/embree_device.h"
 #include "render/implicit_tracer.h"
 #include "render/lights.h"
 #include "render/phong_shader.h"
@@ -103,6 +104,9 @@ struct RenderSpec {
   RenderPath path = RenderPath::kMesh;
   int threads = 0;         // 0: all hardware threads
   std::uint64_t seed = 1;  // per-pixel sampling seed
+  // Embree build quality of the mesh path's BVH: kLow builds about 4x faster than
+  // kMedium for quick previews and traces somewhat slower; kHigh the reverse.
+  BvhQuality bvh_quality = BvhQuality::kMedium;
 };
 
 // [curvature]: how shape index and curvedness are estimated when a shading or an
@@ -116,7 +120,7 @@ struct CurvatureSpec {
 
 // [shading]
 struct ShadingSpec {
-  std::string model = "viewforum";  // "viewforum" | "curvature" | "dilation" | "contrast" | kBehindWallModels (behind_wall_spec.h)
+  ShadingModel model = ShadingModel::kViewForum;
   ViewForumParams viewforum;
   CurvatureShaderParams curvature;  // model = "curvature"
   LesionShaderParams lesion;        // model = "dilation" | "contrast"
