@@ -6,6 +6,7 @@
 
 #include "render/tracer.h"
 #include "src/core/check.h"
+#include "src/core/scratch_array.h"
 #include "src/core/errors.h"
 #include "src/core/random.h"
 
@@ -163,11 +164,7 @@ void AoSampler::write_rays(Rng& rng, const glm::dvec2& rotation_offset, const gl
       const double below = glm::dot(d, geometric_normal);
       if (below < 0.0) d -= 2.0 * below * geometric_normal;
     }
-    Ray& r = rays[k];
-    r.origin = origin;
-    r.direction = d;
-    r.tnear = 0.0;
-    r.tfar = max_distance_mm_;
+    ::new (static_cast<void*>(rays + k)) Ray{origin, d, 0.0, max_distance_mm_};
   }
 }
 
@@ -187,12 +184,13 @@ void AoSampler::occlusion_factors(const SurfaceTracer& tracer, std::span<const Q
   // A batch holds whole points while they fit (points with few rays share packets) and
   // one point's rays in slices of kBatch otherwise; every ray of a point is counted in
   // its own factor, so the grouping changes no result.
-  std::array<Ray, kBatch> rays;
-  std::array<std::uint8_t, kBatch> hit{};
-  std::array<std::size_t, kBatch> owner{};
+  // Written before read, so left uninitialised (8 KB of rays per call otherwise).
+  ScratchArray<Ray, kBatch> rays;
+  std::array<std::uint8_t, kBatch> hit;
+  std::array<std::size_t, kBatch> owner;
   const double offset = tracer.secondary_ray_offset();
   const int n = params_.samples;
-  std::array<int, kBatch> occluded_count{};
+  std::array<int, kBatch> occluded_count;
   std::size_t q = 0;
   while (q < queries.size()) {
     // Rays of as many whole points as fit, or the slices of one large point.

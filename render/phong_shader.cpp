@@ -9,6 +9,7 @@
 #include "render/lights.h"
 #include "render/tracer.h"
 #include "src/core/check.h"
+#include "src/core/scratch_array.h"
 #include "src/core/errors.h"
 
 namespace colonray {
@@ -135,10 +136,11 @@ void PhongShader::block_kernel(std::span<const ShadingPoint* const> points, cons
         "Phong block of ", points.size(), " points (at most ", kMaxBlockPoints, "), ", walls.size(), " colours, ",
         colors.size(), " outputs");
   constexpr std::size_t kMaxBatchedLights = 8;
+  // No default member initialisers: the array is on the stack of every block call.
   struct State {
     glm::dvec3 view, normal, geometric, wall, color;
-    glm::dvec3 highlight{0.0};  // the specular sum, kept apart for specular_out
-    std::size_t blocked_lights = 0;
+    glm::dvec3 highlight;  // the specular sum, kept apart for specular_out
+    std::size_t blocked_lights;
   };
   std::array<State, kMaxBlockPoints> state;
   const std::size_t n = points.size();
@@ -148,6 +150,8 @@ void PhongShader::block_kernel(std::span<const ShadingPoint* const> points, cons
     const ShadingPoint& point = *points[p];
     State& st = state[p];
     st.view = -point.ray.direction;  // towards the viewer
+    st.highlight = glm::dvec3(0.0);
+    st.blocked_lights = 0;
     st.normal = point.hit.normal;
     // Which side the camera sees is a property of the surface, not of the interpolated
     // normal: decide with the geometric normal (the shading normal if that is missing).
@@ -199,20 +203,18 @@ void PhongShader::block_kernel(std::span<const ShadingPoint* const> points, cons
   const bool shadows = occlusion_.shadows && !lights_.empty();
   if (shadows) CHECK(services.tracer != nullptr, "shadows need ShadingServices::tracer");
   const double offset = shadows ? services.tracer->secondary_ray_offset() : 0.0;
-  std::array<LightSample, kMaxBlockPoints * kMaxBatchedLights> samples;
-  std::array<Ray, kMaxBlockPoints * kMaxBatchedLights> rays;
+  ScratchArray<LightSample, kMaxBlockPoints * kMaxBatchedLights> samples;
+  ScratchArray<Ray, kMaxBlockPoints * kMaxBatchedLights> rays;
   std::array<std::uint8_t, kMaxBlockPoints * kMaxBatchedLights> blocked{};
   for (std::size_t first = 0; first < lights_.size(); first += kMaxBatchedLights) {
     const std::size_t count = std::min(kMaxBatchedLights, lights_.size() - first);
     for (std::size_t p = 0; p < n; ++p) {
       for (std::size_t i = 0; i < count; ++i) {
         const std::size_t k = p * count + i;
-        samples[k] = lights_[first + i]->sample(*points[p]);
+        samples.emplace(k, lights_[first + i]->sample(*points[p]));
         if (!shadows) continue;
-        Ray& ray = rays[k];
-        ray.origin = points[p]->hit.position + offset * state[p].geometric;
-        ray.direction = samples[k].direction;
-        ray.tnear = 0.0;
+        Ray& ray = rays.emplace(k, Ray{points[p]->hit.position + offset * state[p].geometric, samples[k].direction,
+                                       0.0, 0.0});
         // Stop short of a point light; a light behind the point's own surface gets an
         // empty ray (tnear > tfar: not occluded, and N·L <= 0 adds nothing anyway).
         ray.tfar = std::isfinite(samples[k].distance) ? samples[k].distance - 2.0 * offset
