@@ -11,7 +11,9 @@ function(colonray_add_test name)
   target_compile_definitions(${name} PRIVATE COLONRAY_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     COLONRAY_BINARY="$<TARGET_FILE:colonray>")
   add_test(NAME ${name} COMMAND ${name} --gtest_brief=1)
-  set_tests_properties(${name} PROPERTIES TIMEOUT 900)
+  # Caches (the phantom, converged references) go to the build tree, never to the user's.
+  set_tests_properties(${name} PROPERTIES TIMEOUT 900
+    ENVIRONMENT "XDG_CACHE_HOME=${CMAKE_BINARY_DIR}/test-cache")
 endfunction()
 
 colonray_add_test(test_volume SOURCES test_volume.cpp LIBS colonray_core)
@@ -43,6 +45,7 @@ colonray_add_test(test_phong SOURCES test_phong.cpp LIBS colonray_render)
 
 # phantom: the built-in colon phantom with ground truth (phantom task)
 colonray_add_test(test_phantom SOURCES test_phantom.cpp LIBS colonray_phantom)
+colonray_add_test(test_phantom_cache SOURCES test_phantom_cache.cpp LIBS colonray_phantom)
 
 # render: implicit iso-surface caster, root finding, numerical stability of both paths (implicit task)
 colonray_add_test(test_root_finding SOURCES test_root_finding.cpp LIBS colonray_render)

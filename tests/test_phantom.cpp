@@ -290,6 +290,28 @@ TEST(Phantom, IsDeterministicForAnyThreadCount) {
   EXPECT_EQ(hero7->normal, hero8->normal);
 }
 
+// Parallel generation (the voxel and body passes on two threads) against the serial one
+// (one thread), bit for bit, over seeds, positions and the randomized family.
+TEST(Phantom, ParallelEqualsSerialBitForBitForEverySeed) {
+  for (std::uint64_t seed = 1; seed <= 6; ++seed) {
+    PhantomParams p = small_params(seed, seed % 2 ? PatientPosition::kSupine : PatientPosition::kProne);
+    p.family = seed >= 4;
+    auto generate = [&](int threads) {
+      ThreadLimit limit(threads);
+      return limit.run([&] { return make_phantom(p); });
+    };
+    const Phantom serial = generate(1);
+    const Phantom parallel = generate(2);
+    ASSERT_EQ(serial.volume.size(), parallel.volume.size()) << describe(p);
+    std::size_t differing = 0;
+    for (std::size_t n = 0; n < serial.volume.size(); ++n) {
+      differing += std::memcmp(&serial.volume.samples()[n], &parallel.volume.samples()[n], sizeof(float)) != 0;
+    }
+    EXPECT_EQ(differing, 0u) << describe(p) << (p.family ? ", family" : "") << ": voxels differ between 1 and 2 threads";
+    EXPECT_EQ(truth_to_json(serial.truth).dump(), truth_to_json(parallel.truth).dump()) << describe(p);
+  }
+}
+
 TEST_F(SmallPhantom, PolypCentresAreTissueWithAirBeyondTheirTops) {
   const Phantom& ph = supine();
   int polyps = 0;

@@ -14,6 +14,7 @@
 #include "src/io/dicom_series.h"
 #include "src/io/volume_io.h"
 #include "src/phantom/phantom.h"
+#include "src/phantom/phantom_cache.h"
 #include "src/pipeline/pipeline.h"
 #include "src/pipeline/behind_wall_shading.h"
 
@@ -147,7 +148,7 @@ int run_phantom(const PhantomArgs& args, const CommonArgs& common) {
   {
     ScopedTiming t(timings, "phantom");
     Progress progress("phantom", static_cast<std::size_t>(phantom_geometry(params).dims.z));
-    phantom = make_phantom(params, &progress);
+    phantom = make_phantom_cached(params, default_phantom_cache_dir(), &progress);
   }
   {
     ScopedTiming t(timings, "write");

@@ -1,8 +1,10 @@
 colonray_add_library(colonray_core SOURCES
   atomic_file.cpp
   errors.cpp
+  hash.cpp
   parallel.cpp
   progress.cpp
+  user_cache.cpp
   volume.cpp
 )
 target_link_libraries(colonray_core PUBLIC glm::glm TBB::tbb Threads::Threads)

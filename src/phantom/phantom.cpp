@@ -28,15 +28,17 @@ void rasterise(const PhantomAnatomy& anatomy, const TubeIndex& index, const Volu
   const double reach = anatomy_reach_mm(anatomy, sigma);
   const std::size_t nx = static_cast<std::size_t>(g.dims.x);
   const std::size_t ny = static_cast<std::size_t>(g.dims.y);
-  // The body depends on x and y only.
+  // The body depends on x and y only: one slice of it, rows in parallel.
   std::vector<double> body(nx * ny);
-  for (std::size_t j = 0; j < ny; ++j) {
-    for (std::size_t i = 0; i < nx; ++i) {
-      const glm::dvec3 p =
-          g.origin + g.spacing * glm::dvec3(static_cast<double>(i), static_cast<double>(j), 0.0);
-      body[i + nx * j] = body_hu(anatomy, p, sigma);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, ny), [&](const tbb::blocked_range<std::size_t>& rows) {
+    for (std::size_t j = rows.begin(); j != rows.end(); ++j) {
+      for (std::size_t i = 0; i < nx; ++i) {
+        const glm::dvec3 p =
+            g.origin + g.spacing * glm::dvec3(static_cast<double>(i), static_cast<double>(j), 0.0);
+        body[i + nx * j] = body_hu(anatomy, p, sigma);
+      }
     }
-  }
+  });
   tbb::parallel_for(
       tbb::blocked_range<int>(0, g.dims.z, 1), [&](const tbb::blocked_range<int>& range) {
         for (int k = range.begin(); k != range.end(); ++k) {

@@ -13,6 +13,7 @@
 
 #include "src/core/check.h"
 #include "src/core/errors.h"
+#include "src/core/user_cache.h"
 #include "src/io/plot.h"
 #include "src/phantom/phantom.h"
 #include "src/pipeline/reference_cache.h"
@@ -395,9 +396,8 @@ std::string path_name(RenderPath p) { return std::string(to_string(p)); }
 }  // namespace
 
 fs::path default_reference_cache_dir() {
-  if (const char* xdg = std::getenv("XDG_CACHE_HOME"); xdg && *xdg) return fs::path(xdg) / "colonray" / "references";
-  if (const char* home = std::getenv("HOME"); home && *home) return fs::path(home) / ".cache" / "colonray" / "references";
-  return {};
+  const fs::path root = user_cache_dir();
+  return root.empty() ? fs::path() : root / "references";
 }
 
 std::string primary_channel(const std::vector<SweepSpec>& sweeps) {

@@ -25,6 +25,7 @@
 #include "src/core/check.h"
 #include "src/core/errors.h"
 #include "src/io/volume_io.h"
+#include "src/phantom/phantom_cache.h"
 
 namespace colonray {
 
@@ -47,7 +48,7 @@ std::string key_vec3(const glm::dvec3& v) {
 }  // namespace
 
 Pipeline::Pipeline(Scene scene, StageCache& cache, Timings& timings)
-    : scene_(std::move(scene)), cache_(cache), timings_(timings) {}
+    : scene_(std::move(scene)), phantom_cache_dir_(default_phantom_cache_dir()), cache_(cache), timings_(timings) {}
 
 std::string Pipeline::volume_key() const {
   const std::optional<AnisotropicDiffusionParams>& f = scene_.volume.prefilter;
@@ -248,7 +249,8 @@ std::shared_ptr<const VolumeStage> Pipeline::volume_stage() {
         if (scene_.volume.phantom) {
           Progress progress("phantom", static_cast<std::size_t>(phantom_geometry(*scene_.volume.phantom).dims.z),
                             progress_lines_ && stderr_is_terminal());
-          auto phantom = std::make_shared<const Phantom>(make_phantom(*scene_.volume.phantom, &progress));
+          auto phantom = std::make_shared<const Phantom>(
+              make_phantom_cached(*scene_.volume.phantom, phantom_cache_dir_, &progress));
           result->volume = std::shared_ptr<const Volume>(phantom, &phantom->volume);
           result->truth = std::shared_ptr<const PhantomTruth>(phantom, &phantom->truth);
         } else {

@@ -6,6 +6,7 @@
 // outputs need, and re-uses any stage whose inputs and parameters are unchanged.
 #pragma once
 
+#include <filesystem>
 #include <memory>
 #include <string>
 
@@ -69,6 +70,9 @@ class Pipeline {
   // Whether stages draw progress lines (on by default; a fly-through turns them off and
   // draws its own).
   void set_progress_lines(bool on) { progress_lines_ = on; }
+  // Where the phantom of [volume.phantom] is cached on disk (src/phantom/phantom_cache.h):
+  // default_phantom_cache_dir() unless set here; empty turns the disk cache off.
+  void set_phantom_cache_dir(std::filesystem::path dir) { phantom_cache_dir_ = std::move(dir); }
 
   // The HU volume: the phantom of [volume.phantom] or the file of [volume.path], after
   // the [volume.prefilter] when the scene has one.
@@ -176,6 +180,7 @@ class Pipeline {
 
   Scene scene_;
   bool progress_lines_ = true;
+  std::filesystem::path phantom_cache_dir_;
   StageCache& cache_;
   Timings& timings_;
 };

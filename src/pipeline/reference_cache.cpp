@@ -30,15 +30,6 @@ void write_floats(std::ostream& out, const float* data, std::size_t count) {
 
 }  // namespace
 
-std::uint64_t fnv1a_64(std::string_view text) {
-  std::uint64_t h = 0xcbf29ce484222325ULL;
-  for (char c : text) {
-    h ^= static_cast<unsigned char>(c);
-    h *= 0x100000001b3ULL;
-  }
-  return h;
-}
-
 fs::path ReferenceCache::file_for(const std::string& key) const {
   char name[32];
   std::snprintf(name, sizeof name, "%016llx.ref", static_cast<unsigned long long>(fnv1a_64(key)));

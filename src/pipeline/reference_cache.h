@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 
 #include "render/film.h"
+#include "src/core/hash.h"
 
 namespace colonray {
 
@@ -39,8 +40,5 @@ class ReferenceCache {
  private:
   std::filesystem::path dir_;
 };
-
-// 64-bit FNV-1a of `text`.
-std::uint64_t fnv1a_64(std::string_view text);
 
 }  // namespace colonray
