@@ -40,7 +40,7 @@ add_dependencies(colonray_bench bench_centerline)
 # lesions: masks, masked filter, dilation, contrast clusters, re-extraction and candidates on
 # the full phantom with peak RSS; --table prints the evaluation table (lesion task, issue 8)
 add_executable(bench_lesions bench_lesions.cpp)
-target_link_libraries(bench_lesions PRIVATE colonray_features colonray_phantom benchmark::benchmark colonray_build_flags)
+target_link_libraries(bench_lesions PRIVATE colonray_io colonray_phantom benchmark::benchmark colonray_build_flags)
 add_dependencies(colonray_bench bench_lesions)
 
 # compare: implicit exact vs mesh path on the default phantom at 1024², rays/s, speed-up and

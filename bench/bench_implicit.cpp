@@ -22,6 +22,7 @@
 #include <cstdio>
 #include <map>
 #include <memory>
+#include <numbers>
 #include <span>
 #include <string>
 #include <vector>
@@ -44,7 +45,7 @@
 namespace colonray {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = std::numbers::pi;
 constexpr int kImageSize = 512;
 constexpr float kIso = -650.0f;
 constexpr double kRaysPerFrame = static_cast<double>(kImageSize) * kImageSize;

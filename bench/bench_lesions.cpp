@@ -36,8 +36,10 @@
 #include "features/wall_masks.h"
 #include "meshing/marching_cubes.h"
 #include "src/core/errors.h"
+#include "tests/dilated_surface.h"
 #include "src/core/progress.h"
 #include "src/phantom/phantom.h"
+#include "src/io/evaluation_json.h"
 
 namespace colonray {
 namespace {

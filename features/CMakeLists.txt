@@ -12,6 +12,7 @@ colonray_add_library(colonray_features SOURCES
   shape_index.cpp
   # navigation: lumen mask, distance transform, centerline (navigation task, issue 5)
   centerline.cpp
+  lumen_graph.cpp
   distance_transform.cpp
   lumen_mask.cpp
   # lesions: wall masks, masked filter, dilation, contrast clusters, candidates, evaluation (issue 8)
@@ -24,8 +25,4 @@ colonray_add_library(colonray_features SOURCES
   wall_masks.cpp
   $<TARGET_OBJECTS:colonray_features_jet_fitting>
 )
-# candidate and evaluation JSON in the public headers (lesions, issue 8)
-target_link_libraries(colonray_features PUBLIC nlohmann_json::nlohmann_json)
 target_link_libraries(colonray_features PUBLIC colonray_core colonray_meshing)
-# centerline JSON (navigation task)
-target_link_libraries(colonray_features PRIVATE nlohmann_json::nlohmann_json)

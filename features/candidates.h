@@ -48,7 +48,6 @@
 #include <vector>
 
 #include <glm/glm.hpp>
-#include <nlohmann/json.hpp>
 
 #include "features/contrast_clusters.h"
 #include "features/wall_masks.h"
@@ -175,18 +174,5 @@ std::vector<Candidate> candidates_from_clusters(const Volume& volume, const Wall
 // Throws InvalidInput as the stages do (no lumen, bad parameters).
 std::vector<Candidate> find_candidates(const Volume& volume, const CandidateParams& params = {},
                                        CandidateReport* report = nullptr);
-
-// {"candidates": [{"kind", "cluster", "center": [x, y, z], "size_voxels", "size_mm3", "peak_hu",
-// "score", "features": {...}}, ...]}; unknown heights are null. See docs/lesions.md.
-nlohmann::json candidates_to_json(const std::vector<Candidate>& candidates);
-// The inverse; "features" and "cluster" are optional. Throws InvalidInput naming the key
-// path ("candidates[3].center") for a missing key, a wrong type, an unknown kind, a
-// non-finite number, a negative size or a score outside [0, 1].
-std::vector<Candidate> candidates_from_json(const nlohmann::json& json);
-
-// File forms (written atomically; IoError if a file cannot be read or written,
-// InvalidInput, naming the file, if it is not JSON or its content is malformed).
-void write_candidates_json(const std::vector<Candidate>& candidates, const std::filesystem::path& path);
-std::vector<Candidate> read_candidates_json(const std::filesystem::path& path);
 
 }  // namespace colonray

@@ -10,22 +10,28 @@
 #include <string>
 #include <utility>
 
-#include <nlohmann/json.hpp>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
 
 #include "features/distance_transform.h"
+#include "features/lumen_graph.h"
 #include "src/core/atomic_file.h"
 #include "src/core/check.h"
 #include "src/core/errors.h"
+#include "src/core/gaussian.h"
+#include "src/core/geometry.h"
 
 namespace colonray {
+
+using centerline_detail::LumenGraph;
+using centerline_detail::ShortestPaths;
+using centerline_detail::dijkstra;
 
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
+constexpr std::uint32_t kNone = kNoLumenNode;
 // Spacing of the dense polyline that step 5 smooths, mm: fine against the voxel size
 // (0.7-2 mm) so the Gaussian sees the staircase of the voxel path, not its samples.
 constexpr double kFineStepMm = 0.25;
@@ -79,21 +85,6 @@ class DistanceField {
   Volume map_;
 };
 
-// The lumen voxels as graph nodes, numbered in storage order, with the 26 neighbour
-// moves of the mask's box (linear offset and physical length). Working on node indices
-// keeps Dijkstra's arrays as small as the lumen (2.3 M nodes against a 30 M voxel box
-// for the full phantom), which is what its random accesses are bound by. Dijkstra is
-// written out rather than taken from the Boost Graph Library: the graph is the implicit
-// voxel grid (BGL would want it as an explicit graph or an adaptor with property maps
-// over every node), and the queue is a radix heap, which BGL does not offer.
-struct LumenGraph {
-  std::vector<std::uint32_t> box;      // box index of each node
-  std::vector<std::uint32_t> node_of;  // node of each box voxel, kNone outside the lumen
-  std::vector<float> depth;            // D of each node, mm
-  std::array<std::ptrdiff_t, 26> offset{};
-  std::array<double, 26> length{};
-};
-
 LumenGraph make_graph(const LumenMask& mask, const DistanceField& field) {
   LumenGraph g;
   g.node_of.assign(mask.voxels.size(), kNone);
@@ -118,103 +109,6 @@ LumenGraph make_graph(const LumenMask& mask, const DistanceField& field) {
     }
   }
   return g;
-}
-
-// A monotone priority queue for Dijkstra (a radix heap, Ahuja, Mehlhorn, Orlin & Tarjan
-// 1990): keys are non-negative doubles, whose bit patterns order like the values, and
-// no key pushed is smaller than the last one popped. An entry sits in the bucket of the
-// highest bit in which its key differs from the last popped key, so a pop only
-// redistributes one bucket into lower ones: amortised O(64) bit work per entry against
-// a binary heap's O(log n) cache-missing sifts. std::priority_queue was 2-3 times slower
-// here. Equal keys pop in the reverse order of their pushes: deterministic, since the
-// pushes are.
-class RadixHeap {
- public:
-  using Entry = std::pair<std::uint64_t, std::uint32_t>;  // key bits, node
-  static std::uint64_t key_of(double d) {
-    std::uint64_t k;
-    std::memcpy(&k, &d, sizeof k);
-    return k;
-  }
-  static double value_of(std::uint64_t k) {
-    double d;
-    std::memcpy(&d, &k, sizeof d);
-    return d;
-  }
-  bool empty() const { return size_ == 0; }
-  void push(double d, std::uint32_t node) {
-    const std::uint64_t k = key_of(d);
-    DCHECK(k >= last_, "radix heap: key below the last popped one");
-    buckets_[bucket(k)].push_back({k, node});
-    ++size_;
-  }
-  Entry pop() {
-    DCHECK(size_ > 0);
-    if (buckets_[0].empty()) {
-      std::size_t i = 1;
-      while (buckets_[i].empty()) ++i;
-      std::uint64_t smallest = buckets_[i].front().first;
-      for (const Entry& e : buckets_[i]) smallest = std::min(smallest, e.first);
-      last_ = smallest;
-      for (const Entry& e : buckets_[i]) buckets_[bucket(e.first)].push_back(e);
-      buckets_[i].clear();
-    }
-    const Entry e = buckets_[0].back();
-    buckets_[0].pop_back();
-    --size_;
-    return e;
-  }
-
- private:
-  std::size_t bucket(std::uint64_t k) const {
-    return k == last_ ? 0 : 64 - static_cast<std::size_t>(__builtin_clzll(k ^ last_));
-  }
-  std::array<std::vector<Entry>, 65> buckets_;
-  std::uint64_t last_ = 0;
-  std::size_t size_ = 0;
-};
-
-// Dijkstra over the lumen graph from node `source`. With weights (per node), a step
-// costs its length times the mean of its two nodes' weights; without, its length. Stops
-// once `target` is settled (kNone: run to exhaustion). Lumen voxels are never on the
-// box's one-voxel margin, so every neighbour index is inside the box. Sequential, so the
-// order of pushes and pops, and with it the result, is the same on every run.
-struct ShortestPaths {
-  std::vector<double> dist;
-  std::vector<std::uint32_t> previous;
-};
-
-ShortestPaths dijkstra(const LumenGraph& g, const std::vector<double>* weight, std::uint32_t source,
-                       std::uint32_t target) {
-  const std::size_t n = g.box.size();
-  ShortestPaths sp;
-  sp.dist.assign(n, kInf);
-  sp.previous.assign(n, kNone);
-  std::vector<std::uint8_t> settled(n, 0);
-  RadixHeap heap;
-  sp.dist[source] = 0.0;
-  heap.push(0.0, source);
-  while (!heap.empty()) {
-    const auto [key, v] = heap.pop();
-    const double d = RadixHeap::value_of(key);
-    if (settled[v]) continue;
-    settled[v] = 1;
-    if (v == target) break;
-    const double wv = weight ? (*weight)[v] : 1.0;
-    const std::ptrdiff_t bv = static_cast<std::ptrdiff_t>(g.box[v]);
-    for (std::size_t m = 0; m < g.offset.size(); ++m) {
-      const std::uint32_t u = g.node_of[static_cast<std::size_t>(bv + g.offset[m])];
-      if (u == kNone || settled[u]) continue;
-      const double step = weight ? g.length[m] * 0.5 * (wv + (*weight)[u]) : g.length[m];
-      const double nd = d + step;
-      if (nd < sp.dist[u]) {
-        sp.dist[u] = nd;
-        sp.previous[u] = v;
-        heap.push(nd, u);
-      }
-    }
-  }
-  return sp;
 }
 
 // The end of a sweep: of the reached nodes within `inset_mm` of the largest distance,
@@ -280,13 +174,9 @@ std::vector<glm::dvec3> gaussian_along(const std::vector<glm::dvec3>& p, double 
   const std::size_t n = p.size();
   const std::ptrdiff_t reach = static_cast<std::ptrdiff_t>(std::ceil(3.0 * sigma_samples));
   const std::ptrdiff_t last = static_cast<std::ptrdiff_t>(n) - 1;
-  std::vector<double> w(static_cast<std::size_t>(2 * reach + 1));
+  const std::vector<double> w = gaussian_weights(static_cast<int>(reach), sigma_samples);
   double wsum = 0.0;
-  for (std::ptrdiff_t k = -reach; k <= reach; ++k) {
-    const double x = static_cast<double>(k) / sigma_samples;
-    w[static_cast<std::size_t>(k + reach)] = std::exp(-0.5 * x * x);
-    wsum += w[static_cast<std::size_t>(k + reach)];
-  }
+  for (double v : w) wsum += v;
   auto at = [&](std::ptrdiff_t k) -> glm::dvec3 {
     if (k < 0) return 2.0 * p[0] - p[static_cast<std::size_t>(std::min(-k, last))];
     if (k > last) {
@@ -565,8 +455,7 @@ Projection project_polyline(std::span<const glm::dvec3> line, const std::vector<
   Projection best;
   for (std::size_t i = 0; i + 1 < line.size(); ++i) {
     const glm::dvec3 ab = line[i + 1] - line[i];
-    const double len_sq = glm::dot(ab, ab);
-    const double t = len_sq > 0.0 ? std::clamp(glm::dot(p - line[i], ab) / len_sq, 0.0, 1.0) : 0.0;
+    const double t = closest_segment_parameter(p, line[i], ab);
     const double d = glm::length(p - (line[i] + t * ab));
     if (d < best.distance) best = {d, arc[i] + t * (arc[i + 1] - arc[i])};
   }
@@ -614,79 +503,5 @@ PolylineDeviation centerline_deviation(std::span<const glm::dvec3> centerline,
 
 // ---------------------------------------------------------------------------------
 // JSON
-
-void write_centerline_json(const Centerline& centerline, const std::filesystem::path& path) {
-  nlohmann::json points = nlohmann::json::array();
-  for (const CenterlineNode& p : centerline.points) {
-    points.push_back({{"position", {p.position.x, p.position.y, p.position.z}},
-                      {"radius", p.radius_mm},
-                      {"arc_length", p.arc_length_mm}});
-  }
-  const nlohmann::json doc = {{"space", "LPS"}, {"units", "mm"}, {"points", std::move(points)}};
-  AtomicOutput out(path);
-  {
-    std::ofstream file(out.temp_path(), std::ios::binary | std::ios::trunc);
-    if (!file) throw IoError(concat(path.string(), ": cannot open for writing"));
-    file << doc.dump(1) << '\n';
-    file.flush();
-    if (!file) throw IoError(concat(path.string(), ": write failed"));
-  }
-  out.commit();
-}
-
-Centerline read_centerline_json(const std::filesystem::path& path) {
-  std::ifstream file(path, std::ios::binary);
-  if (!file) throw IoError(concat(path.string(), ": cannot open the centerline file"));
-  nlohmann::json doc;
-  try {
-    doc = nlohmann::json::parse(file);
-  } catch (const nlohmann::json::exception& e) {  // parse_error, or out_of_range for "1e999"
-    throw InvalidInput(concat(path.string(), ": not valid JSON: ", e.what()));
-  }
-  const std::string where = path.string();
-  auto fail = [&](const std::string& key, const std::string& expected) -> void {
-    throw InvalidInput(concat(where, ": ", key, ": expected ", expected));
-  };
-  if (!doc.is_object()) fail("(top level)", "an object with \"space\", \"units\" and \"points\"");
-  auto expect_string = [&](const char* key, const char* value) {
-    const auto it = doc.find(key);
-    if (it == doc.end() || !it->is_string() || it->get<std::string>() != value) {
-      fail(key, concat("the string \"", value, "\""));
-    }
-  };
-  expect_string("space", "LPS");
-  expect_string("units", "mm");
-  const auto pts = doc.find("points");
-  if (pts == doc.end() || !pts->is_array()) fail("points", "an array of points");
-  auto number = [&](const nlohmann::json& j, const std::string& key) {
-    if (!j.is_number()) fail(key, "a number");
-    const double v = j.get<double>();
-    if (!std::isfinite(v)) fail(key, "a finite number");
-    return v;
-  };
-  Centerline c;
-  c.points.reserve(pts->size());
-  for (std::size_t i = 0; i < pts->size(); ++i) {
-    const nlohmann::json& p = (*pts)[i];
-    const std::string at = concat("points[", i, "]");
-    if (!p.is_object()) fail(at, "an object with \"position\", \"radius\" and \"arc_length\"");
-    CenterlineNode n;
-    const auto pos = p.find("position");
-    if (pos == p.end() || !pos->is_array() || pos->size() != 3) fail(at + ".position", "[x, y, z]");
-    for (int k = 0; k < 3; ++k) n.position[k] = number((*pos)[static_cast<std::size_t>(k)], concat(at, ".position[", k, "]"));
-    const auto r = p.find("radius");
-    if (r == p.end()) fail(at + ".radius", "a number (mm)");
-    n.radius_mm = number(*r, at + ".radius");
-    if (n.radius_mm < 0.0) fail(at + ".radius", "a radius >= 0 mm");
-    const auto s = p.find("arc_length");
-    if (s == p.end()) fail(at + ".arc_length", "a number (mm)");
-    n.arc_length_mm = number(*s, at + ".arc_length");
-    if (!c.points.empty() && n.arc_length_mm < c.points.back().arc_length_mm) {
-      fail(at + ".arc_length", concat("a value >= the previous point's ", c.points.back().arc_length_mm, " mm"));
-    }
-    c.points.push_back(n);
-  }
-  return c;
-}
 
 }  // namespace colonray

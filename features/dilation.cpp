@@ -12,9 +12,9 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 
-#include "meshing/marching_cubes.h"
 #include "src/core/check.h"
 #include "src/core/errors.h"
+#include "src/core/gaussian.h"
 
 namespace colonray {
 
@@ -36,12 +36,7 @@ void validate_splat(const GaussianSplatParams& p) {
 
 // The 1D factor exp(-d² / 2σ²) for d = -r..r.
 std::vector<double> splat_profile(const GaussianSplatParams& p) {
-  const int r = p.size_vox / 2;
-  std::vector<double> g(static_cast<std::size_t>(2 * r + 1));
-  for (int d = -r; d <= r; ++d) {
-    g[static_cast<std::size_t>(d + r)] = std::exp(-(d * d) / (2.0 * p.sigma_vox * p.sigma_vox));
-  }
-  return g;
+  return gaussian_weights(p.size_vox / 2, p.sigma_vox);
 }
 
 }  // namespace
@@ -166,12 +161,7 @@ SeparableKernel contrast_kernel(const ContrastSplatParams& p, const glm::dvec3& 
   SeparableKernel k;
   for (int a = 0; a < 3; ++a) {
     k.r[a] = std::max(0, static_cast<int>(std::ceil(p.reach_sigmas * p.sigma_mm / spacing[a])));
-    auto& g = k.g[static_cast<std::size_t>(a)];
-    g.resize(static_cast<std::size_t>(2 * k.r[a] + 1));
-    for (int d = -k.r[a]; d <= k.r[a]; ++d) {
-      const double x = d * spacing[a];
-      g[static_cast<std::size_t>(d + k.r[a])] = std::exp(-x * x / (2.0 * p.sigma_mm * p.sigma_mm));
-    }
+    k.g[static_cast<std::size_t>(a)] = gaussian_weights(k.r[a], p.sigma_mm, spacing[a]);
   }
   return k;
 }
@@ -425,23 +415,6 @@ DisplacementReport compute_displacement(const Volume& original, SurfaceMesh& dil
   report.max_mm = acc.max_mm;
   report.mean_displaced_mm = acc.displaced ? acc.sum_mm / static_cast<double>(acc.displaced) : 0.0;
   return report;
-}
-
-DilatedSurface extract_dilated_surface(const Volume& original, const Volume& dilated, float iso,
-                                       const DisplacementParams& params) {
-  const VolumeGeometry& a = original.geometry();
-  const VolumeGeometry& b = dilated.geometry();
-  if (a.dims != b.dims || a.spacing != b.spacing || a.origin != b.origin ||
-      a.direction != b.direction) {
-    throw InvalidInput("dilated surface: the original and dilated volumes differ in geometry");
-  }
-  DilatedSurface out;
-  MarchingCubesOptions options;
-  options.iso = iso;
-  const IsoSurface surface = marching_cubes(dilated, options);
-  out.mesh = to_surface_mesh(surface, &out.build);
-  out.displacement = compute_displacement(original, out.mesh, iso, params);
-  return out;
 }
 
 }  // namespace colonray

@@ -150,16 +150,4 @@ double displacement_at(const Volume& original, const glm::dvec3& point, const gl
 DisplacementReport compute_displacement(const Volume& original, SurfaceMesh& dilated_surface,
                                         float iso, const DisplacementParams& params = {});
 
-struct DilatedSurface {
-  SurfaceMesh mesh;  // with the displacement property
-  MeshBuildReport build;
-  DisplacementReport displacement;
-};
-
-// Marching cubes of `dilated` at iso (meshing/marching_cubes.h), the OpenMesh surface and
-// compute_displacement against `original`: the surface of figure 6.14. The volumes must
-// have the same geometry (throws InvalidInput otherwise).
-DilatedSurface extract_dilated_surface(const Volume& original, const Volume& dilated, float iso,
-                                       const DisplacementParams& params = {});
-
 }  // namespace colonray

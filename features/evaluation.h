@@ -22,7 +22,6 @@
 #include <vector>
 
 #include <glm/glm.hpp>
-#include <nlohmann/json.hpp>
 
 #include "features/candidates.h"
 
@@ -45,15 +44,6 @@ struct EvaluationTruth {
   std::vector<TruthLesion> lesions;
   std::vector<TruthDistractor> distractors;
 };
-
-// Reads "lesions" (required: id and kind non-empty strings, center 3 finite numbers,
-// contrast optional boolean, default false) and "distractors" (optional, same keys
-// without contrast); other keys are ignored. Throws InvalidInput naming the key path
-// ("lesions[2].center") for anything missing, mistyped or not finite.
-EvaluationTruth evaluation_truth_from_json(const nlohmann::json& json);
-// The same from a file: IoError if it cannot be read, InvalidInput naming the file if it
-// is not JSON or its content is malformed.
-EvaluationTruth read_evaluation_truth_json(const std::filesystem::path& path);
 
 struct Sensitivity {
   std::size_t lesions = 0;
@@ -94,13 +84,6 @@ EvaluationResult evaluate(const std::vector<Candidate>& candidates, const Evalua
 // Sums evaluations of several scans (counts add, scans add, missed ids are prefixed by
 // "scan <n>: "). Throws InvalidInput for an empty list or different match radii.
 EvaluationResult merge_evaluations(const std::vector<EvaluationResult>& results);
-
-// {"match_radius_mm", "scans", "detectors": [{"kind", "candidates", "true_positives",
-// "false_positives", "false_positives_per_scan", "false_positives_by_distractor": {...},
-// "sensitivity": {"contrast_flat": {"lesions", "found", "sensitivity", "missed"},
-// "all": {...}, "per_kind": {"flat": {...}, ...}}}]}; a sensitivity without lesions is
-// null. See docs/lesions.md.
-nlohmann::json evaluation_to_json(const EvaluationResult& result);
 
 // One scan for a FROC curve: its candidates and its truth.
 struct EvaluationScan {

@@ -7,6 +7,7 @@
 #include <tbb/parallel_for.h>
 
 #include "src/core/errors.h"
+#include "src/core/gaussian.h"
 
 namespace colonray {
 
@@ -17,15 +18,7 @@ std::vector<double> gaussian_kernel(double sigma_mm, double spacing_mm) {
   const double sigma_vox = sigma_mm / spacing_mm;
   if (sigma_vox < 1e-6) return {1.0};
   const int radius = std::max(1, static_cast<int>(std::ceil(3.0 * sigma_vox)));
-  std::vector<double> w(static_cast<std::size_t>(2 * radius + 1));
-  double sum = 0.0;
-  for (int r = -radius; r <= radius; ++r) {
-    const double x = static_cast<double>(r) / sigma_vox;
-    w[static_cast<std::size_t>(r + radius)] = std::exp(-0.5 * x * x);
-    sum += w[static_cast<std::size_t>(r + radius)];
-  }
-  for (double& v : w) v /= sum;
-  return w;
+  return normalized_gaussian_weights(radius, sigma_vox);
 }
 
 namespace {

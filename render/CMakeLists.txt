@@ -16,7 +16,6 @@ colonray_add_library(colonray_render SOURCES
   flattened_wall_camera.cpp
   unfolded_cube_camera.cpp
   # curvature colour maps and shader (curvature task, issue 7)
-  colormap.cpp
   curvature_shader.cpp
   # lesion colouring: dilation and contrast (lesion task, issue 8)
   lesion_shader.cpp

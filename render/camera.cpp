@@ -2,18 +2,12 @@
 
 #include <cmath>
 #include <limits>
+#include <numbers>
 
 #include "src/core/errors.h"
+#include "src/core/geometry.h"
 
 namespace colonray {
-
-namespace {
-
-bool finite3(const glm::dvec3& v) {
-  return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
-}
-
-}  // namespace
 
 PinholeCamera::PinholeCamera(const PinholeCameraParams& params) : params_(params) {
   if (!finite3(params.position) || !finite3(params.look_at) || !finite3(params.up)) {
@@ -50,7 +44,7 @@ PinholeCamera::PinholeCamera(const PinholeCameraParams& params) : params_(params
   }
   right_ = side / side_length;             // right = forward × up
   up_ = glm::cross(right_, forward_);      // so that forward × up_ = right_ exactly
-  tan_half_fov_ = std::tan(0.5 * params.fov_degrees * 3.14159265358979323846 / 180.0);
+  tan_half_fov_ = std::tan(0.5 * params.fov_degrees * std::numbers::pi / 180.0);
 }
 
 bool PinholeCamera::generate_ray(double x, double y, Ray& ray) const {

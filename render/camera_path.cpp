@@ -2,20 +2,17 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include "src/core/check.h"
 #include "src/core/errors.h"
+#include "src/core/geometry.h"
 
 namespace colonray {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kDuplicateMm = 1e-9;
-
-bool finite3(const glm::dvec3& v) {
-  return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
-}
 
 // `v` without its component along unit `t`, normalised; `fallback` (also made
 // perpendicular) when v is (nearly) parallel to t.
@@ -170,7 +167,7 @@ CameraFrame CameraPath::frame_at(double s) const {
   const double chord_len = glm::length(chord);
   f.forward = chord_len > 1e-9 ? chord / chord_len : f.tangent;
   // Keep the view within the maximum angle of the tangent (slerp towards it).
-  const double max_angle = options_.max_look_angle_deg * kPi / 180.0;
+  const double max_angle = options_.max_look_angle_deg * std::numbers::pi / 180.0;
   const double angle = std::acos(std::clamp(glm::dot(f.forward, f.tangent), -1.0, 1.0));
   if (angle > max_angle) {
     const glm::dvec3 side = perpendicular(f.forward, f.tangent, f.frame_u);

@@ -6,7 +6,7 @@
 // with C = the colour below, so the lights, rim, shadows and ambient occlusion of the
 // caller's Phong shader apply unchanged (one set of shadow and AO rays a hit).
 //
-// Colours per mode (render/colormap.h):
+// Colours per mode (src/core/colormap.h):
 //  - kShapeIndex: C = shape_index_colormap()(SI): cup blue, saddle white, cap red.
 //  - kCurvedness: C = curvedness_colormap(curvedness_max)(CV).
 //  - kPolypHighlight: C = the wall colour, mixed towards highlight.color by
@@ -25,7 +25,7 @@
 #include <glm/glm.hpp>
 
 #include "features/shape_index.h"
-#include "render/colormap.h"
+#include "src/core/colormap.h"
 #include "render/light.h"
 #include "render/phong_shader.h"
 #include "render/ray.h"

@@ -8,12 +8,6 @@
 
 namespace colonray {
 
-float linear_to_srgb(float linear) {
-  if (!std::isfinite(linear)) return 0.0f;
-  const float c = std::clamp(linear, 0.0f, 1.0f);
-  return c <= 0.0031308f ? 12.92f * c : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
-}
-
 Film::Film(int width, int height) : width_(width), height_(height) {
   constexpr int kMaxSide = 16384;
   if (width <= 0 || height <= 0 || width > kMaxSide || height > kMaxSide) {
@@ -44,6 +38,12 @@ void Film::add_aov(std::string_view aov) {
   } else {
     add_channel(aov, 0.0f);
   }
+}
+
+ChannelsView Film::channels_view() const {
+  ChannelsView view{width_, height_, {}};
+  for (const FilmChannel& c : channels_) view.channels.push_back({c.name, c.data});
+  return view;
 }
 
 }  // namespace colonray

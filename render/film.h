@@ -12,11 +12,10 @@
 
 #include <glm/glm.hpp>
 
-namespace colonray {
+#include "src/core/colormap.h"  // linear_to_srgb
+#include "src/core/image_view.h"
 
-// sRGB transfer function (IEC 61966-2-1) of a linear value, clamped to [0, 1]; NaN
-// and infinities become 0. This is how film colour is displayed and written to PNG.
-float linear_to_srgb(float linear);
+namespace colonray {
 
 struct FilmChannel {
   std::string name;
@@ -47,6 +46,9 @@ class Film {
   FilmChannel& channel(int index) { return channels_.at(static_cast<std::size_t>(index)); }
   const FilmChannel& channel(int index) const { return channels_.at(static_cast<std::size_t>(index)); }
   const std::vector<FilmChannel>& channels() const { return channels_; }
+  // Views for the image writers (src/io/image_io.h); valid while the film lives unchanged.
+  RgbImageView color_view() const { return {width_, height_, color_}; }
+  ChannelsView channels_view() const;
 
   // Adds the channels of a named AOV group: "depth" (depth), "normal" (normal.x/y/z),
   // "position" (position.x/y/z), or any other name as one scalar channel. Depth starts

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 
 #include <tbb/parallel_for.h>
 
@@ -12,7 +13,6 @@ namespace colonray {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr int kMaxSide = 16384;
 
 }  // namespace
@@ -72,7 +72,7 @@ FlattenedWallCamera::FlattenedWallCamera(const CameraPath& path, const Flattened
 
 bool FlattenedWallCamera::grid_ray(double u, double v, Ray& ray, glm::dvec3* wall) const {
   const double s = params_.s_begin_mm + v * params_.row_step_mm;
-  const double theta = (params_.angle_offset_deg + 360.0 * u / params_.columns) * kPi / 180.0;
+  const double theta = (params_.angle_offset_deg + 360.0 * u / params_.columns) * std::numbers::pi / 180.0;
   const glm::dvec3 t = path_.tangent_at(s);
   const glm::dvec3 frame_u = path_.frame_u_at(s);
   ray.origin = path_.position_at(s);

@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 
 #include "src/core/errors.h"
+#include "src/core/gaussian.h"
 
 namespace colonray {
 
@@ -73,8 +75,7 @@ ImageErrorMetrics compare_images(const Film& a, const Film& b) {
   m.rmse = std::sqrt(sum_sq / (3.0 * static_cast<double>(a.pixel_count())));
   m.psnr_db = m.rmse > 0.0 ? 20.0 * std::log10(1.0 / m.rmse) : std::numeric_limits<double>::infinity();
 
-  std::vector<double> kernel(11);
-  for (int i = 0; i < 11; ++i) kernel[static_cast<std::size_t>(i)] = std::exp(-0.5 * (i - 5) * (i - 5) / (1.5 * 1.5));
+  const std::vector<double> kernel = gaussian_weights(5, 1.5);
   const int w = a.width(), h = a.height();
   const std::vector<double> x = luma(a), y = luma(b);
   std::vector<double> xx(x.size()), yy(x.size()), xy(x.size());
@@ -149,7 +150,7 @@ GeometryErrorMetrics compare_geometry(const Film& a, const Film& b, double voxel
       const double la = glm::length(na), lb = glm::length(nb);
       if (la > 0.0 && lb > 0.0) {
         const double c = std::clamp(glm::dot(na, nb) / (la * lb), -1.0, 1.0);
-        angle_err.push_back(std::acos(c) * 180.0 / 3.14159265358979323846);
+        angle_err.push_back(std::acos(c) * 180.0 / std::numbers::pi);
       }
     }
   }

@@ -8,6 +8,7 @@
 
 #include "src/core/check.h"
 #include "src/core/errors.h"
+#include "src/core/geometry.h"
 
 namespace colonray {
 
@@ -20,10 +21,6 @@ struct ImplicitTracer::Crossing {
 };
 
 namespace {
-
-bool finite3(const glm::dvec3& v) {
-  return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
-}
 
 // The caller passed a ray no tracer can trace: a bug, reported with the ray.
 [[noreturn]] void fail_ray(const Ray& ray) {

@@ -25,7 +25,7 @@
 
 #include <glm/glm.hpp>
 
-#include "render/colormap.h"
+#include "src/core/colormap.h"
 #include "render/light.h"
 #include "render/phong_shader.h"
 #include "render/shading.h"

@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "src/core/errors.h"
+#include "src/core/geometry.h"
 
 namespace colonray {
 
@@ -25,7 +26,7 @@ PolylineNearest::PolylineNearest(std::span<const glm::dvec3> points) : points_(p
   arc_.assign(points_.size(), 0.0);
   for (std::size_t i = 0; i < points_.size(); ++i) {
     const glm::dvec3& p = points_[i];
-    if (!(std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z))) {
+    if (!finite3(p)) {
       throw InvalidInput(concat("polyline nearest point: point ", i, " is not finite"));
     }
     if (i > 0) arc_[i] = arc_[i - 1] + glm::length(p - points_[i - 1]);
@@ -89,8 +90,7 @@ PolylinePoint PolylineNearest::nearest(const glm::dvec3& q) const {
         const std::uint32_t s = order_[i];
         const glm::dvec3& a = points_[s];
         const glm::dvec3 ab = points_[s + 1] - a;
-        const double len2 = glm::dot(ab, ab);
-        const double t = len2 > 0.0 ? std::clamp(glm::dot(q - a, ab) / len2, 0.0, 1.0) : 0.0;
+        const double t = closest_segment_parameter(q, a, ab);
         const glm::dvec3 p = a + t * ab;
         const double d2 = glm::dot(q - p, q - p);
         if (d2 < best2 || (d2 == best2 && s < best.segment)) {

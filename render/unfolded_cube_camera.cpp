@@ -6,16 +6,13 @@
 
 #include "src/core/check.h"
 #include "src/core/errors.h"
+#include "src/core/geometry.h"
 
 namespace colonray {
 
 namespace {
 
 constexpr int kMaxFaceSize = 4096;
-
-bool finite3(const glm::dvec3& v) {
-  return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
-}
 
 // (column, row) of each face's square in the 4 x 3 cross, in CubeFace order.
 constexpr int kFaceCell[kCubeFaceCount][2] = {

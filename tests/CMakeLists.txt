@@ -26,7 +26,7 @@ colonray_add_test(test_mesh_export SOURCES test_mesh_export.cpp LIBS colonray_me
 
 # --- lead: io, scene, pipeline, cli ---
 colonray_add_test(test_volume_io SOURCES test_volume_io.cpp LIBS colonray_io)
-colonray_add_test(test_image_io SOURCES test_image_io.cpp LIBS colonray_io)
+colonray_add_test(test_image_io SOURCES test_image_io.cpp LIBS colonray_io colonray_render)
 colonray_add_test(test_scene SOURCES test_scene.cpp LIBS colonray_scene)
 colonray_add_test(test_pipeline SOURCES test_pipeline.cpp LIBS colonray_pipeline)
 colonray_add_test(test_cli SOURCES test_cli.cpp LIBS colonray_io nlohmann_json::nlohmann_json)
@@ -35,7 +35,7 @@ add_dependencies(test_cli colonray)
 
 # io: medical volume formats through ITK and DICOM series through GDCM (issue 3, io task)
 colonray_add_test(test_volume_formats SOURCES test_volume_formats.cpp LIBS colonray_io colonray_meshing)
-colonray_add_test(test_dicom SOURCES test_dicom.cpp LIBS colonray_io colonray_meshing)
+colonray_add_test(test_dicom_series SOURCES test_dicom_series.cpp LIBS colonray_io colonray_meshing)
 
 # render: Embree mesh path, pinhole camera, integrator, Phong / ViewForum (render task)
 colonray_add_test(test_camera SOURCES test_camera.cpp LIBS colonray_render)
@@ -46,9 +46,12 @@ colonray_add_test(test_phong SOURCES test_phong.cpp LIBS colonray_render)
 # phantom: the built-in colon phantom with ground truth (phantom task)
 colonray_add_test(test_phantom SOURCES test_phantom.cpp LIBS colonray_phantom)
 colonray_add_test(test_phantom_cache SOURCES test_phantom_cache.cpp LIBS colonray_phantom)
+colonray_add_test(test_stage_cache SOURCES test_stage_cache.cpp LIBS colonray_pipeline)
+colonray_add_test(test_table_reader SOURCES test_table_reader.cpp LIBS colonray_scene tomlplusplus::tomlplusplus)
+colonray_add_test(test_plot SOURCES test_plot.cpp LIBS colonray_io)
 
 # render: implicit iso-surface caster, root finding, numerical stability of both paths (implicit task)
-colonray_add_test(test_root_finding SOURCES test_root_finding.cpp LIBS colonray_render)
+colonray_add_test(test_cubic_roots SOURCES test_cubic_roots.cpp LIBS colonray_render)
 colonray_add_test(test_implicit_tracer SOURCES test_implicit_tracer.cpp LIBS colonray_render)
 colonray_add_test(test_stability SOURCES test_stability.cpp LIBS colonray_render)
 
@@ -63,7 +66,7 @@ colonray_add_test(test_curvature_shader SOURCES test_curvature_shader.cpp LIBS c
 
 # navigation: lumen mask, centerline, camera path, unfolded cube, flattened wall (navigation task, issue 5)
 colonray_add_test(test_lumen_mask SOURCES test_lumen_mask.cpp LIBS colonray_features)
-colonray_add_test(test_centerline SOURCES test_centerline.cpp LIBS colonray_features colonray_phantom)
+colonray_add_test(test_centerline SOURCES test_centerline.cpp LIBS colonray_io colonray_phantom)
 colonray_add_test(test_camera_path SOURCES test_camera_path.cpp LIBS colonray_render)
 colonray_add_test(test_unfolded_cube SOURCES test_unfolded_cube.cpp LIBS colonray_render)
 colonray_add_test(test_flattened_wall SOURCES test_flattened_wall.cpp LIBS colonray_render colonray_phantom)
@@ -74,7 +77,7 @@ colonray_add_test(test_wall_masks SOURCES test_wall_masks.cpp LIBS colonray_feat
 colonray_add_test(test_masked_filter SOURCES test_masked_filter.cpp LIBS colonray_features)
 colonray_add_test(test_dilation SOURCES test_dilation.cpp LIBS colonray_features)
 colonray_add_test(test_contrast_clusters SOURCES test_contrast_clusters.cpp LIBS colonray_features)
-colonray_add_test(test_candidates SOURCES test_candidates.cpp LIBS colonray_features colonray_phantom)
+colonray_add_test(test_candidates SOURCES test_candidates.cpp LIBS colonray_io colonray_phantom)
 colonray_add_test(test_lesion_cli SOURCES test_lesion_cli.cpp LIBS colonray_features colonray_io)
 add_dependencies(test_lesion_cli colonray)
 colonray_add_test(test_lesion_scene SOURCES test_lesion_scene.cpp LIBS colonray_scene colonray_render)
@@ -88,11 +91,11 @@ colonray_add_test(test_ao SOURCES test_ao.cpp LIBS colonray_render)
 colonray_add_test(test_lighting SOURCES test_lighting.cpp LIBS colonray_render)
 colonray_add_test(test_lighting_pipeline SOURCES test_lighting_pipeline.cpp LIBS colonray_pipeline)
 # anisotropic diffusion pre-filter (thesis §2.2.2)
-colonray_add_test(test_prefilter SOURCES test_prefilter.cpp LIBS colonray_pipeline)
+colonray_add_test(test_anisotropic_diffusion SOURCES test_anisotropic_diffusion.cpp LIBS colonray_pipeline)
 
 # behind the wall: threshold projection, transparency, wall-parallel filters, wall thickness,
 # magic lens, candidate visualization, Perlin noise (wall task, issue 9)
-colonray_add_test(test_perlin SOURCES test_perlin.cpp LIBS colonray_render)
+colonray_add_test(test_perlin_noise SOURCES test_perlin_noise.cpp LIBS colonray_render)
 colonray_add_test(test_behind_wall SOURCES test_behind_wall.cpp LIBS colonray_pipeline)
 add_dependencies(test_behind_wall colonray)
 
@@ -101,7 +104,7 @@ colonray_add_test(test_volume_geometry_external SOURCES test_volume_geometry_ext
 # The command line's failure contract: exact exit codes, messages, nothing written.
 colonray_add_test(test_cli_contract SOURCES test_cli_contract.cpp LIBS colonray_core)
 add_dependencies(test_cli_contract colonray)
-colonray_add_test(test_output_transaction SOURCES test_output_transaction.cpp LIBS colonray_core)
+colonray_add_test(test_atomic_file SOURCES test_atomic_file.cpp LIBS colonray_core)
 # Results do not depend on --threads, through the command line.
 colonray_add_test(test_cli_threads SOURCES test_cli_threads.cpp LIBS colonray_io)
 add_dependencies(test_cli_threads colonray)
@@ -114,3 +117,8 @@ colonray_add_test(test_fuzz_regressions SOURCES test_fuzz_regressions.cpp fuzz/f
   fuzz/centerline_target.cpp LIBS colonray_io colonray_scene colonray_features)
 # experiments: converged references, grids, Pareto, the reference cache
 colonray_add_test(test_experiment SOURCES test_experiment.cpp LIBS colonray_pipeline)
+
+# Layering: src/io includes no render/ header, an executable of io alone loads no Embree, and
+# no header of features/ includes nlohmann (docs/architecture.md, "Modules and dependencies").
+add_test(NAME layering_io_below_render COMMAND sh -c
+  "! grep -rn '#include \"render/' '${PROJECT_SOURCE_DIR}/src/io' && ! ldd '$<TARGET_FILE:test_volume_io>' | grep -i embree && ! grep -ln nlohmann '${PROJECT_SOURCE_DIR}'/features/*.h")

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdint>
 #include <map>
+#include <numbers>
 #include <utility>
 #include <vector>
 
@@ -150,7 +151,7 @@ inline SurfaceMesh make_box(const glm::dvec3& lo, const glm::dvec3& hi) {
 inline SurfaceMesh make_closed_tube(const glm::dvec3& centre, double radius, double length,
                                     int around, int along) {
   SurfaceMesh mesh;
-  const double pi = 3.14159265358979323846;
+  const double pi = std::numbers::pi;
   const double z0 = centre.z - 0.5 * length;
   auto ring_point = [&](int i, double z) {
     const double a = 2.0 * pi * i / around;

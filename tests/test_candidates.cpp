@@ -12,6 +12,8 @@
 #include "src/core/errors.h"
 #include "src/phantom/phantom.h"
 #include "temp_dir.h"
+#include "src/io/candidates_json.h"
+#include "src/io/evaluation_json.h"
 
 namespace colonray {
 namespace {

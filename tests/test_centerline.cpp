@@ -11,6 +11,7 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <numbers>
 #include <string>
 #include <vector>
 
@@ -21,12 +22,13 @@
 #include "src/core/parallel.h"
 #include "src/phantom/phantom.h"
 #include "tests/temp_dir.h"
+#include "src/io/centerline_json.h"
 
 namespace colonray {
 namespace {
 
 constexpr float kIso = -650.0f;
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = std::numbers::pi;
 
 // Phantom truth: the truth ends at the centre of each blind end's hemispherical cap; the
 // extracted path runs on to the cap's tip, one end radius (15.5 mm) further.

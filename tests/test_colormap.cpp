@@ -1,4 +1,4 @@
-#include "render/colormap.h"
+#include "src/core/colormap.h"
 
 #include <cmath>
 #include <limits>

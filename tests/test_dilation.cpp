@@ -8,6 +8,7 @@
 
 #include "meshing/marching_cubes.h"
 #include "src/core/errors.h"
+#include "tests/dilated_surface.h"
 #include "src/core/parallel.h"
 #include "src/core/random.h"
 

@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include "render/film.h"
 #include "src/core/errors.h"
 #include "tests/temp_dir.h"
 
@@ -30,7 +31,7 @@ TEST(ImageIo, PngHoldsSrgbBytesWithRowZeroAtTheTop) {
   film.color()[film.pixel_index(2, 1)] = {0.0f, 0.18f, 1.0f};
   film.color()[film.pixel_index(1, 0)] = {NAN, 5.0f, -1.0f};
   const fs::path png = dir.path() / "a.png";
-  write_color_image(png, film);
+  write_color_image(png, film.color_view());
   const Image image = read_image(png);
   ASSERT_EQ(image.width, 3);
   ASSERT_EQ(image.height, 2);
@@ -50,7 +51,7 @@ TEST(ImageIo, ExrRoundTripsNamedFloatChannelsExactly) {
   film.channel(film.find_channel("depth")).data[5] = 123.456f;
   film.channel(film.find_channel("normal.y")).data[7] = -0.25f;
   const fs::path exr = dir.path() / "a.exr";
-  write_aov_exr(exr, film);
+  write_aov_exr(exr, film.channels_view());
   const Image image = read_image(exr);
   ASSERT_EQ(image.channels, 4);
   int depth = -1, ny = -1;
@@ -71,13 +72,13 @@ TEST(ImageIo, FailuresNameTheFileAndLeaveNothing) {
   const fs::path blocker = dir.path() / "file";
   std::ofstream(blocker) << "x";
   try {
-    write_color_image(blocker / "x.png", film);
+    write_color_image(blocker / "x.png", film.color_view());
     FAIL() << "expected IoError";
   } catch (const IoError& e) {
     EXPECT_NE(std::string(e.what()).find("x.png"), std::string::npos) << e.what();
   }
-  EXPECT_THROW(write_color_image(dir.path() / "x.unknownformat", film), IoError);
-  EXPECT_THROW(write_aov_exr(dir.path() / "x.exr", film), InvalidInput);  // no channels
+  EXPECT_THROW(write_color_image(dir.path() / "x.unknownformat", film.color_view()), IoError);
+  EXPECT_THROW(write_aov_exr(dir.path() / "x.exr", film.channels_view()), InvalidInput);  // no channels
   EXPECT_THROW(read_image(dir.path() / "missing.png"), IoError);
   std::size_t entries = 0;
   for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir.path())) ++entries;

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <limits>
 #include <memory>
+#include <numbers>
 #include <string>
 #include <vector>
 
@@ -32,7 +33,7 @@ using testing::make_geometry;
 using testing::sample_field;
 using testing::voxels_per_mm;
 
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = std::numbers::pi;
 constexpr float kIso = -650.0f;
 constexpr RootMode kAllModes[] = {RootMode::kExact, RootMode::kIsvr, RootMode::kMidpoint,
                                   RootMode::kLinear};

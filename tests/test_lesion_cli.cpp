@@ -18,6 +18,8 @@
 #include "src/io/image_io.h"
 #include "src/core/errors.h"
 #include "tests/temp_dir.h"
+#include "src/io/candidates_json.h"
+#include "src/io/evaluation_json.h"
 
 namespace colonray {
 namespace {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <string>
 #include <vector>
 
@@ -18,7 +19,7 @@ namespace {
 
 using testing::Lumen;
 
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = std::numbers::pi;
 constexpr double kRadius = 20.0;
 constexpr int kSubdivisions = 6;  // 81920 triangles, edges about 0.33 mm
 

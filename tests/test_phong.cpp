@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <numbers>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -14,7 +15,7 @@
 namespace colonray {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = std::numbers::pi;
 double rad(double degrees) { return degrees * kPi / 180.0; }
 
 // A hit at `position` with normal `normal` (both normals), seen along `ray_direction`.

@@ -17,6 +17,7 @@
 #include <cstdio>
 #include <limits>
 #include <memory>
+#include <numbers>
 #include <string>
 #include <vector>
 
@@ -31,6 +32,7 @@
 #include "render/shading.h"
 #include "src/core/random.h"
 #include "tests/implicit_fixtures.h"
+#include "src/core/geometry.h"
 
 namespace colonray {
 namespace {
@@ -49,7 +51,6 @@ std::string str(const glm::dvec3& v) {
 }
 std::string str(const Ray& r) { return "ray from " + str(r.origin) + " dir " + str(r.direction); }
 
-bool finite3(const glm::dvec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
 
 // Finite t, position and unit normals on a hit; +inf t on a miss.
 void expect_valid(const SurfaceHit& h, const Ray& r, const std::string& what) {
@@ -747,7 +748,7 @@ TEST(Stability, CylinderFromItsAxis) {
   int rays = 0;
   for (int i = 0; i < 24; ++i) {
     for (int j = 1; j < 12; ++j) {
-      const double phi = 2.0 * 3.14159265358979323846 * i / 24.0, theta = 3.14159265358979323846 * j / 12.0;
+      const double phi = 2.0 * std::numbers::pi * i / 24.0, theta = std::numbers::pi * j / 12.0;
       const glm::dvec3 dir(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta));
       if (std::abs(glm::dot(dir, axis)) > 0.8) continue;
       const Ray ray{centre, dir, 0.0, 1e9};

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <numbers>
 #include <string>
 
 #include <glm/glm.hpp>
@@ -22,7 +23,7 @@ namespace fs = std::filesystem;
 // Rotation by `degrees` about `axis` (Rodrigues): every entry non-zero, some negative.
 glm::dmat3 rotation(glm::dvec3 axis, double degrees) {
   axis = glm::normalize(axis);
-  const double t = degrees * M_PI / 180.0;
+  const double t = degrees * std::numbers::pi / 180.0;
   const double c = std::cos(t);
   const double s = std::sin(t);
   glm::dmat3 r;

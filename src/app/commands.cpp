@@ -87,8 +87,8 @@ int run_render(const RenderArgs& args, const CommonArgs& common) {
     const fs::path exr_temp = exr ? out.add(aov_path_for(image)) : fs::path();
     const fs::path ao_temp = ao_image.empty() ? fs::path() : out.add(ao_image);
     const fs::path legend_temp = legend ? out.add(legend_path) : fs::path();
-    write_color_image(image_temp, film);
-    if (exr) write_aov_exr(exr_temp, film);
+    write_color_image(image_temp, film.color_view());
+    if (exr) write_aov_exr(exr_temp, film.channels_view());
     if (!ao_image.empty()) write_gray_image(ao_temp, film.width(), film.height(), film.channel(film.find_channel("ao")).data);
     if (legend) {
       const LegendImage legend_image = make_legend(legend->map, legend->ticks);

@@ -7,13 +7,15 @@
 #include <sstream>
 
 #include "features/evaluation.h"
-#include "render/colormap.h"
+#include "src/core/colormap.h"
 #include "render/lesion_shader.h"
 #include "src/io/legend_image.h"
 #include "src/app/commands.h"
 #include "src/core/atomic_file.h"
 #include "src/core/errors.h"
 #include "src/pipeline/pipeline.h"
+#include "src/io/candidates_json.h"
+#include "src/io/evaluation_json.h"
 
 namespace colonray::app {
 

@@ -12,6 +12,7 @@
 #include "src/core/errors.h"
 #include "src/io/image_io.h"
 #include "src/pipeline/pipeline.h"
+#include "src/io/centerline_json.h"
 
 namespace colonray::app {
 
@@ -116,7 +117,7 @@ int run_flythrough(const FlythroughArgs& args, const CommonArgs& common) {
     name << "frame_" << std::setw(5) << std::setfill('0') << i << ".png";
     {
       ScopedTiming t(timings, "write");
-      write_color_image(dir / name.str(), frame);
+      write_color_image(dir / name.str(), frame.color_view());
     }
     progress.advance();
   }

@@ -1,6 +1,8 @@
 colonray_add_library(colonray_core SOURCES
   atomic_file.cpp
+  colormap.cpp
   errors.cpp
+  gaussian.cpp
   hash.cpp
   parallel.cpp
   progress.cpp

@@ -7,6 +7,7 @@
 #include <OpenImageIO/imageio.h>
 
 #include "src/core/atomic_file.h"
+#include "src/core/colormap.h"
 #include "src/core/errors.h"
 
 namespace colonray {
@@ -32,6 +33,12 @@ void write_pixels(const fs::path& path, const OIIO::ImageSpec& spec, OIIO::TypeD
 }  // namespace
 
 void write_color_image(const fs::path& path, int width, int height, const std::vector<glm::vec3>& linear_rgb) {
+  write_color_image(path, RgbImageView{width, height, linear_rgb});
+}
+
+void write_color_image(const fs::path& path, const RgbImageView& image) {
+  const std::span<const glm::vec3> linear_rgb = image.linear_rgb;
+  const int width = image.width, height = image.height;
   if (width <= 0 || height <= 0 ||
       linear_rgb.size() != static_cast<std::size_t>(width) * static_cast<std::size_t>(height)) {
     throw InvalidInput(concat(path.string(), ": image size ", width, " x ", height, " does not match ",
@@ -50,10 +57,6 @@ void write_color_image(const fs::path& path, int width, int height, const std::v
   write_pixels(path, spec, OIIO::TypeDesc::UINT8, bytes.data());
 }
 
-void write_color_image(const fs::path& path, const Film& film) {
-  write_color_image(path, film.width(), film.height(), film.color());
-}
-
 void write_gray_image(const fs::path& path, int width, int height, const std::vector<float>& values) {
   if (width <= 0 || height <= 0 || values.size() != static_cast<std::size_t>(width) * static_cast<std::size_t>(height)) {
     throw InvalidInput(concat(path.string(), ": image size ", width, " x ", height, " does not match ",
@@ -69,18 +72,25 @@ void write_gray_image(const fs::path& path, int width, int height, const std::ve
   write_pixels(path, spec, OIIO::TypeDesc::UINT8, bytes.data());
 }
 
-void write_aov_exr(const fs::path& path, const Film& film) {
-  const std::vector<FilmChannel>& channels = film.channels();
+void write_aov_exr(const fs::path& path, const ChannelsView& aovs) {
+  const std::vector<ChannelView>& channels = aovs.channels;
   if (channels.empty()) throw InvalidInput(concat(path.string(), ": the render has no AOV channels to write"));
+  const std::size_t pixels = static_cast<std::size_t>(std::max(aovs.width, 0)) * static_cast<std::size_t>(std::max(aovs.height, 0));
+  for (const ChannelView& c : channels) {
+    if (pixels == 0 || c.values.size() != pixels) {
+      throw InvalidInput(concat(path.string(), ": channel ", c.name, " holds ", c.values.size(), " values, not ",
+                                aovs.width, " x ", aovs.height));
+    }
+  }
   const std::size_t nc = channels.size();
-  OIIO::ImageSpec spec(film.width(), film.height(), static_cast<int>(nc), OIIO::TypeDesc::FLOAT);
+  OIIO::ImageSpec spec(aovs.width, aovs.height, static_cast<int>(nc), OIIO::TypeDesc::FLOAT);
   spec.channelnames.clear();
-  for (const FilmChannel& c : channels) spec.channelnames.push_back(c.name);
+  for (const ChannelView& c : channels) spec.channelnames.emplace_back(c.name);
   spec.attribute("compression", "zip");
   spec.attribute("Software", "colonray");
-  std::vector<float> interleaved(film.pixel_count() * nc);
-  for (std::size_t p = 0; p < film.pixel_count(); ++p) {
-    for (std::size_t c = 0; c < nc; ++c) interleaved[p * nc + c] = channels[c].data[p];
+  std::vector<float> interleaved(pixels * nc);
+  for (std::size_t p = 0; p < pixels; ++p) {
+    for (std::size_t c = 0; c < nc; ++c) interleaved[p * nc + c] = channels[c].values[p];
   }
   write_pixels(path, spec, OIIO::TypeDesc::FLOAT, interleaved.data());
 }

@@ -1,5 +1,7 @@
 // Image files through OpenImageIO: the rendered image as 8-bit sRGB PNG and the AOVs
-// as a multi-channel float EXR. Files appear complete or not at all.
+// as a multi-channel float EXR. Files appear complete or not at all. The writers take
+// core image views (src/core/image_view.h; a render's Film gives them with color_view()
+// and channels_view()), so file IO does not depend on the renderer.
 #pragma once
 
 #include <filesystem>
@@ -8,7 +10,7 @@
 
 #include <glm/glm.hpp>
 
-#include "render/film.h"
+#include "src/core/image_view.h"
 
 namespace colonray {
 
@@ -16,16 +18,16 @@ namespace colonray {
 // extension (.png, .jpg, .tif, .exr...). Throws IoError naming the file.
 void write_color_image(const std::filesystem::path& path, int width, int height,
                        const std::vector<glm::vec3>& linear_rgb);
-void write_color_image(const std::filesystem::path& path, const Film& film);
+void write_color_image(const std::filesystem::path& path, const RgbImageView& image);
 
 // One scalar per pixel in [0, 1] (clamped; NaN 0) as an 8-bit greyscale image, value ·
 // 255 without any transfer function (the AO factor image: 255 = open). Throws IoError.
 void write_gray_image(const std::filesystem::path& path, int width, int height, const std::vector<float>& values);
 
-// All film channels as float32 channels of one EXR (zip compression), named as in
-// the film ("depth", "normal.x", ...). Throws IoError, or InvalidInput if the film has
-// no channels.
-void write_aov_exr(const std::filesystem::path& path, const Film& film);
+// All channels as float32 channels of one EXR (zip compression), named as in the view
+// ("depth", "normal.x", ...). Throws IoError, or InvalidInput if there are no channels
+// or one does not hold width × height values.
+void write_aov_exr(const std::filesystem::path& path, const ChannelsView& aovs);
 
 // A decoded image: `channels` floats a pixel, row 0 at the top. 8-bit files are
 // returned as-is in [0, 1] (still sRGB-encoded).

@@ -1,4 +1,4 @@
-// A colour-map legend (render/colormap.h, make_legend) as a labelled PNG: the title above
+// A colour-map legend (src/core/colormap.h, make_legend) as a labelled PNG: the title above
 // the bar, the tick labels under the tick marks, drawn with OpenImageIO's text rendering
 // (DejaVu Sans from Debian's fonts-dejavu-core), like src/io/plot.h.
 #pragma once
@@ -6,7 +6,7 @@
 #include <filesystem>
 #include <string>
 
-#include "render/colormap.h"
+#include "src/core/colormap.h"
 
 namespace colonray {
 

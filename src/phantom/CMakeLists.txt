@@ -13,6 +13,7 @@ set(COLONRAY_PHANTOM_GENERATOR_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/phantom_shapes.h
   ${CMAKE_CURRENT_SOURCE_DIR}/tube_index.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/tube_index.h
+  ${PROJECT_SOURCE_DIR}/src/core/geometry.h
   ${PROJECT_SOURCE_DIR}/src/core/random.h
   ${PROJECT_SOURCE_DIR}/src/core/volume.cpp
 )

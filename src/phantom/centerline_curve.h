@@ -16,6 +16,8 @@
 
 #include <glm/glm.hpp>
 
+#include "src/core/geometry.h"
+
 namespace colonray {
 
 struct CenterlineKnot {
@@ -69,9 +71,7 @@ class CenterlineCurve {
   CenterlineProjection project_segment(const glm::dvec3& p, std::size_t segment) const {
     const glm::dvec3& a = samples_[segment].position;
     const glm::dvec3 ab = samples_[segment + 1].position - a;
-    const double len_sq = glm::dot(ab, ab);
-    double t = len_sq > 0.0 ? glm::dot(p - a, ab) / len_sq : 0.0;
-    t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
+    const double t = closest_segment_parameter(p, a, ab);
     CenterlineProjection out;
     out.segment = segment;
     out.t = t;

@@ -3,6 +3,7 @@ colonray_add_library(colonray_pipeline SOURCES
   lighting_stage.cpp
   stage_cache.cpp
   compare.cpp
+  compare_report.cpp
   experiment.cpp           # converged references, grids, Pareto
   reference_cache.cpp
   behind_wall_shading.cpp  # wall task, issue 9

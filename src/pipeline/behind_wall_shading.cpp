@@ -7,6 +7,7 @@
 #include "render/candidate_shader.h"
 #include "render/phong_shader.h"
 #include "src/core/errors.h"
+#include "src/io/candidates_json.h"
 
 namespace colonray {
 namespace {

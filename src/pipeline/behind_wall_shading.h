@@ -5,7 +5,7 @@
 #include <memory>
 #include <optional>
 
-#include "render/colormap.h"
+#include "src/core/colormap.h"
 #include "render/phong_shader.h"
 #include "render/shading.h"
 #include "src/scene/scene.h"

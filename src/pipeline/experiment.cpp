@@ -6,6 +6,7 @@
 #include <iomanip>
 #include <iostream>
 #include <limits>
+#include <numbers>
 #include <set>
 #include <sstream>
 
@@ -150,7 +151,7 @@ std::map<std::string, ChannelError> channel_errors(const Film& c, const Film& r,
         }
         const double la = glm::length(a), lb = glm::length(b);
         if (!(la > 0.0 && lb > 0.0)) continue;
-        e.push_back(std::acos(std::clamp(glm::dot(a, b) / (la * lb), -1.0, 1.0)) * 180.0 / M_PI);
+        e.push_back(std::acos(std::clamp(glm::dot(a, b) / (la * lb), -1.0, 1.0)) * 180.0 / std::numbers::pi);
       }
       out["normal"] = summarize(e);
     }

@@ -26,6 +26,7 @@
 #include "src/core/errors.h"
 #include "src/io/volume_io.h"
 #include "src/phantom/phantom_cache.h"
+#include "src/io/centerline_json.h"
 
 namespace colonray {
 

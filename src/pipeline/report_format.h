@@ -21,6 +21,8 @@ const std::vector<std::string_view>& standard_stages(RenderPath path);
 const std::vector<std::string_view>& all_standard_stages();
 // "mesh", "implicit exact", ...
 std::string label_for(const Scene& scene, RenderPath path);
+// The edge of a cube of one voxel's volume, mm (the unit of the errors "in voxels").
+double voxel_mm_of(const VolumeGeometry& g);
 std::string join(const std::vector<std::string>& parts, std::string_view sep);
 // A finite number, or null (JSON has no infinity).
 nlohmann::json finite_or_null(double v);

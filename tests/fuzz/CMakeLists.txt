@@ -20,6 +20,7 @@ target_link_libraries(colonray_build_flags INTERFACE colonray_fuzz_sections)
 # The parsers, as their own libraries (sources of src/, features/, listed explicitly).
 colonray_add_library(colonray_fuzz_core SOURCES
   ${PROJECT_SOURCE_DIR}/src/core/atomic_file.cpp
+  ${PROJECT_SOURCE_DIR}/src/core/colormap.cpp
   ${PROJECT_SOURCE_DIR}/src/core/parallel.cpp
   ${PROJECT_SOURCE_DIR}/src/core/progress.cpp
   ${PROJECT_SOURCE_DIR}/src/core/volume.cpp
@@ -52,13 +53,15 @@ colonray_add_library(colonray_fuzz_io SOURCES
   ${PROJECT_SOURCE_DIR}/src/io/volume_io.cpp
   ${PROJECT_SOURCE_DIR}/src/io/volume_headers.cpp
   ${PROJECT_SOURCE_DIR}/src/io/volume_io_itk.cpp
+  ${PROJECT_SOURCE_DIR}/src/io/dicom_elements.cpp
   ${PROJECT_SOURCE_DIR}/src/io/dicom_series.cpp
+  ${PROJECT_SOURCE_DIR}/src/io/dicom_writer.cpp
 )
 target_link_libraries(colonray_fuzz_io PUBLIC colonray_fuzz_core nlohmann_json::nlohmann_json
   PRIVATE ${ITK_LIBRARIES} gdcmMSFF ZLIB::ZLIB)
 
 # The scene reader and the JSON readers, with what their files call: the JSON readers
-# live beside the algorithms that write those files, and the scene reader calls the
+# (src/io) use the types of the algorithms that write those files, and the scene reader calls the
 # parameter checks of the renderer's stages. Function sections and --gc-sections keep
 # the executables small; the sources are the link closure of the readers' files.
 colonray_add_library(colonray_fuzz_parsers SOURCES
@@ -70,13 +73,13 @@ colonray_add_library(colonray_fuzz_parsers SOURCES
   ${PROJECT_BINARY_DIR}/src/scene/default_scene.cpp
   ${PROJECT_SOURCE_DIR}/render/ambient_occlusion.cpp
   ${PROJECT_SOURCE_DIR}/render/behind_wall.cpp
-  ${PROJECT_SOURCE_DIR}/render/colormap.cpp
   ${PROJECT_SOURCE_DIR}/render/cubic_roots.cpp
   ${PROJECT_SOURCE_DIR}/render/lights.cpp
   ${PROJECT_SOURCE_DIR}/render/phong_shader.cpp
   ${PROJECT_SOURCE_DIR}/render/polyline_nearest.cpp
   ${PROJECT_SOURCE_DIR}/features/candidates.cpp
   ${PROJECT_SOURCE_DIR}/features/centerline.cpp
+  ${PROJECT_SOURCE_DIR}/features/lumen_graph.cpp
   ${PROJECT_SOURCE_DIR}/features/evaluation.cpp
   ${PROJECT_SOURCE_DIR}/features/connected_components.cpp
   ${PROJECT_SOURCE_DIR}/features/contrast_clusters.cpp
@@ -87,6 +90,9 @@ colonray_add_library(colonray_fuzz_parsers SOURCES
   ${PROJECT_SOURCE_DIR}/features/wall_masks.cpp
   ${PROJECT_SOURCE_DIR}/meshing/marching_cubes.cpp
   ${PROJECT_SOURCE_DIR}/meshing/surface_mesh.cpp
+  ${PROJECT_SOURCE_DIR}/src/io/candidates_json.cpp
+  ${PROJECT_SOURCE_DIR}/src/io/centerline_json.cpp
+  ${PROJECT_SOURCE_DIR}/src/io/evaluation_json.cpp
   ${PROJECT_SOURCE_DIR}/src/phantom/phantom_truth.cpp
   ${PROJECT_SOURCE_DIR}/src/phantom/phantom_params.cpp
 )

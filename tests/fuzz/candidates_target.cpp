@@ -2,6 +2,7 @@
 #include "features/candidates.h"
 #include "src/core/errors.h"
 #include "tests/fuzz/fuzz_input.h"
+#include "src/io/candidates_json.h"
 
 namespace colonray::fuzz {
 

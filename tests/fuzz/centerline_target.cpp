@@ -2,6 +2,7 @@
 #include "features/centerline.h"
 #include "src/core/errors.h"
 #include "tests/fuzz/fuzz_input.h"
+#include "src/io/centerline_json.h"
 
 namespace colonray::fuzz {
 

@@ -17,6 +17,8 @@
 #include "src/io/dicom_series.h"
 #include "src/io/volume_io.h"
 #include "src/phantom/phantom_truth.h"
+#include "src/io/candidates_json.h"
+#include "src/io/centerline_json.h"
 
 namespace fs = std::filesystem;
 using namespace colonray;

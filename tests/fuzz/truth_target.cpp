@@ -2,6 +2,7 @@
 #include "features/evaluation.h"
 #include "src/core/errors.h"
 #include "tests/fuzz/fuzz_input.h"
+#include "src/io/evaluation_json.h"
 
 namespace colonray::fuzz {
 

@@ -1,4 +1,4 @@
-#include "render/colormap.h"
+#include "src/core/colormap.h"
 
 #include <algorithm>
 #include <charconv>
@@ -30,6 +30,12 @@ bool finite_non_negative(const glm::vec3& c) {
 }
 
 }  // namespace
+
+float linear_to_srgb(float linear) {
+  if (!std::isfinite(linear)) return 0.0f;
+  const float c = std::clamp(linear, 0.0f, 1.0f);
+  return c <= 0.0031308f ? 12.92f * c : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
+}
 
 float srgb_to_linear(float encoded) {
   // Decoding written out (4 lines) rather than pulling the image IO library into render.
@@ -67,11 +73,7 @@ Colormap::Colormap(std::string name, std::vector<ColorStop> stops, double lo, do
 glm::vec3 Colormap::srgb(double value) const {
   if (std::isnan(value)) {
     const glm::vec3 n = nan_color();
-    // Encode nan_color for callers that want sRGB (inverse of srgb_to_linear).
-    auto encode = [](float l) {
-      return l <= 0.0031308f ? 12.92f * l : 1.055f * std::pow(l, 1.0f / 2.4f) - 0.055f;
-    };
-    return glm::vec3(encode(n.r), encode(n.g), encode(n.b));
+    return glm::vec3(linear_to_srgb(n.r), linear_to_srgb(n.g), linear_to_srgb(n.b));
   }
   const double t = std::clamp((value - lo_) / (hi_ - lo_), 0.0, 1.0);
   // The segment holding t (stops are few: a linear scan).

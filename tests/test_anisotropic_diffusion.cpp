@@ -3,6 +3,7 @@
 // noisy after it, and the pipeline applies it to every stage when the scene asks.
 #include <cmath>
 #include <memory>
+#include <numbers>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -68,7 +69,7 @@ double edge_radius(const Volume& v, const glm::dvec3& dir) {
 
 std::vector<glm::dvec3> fibonacci(int n) {
   std::vector<glm::dvec3> out;
-  const double golden = M_PI * (3.0 - std::sqrt(5.0));
+  const double golden = std::numbers::pi * (3.0 - std::sqrt(5.0));
   for (int i = 0; i < n; ++i) {
     const double z = 1.0 - 2.0 * (i + 0.5) / n, r = std::sqrt(1.0 - z * z);
     out.emplace_back(r * std::cos(golden * i), r * std::sin(golden * i), z);

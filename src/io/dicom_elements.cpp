@@ -1,0 +1,427 @@
+// Step 1 of reading a DICOM series (dicom_series.cpp):
+// Every file of the folder is walked element by element (DICOM PS3.5 section 7):
+// each length is checked against the file (or the enclosing item), sequences and
+// encapsulated pixel data are followed to their delimiters, and the few top-level
+// values the series needs are kept. Why by hand: Debian's GDCM 3.0 aborts the
+// process (assertions left on) on a file cut inside its header, and reads a file
+// cut inside its pixel data with the missing pixels as zeros (both measured), and
+// gdcm::Scanner walks files the same way. The walk reads element headers only
+// (values are skipped by seeking), so listing a big folder stays cheap.
+#include "src/io/dicom_elements.h"
+
+#include <gdcmAttribute.h>
+#include <gdcmDataElement.h>
+#include <gdcmImage.h>
+#include <gdcmImageReader.h>
+#include <gdcmImageWriter.h>
+#include <gdcmMediaStorage.h>
+#include <gdcmPixelFormat.h>
+#include <gdcmTrace.h>
+#include <gdcmUIDGenerator.h>
+#include <gdcmUIDs.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <iomanip>
+#include <map>
+#include <numeric>
+#include <optional>
+#include <sstream>
+
+#include <glm/glm.hpp>
+
+#include "src/core/check.h"
+#include "src/core/errors.h"
+#include "src/core/random.h"
+#include "src/io/volume_io.h"
+#include "src/io/volume_io_internal.h"
+
+namespace colonray::dicom_detail {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr std::array kKeptTags = {kSopClass,     kModality,        kSeriesDescription,   kSliceThickness,
+                                  kSpacingBetweenSlices, kSeriesUid, kPosition,        kOrientation,
+                                  kSamplesPerPixel, kPhotometric,  kFrames, kFrameIncrementPointer, kRows,
+                                  kColumns,      kPixelSpacing,    kBitsAllocated,     kBitsStored,
+                                  kPixelRepresentation, kRescaleIntercept, kRescaleSlope};
+
+// The value representations GDCM insists on for the image attributes it reads: it aborts
+// the process on an assertion when one of them has another VR (found by fuzzing).
+struct ExpectedVr {
+  std::uint32_t tag;
+  char vr[3];
+};
+constexpr ExpectedVr kExpectedVrs[] = {
+    {kSopClass, "UI"},        {kModality, "CS"},          {kSliceThickness, "DS"},    {kSpacingBetweenSlices, "DS"},
+    {kSeriesUid, "UI"},       {kPosition, "DS"},          {kOrientation, "DS"},       {kSamplesPerPixel, "US"},
+    {kPhotometric, "CS"},     {kFrames, "IS"},            {kFrameIncrementPointer, "AT"}, {kRows, "US"},
+    {kColumns, "US"},         {kPixelSpacing, "DS"},      {kBitsAllocated, "US"},     {kBitsStored, "US"},
+    {tag(0x0028, 0x0102), "US"},  // HighBit
+    {tag(0x0028, 0x0006), "US"},  // PlanarConfiguration
+    {kPixelRepresentation, "US"}, {kRescaleIntercept, "DS"}, {kRescaleSlope, "DS"},
+};
+
+}  // namespace
+
+std::string tag_name(std::uint32_t t) {
+  std::ostringstream s;
+  s << '(' << std::hex << std::uppercase << std::setfill('0') << std::setw(4) << (t >> 16) << ','
+    << std::setw(4) << (t & 0xFFFF) << ')';
+  return s.str();
+}
+
+std::string trim_value(std::string_view s) {
+  std::size_t b = 0;
+  std::size_t e = s.size();
+  while (b < e && (s[b] == ' ' || s[b] == '\0')) ++b;
+  while (e > b && (s[e - 1] == ' ' || s[e - 1] == '\0')) --e;
+  return std::string(s.substr(b, e - b));
+}
+
+// Decimal strings (DS) and integer strings (IS), backslash-separated.
+std::optional<std::vector<double>> parse_numbers(const std::string& value) {
+  std::vector<double> out;
+  std::size_t start = 0;
+  while (start <= value.size()) {
+    const std::size_t end = std::min(value.find('\\', start), value.size());
+    const std::string item = trim_value(std::string_view(value).substr(start, end - start));
+    if (item.empty()) return std::nullopt;
+    char* stop = nullptr;
+    const double v = std::strtod(item.c_str(), &stop);
+    if (stop != item.c_str() + item.size()) return std::nullopt;
+    out.push_back(v);
+    start = end + 1;
+  }
+  return out;
+}
+
+namespace {
+
+// Walks the data elements of one file (see the comment at the top).
+class DicomWalker {
+ public:
+  DicomWalker(const fs::path& path, FileFacts& facts) : path_(path), f_(facts) {}
+
+  // Returns false if the file is not DICOM (no "DICM" marker); throws IoError if it is
+  // damaged.
+  bool run() {
+    in_.open(path_, std::ios::binary);
+    if (!in_) throw IoError("cannot open");
+    std::error_code ec;
+    size_ = fs::file_size(path_, ec);
+    if (ec) throw IoError(concat("cannot read its size: ", ec.message()));
+    char magic[4] = {0, 0, 0, 0};
+    if (size_ >= 132) read(128, magic, 4);
+    if (std::memcmp(magic, "DICM", 4) != 0) return run_without_preamble();
+    f_.dicom = true;
+
+    // File meta information: group 0002, always explicit VR little endian.
+    std::uint64_t pos = 132;
+    std::string syntax;
+    while (pos + 8 <= size_) {
+      unsigned char g[2];
+      read(pos, g, 2);
+      if ((g[0] | (g[1] << 8)) != 0x0002) break;
+      const Header h = header(pos, size_, true, true);
+      if (h.undefined) fail(h.tag, pos, "has an undefined length in the file meta information");
+      if (h.tag == kTransferSyntax) syntax = trim_value(value(h));
+      if (h.tag == kMediaStorageSop && h.length <= 1024) f_.values[kMediaStorageSop] = value(h);
+      pos = h.value_pos + h.length;
+    }
+    if (pos < size_ && pos + 8 > size_) throw IoError("truncated: the file ends inside an element header");
+    if (syntax.empty()) throw IoError("the file meta information has no TransferSyntaxUID (0002,0010)");
+    bool explicit_vr = true;
+    if (syntax == "1.2.840.10008.1.2") {
+      explicit_vr = false;
+    } else if (syntax == "1.2.840.10008.1.2.2") {
+      f_.little = false;
+    } else if (syntax == "1.2.840.10008.1.2.1.99") {
+      throw IoError("the deflated transfer syntax (1.2.840.10008.1.2.1.99) is not supported");
+    }
+    native_ = syntax == "1.2.840.10008.1.2" || syntax == "1.2.840.10008.1.2.1" || syntax == "1.2.840.10008.1.2.2";
+    dataset(pos, size_, explicit_vr, false, 0, true);
+    return true;
+  }
+
+ private:
+  struct Header {
+    std::uint32_t tag = 0;
+    char vr[2] = {0, 0};
+    std::uint32_t length = 0;
+    std::uint64_t value_pos = 0;
+    bool undefined = false;
+  };
+
+  // ACR-NEMA files and DICOM data sets written without the file meta information start
+  // with their first data element. Recognised only by a plausible first element: a
+  // group 0008 tag (Identifying), or a group 0000-0008 length or tag with an even group,
+  // and for explicit VR an upper-case VR after it; anything else is not DICOM. Implicit
+  // VR little endian (ACR-NEMA's and DICOM's default), explicit VR little endian and
+  // explicit VR big endian are walked; the file counts as DICOM only if the walk
+  // succeeds, and as an image only if it carries Rows, Columns and pixel data.
+  bool run_without_preamble() {
+    if (size_ < 8) return false;
+    unsigned char b[8];
+    read(0, b, 8);
+    auto plausible_group = [](std::uint16_t g) { return g <= 0x0008 && g % 2 == 0; };
+    auto upper = [](unsigned char c) { return c >= 'A' && c <= 'Z'; };
+    const bool vr_letters = upper(b[4]) && upper(b[5]);
+    bool explicit_vr = false;
+    if (plausible_group(u16(b, true)) && u16(b + 2, true) <= 0x00FF) {
+      explicit_vr = vr_letters;
+    } else if (plausible_group(u16(b, false)) && u16(b + 2, false) <= 0x00FF && vr_letters) {
+      explicit_vr = true;
+      f_.little = false;
+    } else {
+      return false;
+    }
+    if (!explicit_vr && u32(b + 4, true) > size_) return false;  // an implicit-VR length beyond the file
+    native_ = true;
+    try {
+      dataset(0, size_, explicit_vr, false, 0, true);
+    } catch (const IoError&) {
+      // Not a damaged DICOM file but most likely no DICOM at all: a plausible first
+      // element is weak evidence.
+      f_.values.clear();
+      f_.has_pixel_data = false;
+      return false;
+    }
+    if (!f_.has_pixel_data || f_.values.count(kRows) == 0 || f_.values.count(kColumns) == 0) {
+      f_.values.clear();
+      f_.has_pixel_data = false;
+      return false;
+    }
+    f_.dicom = true;
+    f_.no_meta = true;
+    return true;
+  }
+
+  [[noreturn]] void fail(std::uint32_t t, std::uint64_t pos, const std::string& what) const {
+    throw IoError(concat("element ", tag_name(t), " at byte ", pos, " ", what));
+  }
+
+  // Reads through a 64 KiB block: element headers are small and mostly close together,
+  // and skipped values (the pixel data) are never read at all.
+  void read(std::uint64_t pos, void* dst, std::size_t n) {
+    if (pos + n > size_) throw IoError(concat("truncated: needs byte ", pos + n, " but the file has ", size_));
+    auto* out = static_cast<char*>(dst);
+    while (n > 0) {
+      if (pos < block_start_ || pos >= block_start_ + block_.size()) {
+        block_start_ = pos;
+        block_.resize(static_cast<std::size_t>(std::min<std::uint64_t>(kBlock, size_ - pos)));
+        in_.seekg(static_cast<std::streamoff>(pos));
+        in_.read(block_.data(), static_cast<std::streamsize>(block_.size()));
+        if (static_cast<std::size_t>(in_.gcount()) != block_.size()) throw IoError(concat("read failed at byte ", pos));
+      }
+      const std::size_t at = static_cast<std::size_t>(pos - block_start_);
+      const std::size_t k = std::min(n, block_.size() - at);
+      std::memcpy(out, block_.data() + at, k);
+      out += k;
+      pos += k;
+      n -= k;
+    }
+  }
+
+  static std::uint16_t u16(const unsigned char* p, bool little) {
+    return static_cast<std::uint16_t>(little ? (p[0] | (p[1] << 8)) : ((p[0] << 8) | p[1]));
+  }
+  static std::uint32_t u32(const unsigned char* p, bool little) {
+    return little ? (static_cast<std::uint32_t>(p[0]) | (static_cast<std::uint32_t>(p[1]) << 8) |
+                     (static_cast<std::uint32_t>(p[2]) << 16) | (static_cast<std::uint32_t>(p[3]) << 24))
+                  : ((static_cast<std::uint32_t>(p[0]) << 24) | (static_cast<std::uint32_t>(p[1]) << 16) |
+                     (static_cast<std::uint32_t>(p[2]) << 8) | static_cast<std::uint32_t>(p[3]));
+  }
+
+  // Reads the element header at `pos`; its value must fit before `end` unless its
+  // length is undefined.
+  Header header(std::uint64_t pos, std::uint64_t end, bool explicit_vr, bool little) {
+    if (pos + 8 > end) throw IoError(concat("truncated: an element header at byte ", pos, " is cut off"));
+    unsigned char b[12];
+    read(pos, b, 8);
+    Header h;
+    h.tag = (static_cast<std::uint32_t>(u16(b, little)) << 16) | u16(b + 2, little);
+    const bool item_tag = (h.tag >> 16) == 0xFFFE;
+    if (explicit_vr && !item_tag) {
+      h.vr[0] = static_cast<char>(b[4]);
+      h.vr[1] = static_cast<char>(b[5]);
+      if (h.vr[0] < 'A' || h.vr[0] > 'Z' || h.vr[1] < 'A' || h.vr[1] > 'Z') {
+        fail(h.tag, pos, "has no valid value representation (malformed file)");
+      }
+      static constexpr const char* kLong[] = {"OB", "OD", "OF", "OL", "OV", "OW", "SQ",
+                                              "SV", "UC", "UN", "UR", "UT", "UV"};
+      const bool long_form = std::any_of(std::begin(kLong), std::end(kLong),
+                                         [&](const char* v) { return v[0] == h.vr[0] && v[1] == h.vr[1]; });
+      if (long_form) {
+        if (pos + 12 > end) throw IoError(concat("truncated: an element header at byte ", pos, " is cut off"));
+        read(pos + 8, b + 8, 4);
+        h.length = u32(b + 8, little);
+        h.value_pos = pos + 12;
+      } else {
+        h.length = u16(b + 6, little);
+        h.value_pos = pos + 8;
+      }
+    } else {
+      h.length = u32(b + 4, little);
+      h.value_pos = pos + 8;
+    }
+    h.undefined = h.length == kUndefinedLength;
+    if (!h.undefined && h.value_pos + h.length > end) {
+      fail(h.tag, pos, concat("claims ", h.length, " bytes but only ", end > h.value_pos ? end - h.value_pos : 0,
+                              " remain: the file is truncated"));
+    }
+    return h;
+  }
+
+  std::string value(const Header& h) {
+    std::string v(h.length, '\0');
+    if (h.length > 0) read(h.value_pos, v.data(), h.length);
+    return v;
+  }
+
+  // A data set from `pos`: up to `end`, or up to its item delimiter. Returns the
+  // position after it.
+  std::uint64_t dataset(std::uint64_t pos, std::uint64_t end, bool explicit_vr, bool until_delimiter, int depth,
+                        bool top) {
+    if (depth > 16) throw IoError(concat("sequences nested deeper than 16 levels at byte ", pos));
+    for (;;) {
+      if (!until_delimiter && pos == end) return pos;
+      if (until_delimiter && pos + 8 > end) throw IoError("truncated: an item has no item delimiter");
+      const Header h = header(pos, end, explicit_vr, f_.little);
+      if (h.tag == kItemEnd) {
+        if (!until_delimiter) fail(h.tag, pos, "ends an item that was not open (malformed file)");
+        return h.value_pos;
+      }
+      if ((h.tag >> 16) == 0xFFFE) fail(h.tag, pos, "is an item tag outside a sequence (malformed file)");
+      const bool sq = (explicit_vr && h.vr[0] == 'S' && h.vr[1] == 'Q');
+      const bool un = (explicit_vr && h.vr[0] == 'U' && h.vr[1] == 'N');
+      if (top && explicit_vr) {
+        for (const ExpectedVr& e : kExpectedVrs) {
+          if (e.tag == h.tag && (h.vr[0] != e.vr[0] || h.vr[1] != e.vr[1])) {
+            fail(h.tag, pos, concat("has the value representation ", std::string(h.vr, 2), "; expected ", e.vr,
+                                    " (malformed file)"));
+          }
+        }
+      }
+      if (top && h.tag == kPixelData) {
+        f_.has_pixel_data = true;
+        if (h.undefined) {
+          if (native_) fail(h.tag, pos, "has an undefined length in a native transfer syntax (malformed file)");
+          f_.encapsulated = true;
+          pos = fragments(h.value_pos, end);
+        } else {
+          if (!native_) fail(h.tag, pos, "is not encapsulated in a compressed transfer syntax (malformed file)");
+          f_.pixel_bytes = h.length;
+          pos = h.value_pos + h.length;
+        }
+        continue;
+      }
+      if (h.undefined) {
+        // An undefined length belongs to a sequence (in implicit VR every such element
+        // is one; UN with undefined length holds implicit-VR items).
+        if (explicit_vr && !sq && !un) fail(h.tag, pos, "has an undefined length but is not a sequence");
+        pos = sequence(h.value_pos, end, explicit_vr && !un, depth + 1, true);
+        continue;
+      }
+      if (sq) {
+        sequence(h.value_pos, h.value_pos + h.length, true, depth + 1, false);
+      } else if (top && h.length <= 1024 &&
+                 std::find(kKeptTags.begin(), kKeptTags.end(), h.tag) != kKeptTags.end()) {
+        f_.values[h.tag] = value(h);
+      }
+      pos = h.value_pos + h.length;
+    }
+  }
+
+  // The items of a sequence: up to its delimiter (undefined length) or to `end`.
+  std::uint64_t sequence(std::uint64_t pos, std::uint64_t end, bool explicit_vr, int depth, bool until_delimiter) {
+    for (;;) {
+      if (!until_delimiter && pos == end) return pos;
+      if (pos + 8 > end) throw IoError("truncated: a sequence has no sequence delimiter");
+      const Header h = header(pos, end, false, f_.little);  // item tags have no VR
+      if (h.tag == kSequenceEnd) {
+        if (!until_delimiter) fail(h.tag, pos, "ends a sequence of defined length (malformed file)");
+        return h.value_pos;
+      }
+      if (h.tag != kItem) fail(h.tag, pos, "stands where a sequence item was expected (malformed file)");
+      if (h.undefined) {
+        pos = dataset(h.value_pos, end, explicit_vr, true, depth, false);
+      } else {
+        dataset(h.value_pos, h.value_pos + h.length, explicit_vr, false, depth, false);
+        pos = h.value_pos + h.length;
+      }
+    }
+  }
+
+  // Encapsulated pixel data: items of defined length up to the sequence delimiter.
+  std::uint64_t fragments(std::uint64_t pos, std::uint64_t end) {
+    for (;;) {
+      if (pos + 8 > end) throw IoError("truncated: the encapsulated pixel data has no sequence delimiter");
+      const Header h = header(pos, end, false, true);
+      if (h.tag == kSequenceEnd) return h.value_pos;
+      if (h.tag != kItem || h.undefined) fail(h.tag, pos, "is not a pixel data fragment (malformed file)");
+      pos = h.value_pos + h.length;
+    }
+  }
+
+  static constexpr std::uint64_t kBlock = 1 << 16;
+
+  fs::path path_;
+  FileFacts& f_;
+  std::ifstream in_;
+  std::uint64_t size_ = 0;
+  bool native_ = true;
+  std::vector<char> block_;
+  std::uint64_t block_start_ = 0;
+};
+
+}  // namespace
+
+FileFacts scan_file(const fs::path& path) {
+  FileFacts facts;
+  facts.path = path;
+  try {
+    DicomWalker walker(path, facts);
+    if (!walker.run()) return facts;
+  } catch (const IoError& e) {
+    facts.error = e.what();
+    return facts;
+  }
+  if (!facts.has_pixel_data) {
+    // An image without pixel data is a file cut at an element boundary; other files
+    // without pixels (DICOMDIR, reports) are simply not images.
+    const std::string sop = facts.has(kSopClass) ? facts.text(kSopClass) : facts.text(kMediaStorageSop);
+    const bool image_class =
+        !sop.empty() && gdcm::MediaStorage::IsImage(gdcm::MediaStorage::GetMSType(sop.c_str()));
+    if (image_class || facts.has(kRows)) {
+      facts.error = concat("is an image (SOP class ", sop.empty() ? "?" : sop,
+                           ") without pixel data: the file is truncated or damaged");
+    }
+    return facts;
+  }
+  // Native pixel data must hold every pixel the header describes.
+  if (!facts.encapsulated) {
+    const std::uint64_t rows = static_cast<std::uint64_t>(facts.us(kRows).value_or(0));
+    const std::uint64_t columns = static_cast<std::uint64_t>(facts.us(kColumns).value_or(0));
+    const std::uint64_t samples = static_cast<std::uint64_t>(facts.us(kSamplesPerPixel).value_or(1));
+    const std::uint64_t bits = static_cast<std::uint64_t>(facts.us(kBitsAllocated).value_or(0));
+    std::uint64_t frames = 1;
+    if (const auto n = parse_numbers(facts.text(kFrames)); n && !n->empty() && (*n)[0] >= 1) {
+      frames = static_cast<std::uint64_t>(std::min((*n)[0], 1e9));  // a count beyond any file: no overflow
+    }
+    const std::uint64_t need = rows * columns * samples * frames * bits / 8;
+    if (facts.pixel_bytes < need) {
+      facts.error = concat("the pixel data holds ", facts.pixel_bytes, " bytes, but ", rows, " rows x ", columns,
+                           " columns x ", bits, " bits need ", need, " (truncated or inconsistent)");
+    }
+  }
+  return facts;
+}
+
+}  // namespace colonray::dicom_detail
