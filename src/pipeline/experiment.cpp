@@ -6,6 +6,7 @@
 #include <iomanip>
 #include <iostream>
 #include <limits>
+#include <numbers>
 #include <set>
 #include <sstream>
 
@@ -13,6 +14,7 @@
 
 #include "src/core/check.h"
 #include "src/core/errors.h"
+#include "src/core/user_cache.h"
 #include "src/io/plot.h"
 #include "src/phantom/phantom.h"
 #include "src/pipeline/reference_cache.h"
@@ -149,7 +151,7 @@ std::map<std::string, ChannelError> channel_errors(const Film& c, const Film& r,
         }
         const double la = glm::length(a), lb = glm::length(b);
         if (!(la > 0.0 && lb > 0.0)) continue;
-        e.push_back(std::acos(std::clamp(glm::dot(a, b) / (la * lb), -1.0, 1.0)) * 180.0 / M_PI);
+        e.push_back(std::acos(std::clamp(glm::dot(a, b) / (la * lb), -1.0, 1.0)) * 180.0 / std::numbers::pi);
       }
       out["normal"] = summarize(e);
     }
@@ -395,9 +397,8 @@ std::string path_name(RenderPath p) { return std::string(to_string(p)); }
 }  // namespace
 
 fs::path default_reference_cache_dir() {
-  if (const char* xdg = std::getenv("XDG_CACHE_HOME"); xdg && *xdg) return fs::path(xdg) / "colonray" / "references";
-  if (const char* home = std::getenv("HOME"); home && *home) return fs::path(home) / ".cache" / "colonray" / "references";
-  return {};
+  const fs::path root = user_cache_dir();
+  return root.empty() ? fs::path() : root / "references";
 }
 
 std::string primary_channel(const std::vector<SweepSpec>& sweeps) {
