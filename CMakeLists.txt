@@ -14,11 +14,23 @@ option(COLONRAY_STRICT "Treat warnings as errors (CI turns this on)" OFF)
 option(COLONRAY_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(COLONRAY_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(COLONRAY_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(COLONRAY_BUILD_PYTHON "Build the Python module colonray (src/python; docs/python.md)" ON)
 option(COLONRAY_BUILD_FUZZ "Build the libFuzzer targets (clang; scripts/fuzz configures build-fuzz/)" OFF)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
   set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+# The Python module is a shared library that links the static colonray libraries, so
+# they are compiled position-independent (-fPIC; Debian's default -fPIE cannot go into
+# a shared object). Under the sanitizers the module is not built: docs/python.md says why.
+if(COLONRAY_BUILD_PYTHON AND COLONRAY_SANITIZE)
+  message(STATUS "colonray: the Python module is not built with COLONRAY_SANITIZE (docs/python.md)")
+  set(COLONRAY_BUILD_PYTHON OFF)
+endif()
+if(COLONRAY_BUILD_PYTHON)
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 endif()
 
 include(cmake/Dependencies.cmake)
@@ -34,6 +46,9 @@ add_subdirectory(src/prefilter)
 add_subdirectory(src/scene)
 add_subdirectory(src/pipeline)
 add_subdirectory(src/app)
+if(COLONRAY_BUILD_PYTHON)
+  add_subdirectory(src/python)
+endif()
 
 if(COLONRAY_BUILD_TESTS)
   enable_testing()

@@ -32,3 +32,15 @@ endif()
 if(COLONRAY_BUILD_BENCH)
   find_package(benchmark CONFIG REQUIRED)
 endif()
+
+if(COLONRAY_BUILD_PYTHON)
+  # Debian's numpy, pytest and matplotlib belong to /usr/bin/python3; a pyenv or venv
+  # python3 earlier on PATH would have none of them (override with -DPython3_EXECUTABLE).
+  if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python the colonray module is built for")
+  endif()
+  find_package(Python3 REQUIRED COMPONENTS Interpreter Development.Module)
+  # pybind11 finds Python through FindPython3 too (the one found above).
+  set(PYBIND11_FINDPYTHON ON)
+  find_package(pybind11 CONFIG REQUIRED)
+endif()

@@ -13,6 +13,7 @@
 #include <tbb/parallel_for.h>
 
 #include "src/core/errors.h"
+#include "src/core/cancel.h"
 #include "src/core/progress.h"
 
 namespace colonray {
@@ -97,6 +98,7 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
   std::atomic<std::size_t> ray_count{0}, hit_count{0};
 
   auto render_tile = [&](int tile_index) {
+    if (settings.cancel) settings.cancel->throw_if_requested("render");
     const int x0 = (tile_index % tiles_x) * tile;
     const int y0 = (tile_index / tiles_x) * tile;
     const int x1 = std::min(x0 + tile, width);

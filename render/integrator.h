@@ -16,6 +16,7 @@
 
 namespace colonray {
 
+class CancelFlag;
 class Progress;
 
 // Where a frame's time went, summed over worker threads (CPU seconds): tracing primary
@@ -32,6 +33,9 @@ struct RenderSettings {
   // Tile side in pixels: a positive multiple of 4 (the block size). 16 keeps a tile's
   // 16 packets in cache and gives a 1024² frame 4096 tiles to balance.
   int tile_size = 16;
+  // Polled once a tile when set: a requested cancellation stops the frame with
+  // Interrupted (src/core/cancel.h); the film is then incomplete and must be dropped.
+  const CancelFlag* cancel = nullptr;
 };
 
 // Renders `camera` into `film`: colour (the shader's background where the ray misses or

@@ -111,3 +111,13 @@ colonray_add_test(test_fuzz_regressions SOURCES test_fuzz_regressions.cpp fuzz/f
   fuzz/centerline_target.cpp LIBS colonray_io colonray_scene colonray_features)
 # experiments: converged references, grids, Pareto, the reference cache
 colonray_add_test(test_experiment SOURCES test_experiment.cpp LIBS colonray_pipeline)
+
+# python: the colonray module against the command line (tests/python, docs/python.md).
+# One ctest entry for the whole pytest run; not registered under COLONRAY_SANITIZE, where
+# the module is not built (docs/python.md says why).
+if(COLONRAY_BUILD_PYTHON)
+  add_test(NAME test_python
+    COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(test_python PROPERTIES TIMEOUT 900
+    ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;COLONRAY_BINARY=$<TARGET_FILE:colonray>;PYTHONDONTWRITEBYTECODE=1")
+endif()

@@ -12,6 +12,8 @@ COLONRAY_PACKAGES=(
   python3 python3-vtk9 python3-numpy python3-pydicom python3-skimage ffmpeg
   # real-world input: third-party DICOM and NIfTI test files; clang with libFuzzer (scripts/fuzz)
   python3-nibabel clang-14 libclang-rt-14-dev
+  # the Python module (src/python, docs/python.md): binding, its tests, the example's plots
+  pybind11-dev python3-dev python3-pytest python3-matplotlib python3-openimageio
 )
 
 # Installs the packages that are missing; silent when nothing is missing.

@@ -363,6 +363,7 @@ PathRun CompareSession::run(const Scene& base, RenderPath path) {
   Timings local;
   const std::size_t first_run = cache_.runs().size();
   Pipeline pipeline(std::move(scene), cache_, local);
+  pipeline.set_cancel_flag(cancel_);
   const double cpu0 = process_cpu_seconds();
   out.film = pipeline.render(path, &out.stats);
   out.render_cpu_seconds = process_cpu_seconds() - cpu0;

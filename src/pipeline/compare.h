@@ -22,6 +22,7 @@
 #include "render/film.h"
 #include "render/image_metrics.h"
 #include "render/integrator.h"
+#include "src/core/cancel.h"
 #include "src/core/progress.h"
 #include "src/pipeline/stage_cache.h"
 #include "src/scene/scene.h"
@@ -94,6 +95,11 @@ class CompareSession {
   void validate(const SweepSpec& spec) const;
   // The stage cache all renders of the session share (what was computed, what reused).
   const StageCache& cache() const { return cache_; }
+  // The same cache for other pipelines of the session's owner (the Python Session
+  // renders through it, so a compare reuses its volume, mesh and BVH).
+  StageCache& cache() { return cache_; }
+  // Every render of the session polls `flag` (Pipeline::set_cancel_flag); null: none.
+  void set_cancel_flag(const CancelFlag* flag) { cancel_ = flag; }
 
   // The scene with `extra_sets` applied after the user's.
   Scene load(const std::vector<std::string>& extra_sets) const { return load_(extra_sets); }
@@ -107,6 +113,7 @@ class CompareSession {
   SceneLoader load_;
   Timings& timings_;
   StageCache cache_;
+  const CancelFlag* cancel_ = nullptr;
   // Stage key -> the stages (key, cost) it was built from, for renders that reuse it.
   std::map<std::string, std::vector<std::pair<std::string, StageCost>>> inputs_;
 };

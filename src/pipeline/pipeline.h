@@ -22,6 +22,7 @@
 #include "render/integrator.h"
 #include "render/shading.h"
 #include "render/tracer.h"
+#include "src/core/cancel.h"
 #include "src/core/progress.h"
 #include "src/core/volume.h"
 #include "src/phantom/phantom.h"
@@ -69,6 +70,9 @@ class Pipeline {
   // Whether stages draw progress lines (on by default; a fly-through turns them off and
   // draws its own).
   void set_progress_lines(bool on) { progress_lines_ = on; }
+  // Renders poll `flag` once a tile and stop with Interrupted when it is requested (the
+  // Python module's Ctrl-C); null (the default) renders to the end.
+  void set_cancel_flag(const CancelFlag* flag) { cancel_ = flag; }
 
   // The HU volume: the phantom of [volume.phantom] or the file of [volume.path], after
   // the [volume.prefilter] when the scene has one.
@@ -176,6 +180,7 @@ class Pipeline {
 
   Scene scene_;
   bool progress_lines_ = true;
+  const CancelFlag* cancel_ = nullptr;
   StageCache& cache_;
   Timings& timings_;
 };
