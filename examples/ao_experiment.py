@@ -53,7 +53,7 @@ def main() -> None:
                              use_cache=not args.no_cache)
     wall = time.perf_counter() - start
     sweep = result["sweep"]
-    reference = sweep["references"][0]
+    reference = sweep["reference"]["renders"][0]
 
     print(f"{'samples':>8} {'sequence':>10} {'AO RMSE':>10} {'render CPU s':>13}")
     curves = {}
