@@ -33,6 +33,9 @@ def main() -> None:
     parser.add_argument("--colonray", default="build/src/app/colonray", help="the command line to compare with")
     parser.add_argument("--renders", type=int, default=100, help="renders from the Session")
     parser.add_argument("--cli-runs", type=int, default=100, help="command-line invocations")
+    parser.add_argument("--cli-budget", type=float, default=0.0,
+                        help="stop the command-line runs after this many seconds (0: none) and scale the "
+                             "measured mean to --renders frames; the table says how many ran")
     args = parser.parse_args()
 
     load_before = os.getloadavg()
@@ -49,6 +52,8 @@ def main() -> None:
             first = time.perf_counter() - t0
     session_wall, session_cpu = time.perf_counter() - t0, time.process_time() - cpu0
     load_mid = os.getloadavg()
+    print(f"session: {args.renders} renders {session_wall:.2f} s wall, {session_cpu:.2f} s CPU "
+          f"(first {first:.2f} s)", flush=True)
 
     # --- the command line: every run from scratch, writing its PNG ---
     with tempfile.TemporaryDirectory() as tmp:
@@ -56,17 +61,23 @@ def main() -> None:
         for s in SETS:
             command += ["--set", s]
         cpu1, t1 = children_cpu(), time.perf_counter()
-        for _ in range(args.cli_runs):
+        runs = 0
+        while runs < args.cli_runs:
             subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
+            runs += 1
+            elapsed = time.perf_counter() - t1
+            print(f"  command line: {runs} runs, {elapsed:.1f} s", flush=True)
+            if args.cli_budget and elapsed > args.cli_budget:
+                break
+        args.cli_runs = runs
         cli_wall, cli_cpu = time.perf_counter() - t1, children_cpu() - cpu1
     load_after = os.getloadavg()
 
     per_render = (session_wall - first) / max(args.renders - 1, 1)
     cli_total_100 = cli_wall / args.cli_runs * args.renders  # the same number of frames
     cli_cpu_100 = cli_cpu / args.cli_runs * args.renders
-    print(f"frame {frame['image'].shape[1]} x {frame['image'].shape[0]}")
-    print(f"session: {args.renders} renders {session_wall:.2f} s wall, {session_cpu:.2f} s CPU "
-          f"(first render with the stage builds {first:.2f} s, then {1000 * per_render:.1f} ms a render)")
+    print(f"frame {frame['image'].shape[1]} x {frame['image'].shape[0]}", flush=True)
+    print(f"session: first render with the stage builds {first:.2f} s, then {1000 * per_render:.1f} ms a render")
     print(f"command line: {args.cli_runs} runs {cli_wall:.2f} s wall, {cli_cpu:.2f} s CPU "
           f"({cli_wall / args.cli_runs:.2f} s a run)")
     print(f"speed-up for {args.renders} frames: {cli_total_100 / session_wall:.1f}x wall, "
