@@ -122,3 +122,13 @@ colonray_add_test(test_experiment SOURCES test_experiment.cpp LIBS colonray_pipe
 # no header of features/ includes nlohmann (docs/architecture.md, "Modules and dependencies").
 add_test(NAME layering_io_below_render COMMAND sh -c
   "! grep -rn '#include \"render/' '${PROJECT_SOURCE_DIR}/src/io' && ! ldd '$<TARGET_FILE:test_volume_io>' | grep -i embree && ! grep -ln nlohmann '${PROJECT_SOURCE_DIR}'/features/*.h")
+
+# python: the colonray module against the command line (tests/python, docs/python.md).
+# One ctest entry for the whole pytest run; not registered under COLONRAY_SANITIZE, where
+# the module is not built (docs/python.md says why).
+if(COLONRAY_BUILD_PYTHON)
+  add_test(NAME test_python
+    COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(test_python PROPERTIES TIMEOUT 900
+    ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;COLONRAY_BINARY=$<TARGET_FILE:colonray>;PYTHONDONTWRITEBYTECODE=1")
+endif()

@@ -23,6 +23,7 @@
 #include "render/integrator.h"
 #include "render/shading.h"
 #include "render/tracer.h"
+#include "src/core/cancel.h"
 #include "src/core/progress.h"
 #include "src/core/volume.h"
 #include "src/phantom/phantom.h"
@@ -77,6 +78,9 @@ class Pipeline {
   // Where the phantom of [volume.phantom] is cached on disk (src/phantom/phantom_cache.h):
   // default_phantom_cache_dir() unless set here; empty turns the disk cache off.
   void set_phantom_cache_dir(std::filesystem::path dir) { phantom_cache_dir_ = std::move(dir); }
+  // Renders poll `flag` once a tile and stop with Interrupted when it is requested (the
+  // Python module's Ctrl-C); null (the default) renders to the end.
+  void set_cancel_flag(const CancelFlag* flag) { cancel_ = flag; }
 
   // The HU volume: the phantom of [volume.phantom] or the file of [volume.path], after
   // the [volume.prefilter] when the scene has one.
@@ -184,6 +188,7 @@ class Pipeline {
   Scene scene_;
   bool progress_lines_ = true;
   std::filesystem::path phantom_cache_dir_;
+  const CancelFlag* cancel_ = nullptr;
   StageCache& cache_;
   Timings& timings_;
 };
