@@ -111,3 +111,13 @@ colonray_add_test(test_fuzz_regressions SOURCES test_fuzz_regressions.cpp fuzz/f
   fuzz/centerline_target.cpp LIBS colonray_io colonray_scene colonray_features)
 # experiments: converged references, grids, Pareto, the reference cache
 colonray_add_test(test_experiment SOURCES test_experiment.cpp LIBS colonray_pipeline)
+
+# viewer: `colonray view` without a browser (issue 19); the browser test is below
+colonray_add_test(test_viewer SOURCES test_viewer.cpp LIBS colonray_viewer colonray_io)
+# The page in a real browser: Debian's chromium headless over the DevTools protocol,
+# with Debian's python3 (python3-websocket, python3-skimage), not a pyenv one.
+find_program(COLONRAY_SYSTEM_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
+add_test(NAME browser_viewer
+  COMMAND ${COLONRAY_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/browser/viewer_test.py
+    --colonray $<TARGET_FILE:colonray> --work ${CMAKE_CURRENT_BINARY_DIR}/browser_viewer)
+set_tests_properties(browser_viewer PROPERTIES TIMEOUT 900)

@@ -12,6 +12,8 @@ COLONRAY_PACKAGES=(
   python3 python3-vtk9 python3-numpy python3-pydicom python3-skimage ffmpeg
   # real-world input: third-party DICOM and NIfTI test files; clang with libFuzzer (scripts/fuzz)
   python3-nibabel clang-14 libclang-rt-14-dev
+  # the viewer (issue 19): its HTTP server library; the browser test's chromium and DevTools client
+  libcpp-httplib-dev chromium python3-websocket
 )
 
 # Installs the packages that are missing; silent when nothing is missing.

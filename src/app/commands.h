@@ -119,4 +119,12 @@ struct CompareArgs {
 };
 int run_compare(const CompareArgs& args, const CommonArgs& common);
 
+struct ViewArgs {
+  std::string scene;                  // empty: the built-in default scene
+  int port = 8019;                    // 0: any free port
+  std::string bind = "127.0.0.1";     // loopback unless told otherwise
+  std::string bookmarks;              // bookmark folder; empty: <scene folder>/bookmarks
+};
+int run_view(const ViewArgs& args, const CommonArgs& common);  // view_command.cpp (issue 19)
+
 }  // namespace colonray::app

@@ -147,6 +147,13 @@ int main(int argc, char** argv) {
   evaluate_cmd->add_option("--json", evaluate.json, "Also write the evaluation as JSON");
   evaluate_cmd->add_option("--froc", evaluate.froc, "Also write the FROC points (one per candidate score) as CSV");
 
+  app::ViewArgs view;
+  CLI::App* view_cmd = cli.add_subcommand("view", "Serve an interactive viewer of a scene to a browser (docs/viewer.md)");
+  view_cmd->add_option("scene", view.scene, "Scene file (TOML; default: the built-in scene)");
+  view_cmd->add_option("--port", view.port, "TCP port (0: any free port)")->check(CLI::Range(0, 65535))->capture_default_str();
+  view_cmd->add_option("--bind", view.bind, "Address to listen on (default loopback only)")->capture_default_str();
+  view_cmd->add_option("--bookmarks", view.bookmarks, "Bookmark folder (default: bookmarks/ beside the scene)");
+
   // CLI11 reports a mistyped command as "a subcommand is required"; name the word instead.
   const auto commands = cli.get_subcommands([](const CLI::App*) { return true; });
   for (int a = 1; a < argc; ++a) {
@@ -184,6 +191,7 @@ int main(int argc, char** argv) {
       if (*candidates_cmd) return app::run_candidates(candidates, common);
       if (*evaluate_cmd) return app::run_evaluate(evaluate, common);
       if (*compare_cmd) return app::run_compare(compare, common);
+      if (*view_cmd) return app::run_view(view, common);
       throw InternalError("no command selected although CLI11 requires one");
     });
   } catch (const std::exception& e) {

@@ -10,6 +10,7 @@
 #include "features/shape_index.h"
 #include "render/attribute_tracer.h"
 #include "render/behind_wall.h"
+#include "render/cancellable_shader.h"
 #include "src/pipeline/behind_wall_shading.h"
 #include "render/curvature_shader.h"
 #include "render/lesion_shader.h"
@@ -594,8 +595,11 @@ Film Pipeline::render(RenderPath path, RenderStats* stats) {
   return render(*camera, path, stats);
 }
 
-Film Pipeline::render(const Camera& camera, RenderPath path, RenderStats* stats) {
-  const std::unique_ptr<Shader> shader = make_shader(camera, path);
+Film Pipeline::render(const Camera& camera, RenderPath path, RenderStats* stats, const std::atomic<bool>* cancel) {
+  const std::unique_ptr<Shader> scene_shader = make_shader(camera, path);
+  std::optional<CancellableShader> cancellable;
+  if (cancel) cancellable.emplace(*scene_shader, *cancel);
+  const Shader* shader = cancellable ? &*cancellable : scene_shader.get();
   const std::shared_ptr<const SurfaceTracer> surface_tracer = tracer(path, shader->required_attributes());
   Film film(camera.width(), camera.height());
   for (const std::string& aov : scene_.output.aovs) film.add_aov(aov);

@@ -6,6 +6,7 @@
 // outputs need, and re-uses any stage whose inputs and parameters are unchanged.
 #pragma once
 
+#include <atomic>
 #include <memory>
 #include <string>
 
@@ -150,8 +151,11 @@ class Pipeline {
   Film render();
   // `stats`, if given, receives the trace/shade split of the frame.
   Film render(RenderPath path, RenderStats* stats = nullptr);
-  // The same through another camera (a fly-through frame).
-  Film render(const Camera& camera, RenderPath path, RenderStats* stats = nullptr);
+  // The same through another camera (a fly-through frame). `cancel`, if given, stops the
+  // frame with RenderCancelled (render/cancellable_shader.h) once it is raised (the
+  // viewer: a new input cancels the old view's refinement).
+  Film render(const Camera& camera, RenderPath path, RenderStats* stats = nullptr,
+              const std::atomic<bool>* cancel = nullptr);
 
  private:
   std::shared_ptr<const VolumeStage> volume_stage();

@@ -11,6 +11,7 @@ colonray_add_library(colonray_scene SOURCES
   lesion_scene.cpp
   lighting_scene.cpp
   behind_wall_scene.cpp  # wall task, issue 9
+  scene_text.cpp         # viewer bookmarks, issue 19
   ${CMAKE_CURRENT_BINARY_DIR}/default_scene.cpp
 )
 target_link_libraries(colonray_scene PUBLIC colonray_core colonray_phantom colonray_render

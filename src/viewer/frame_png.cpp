@@ -1,0 +1,38 @@
+// PNG frames in memory through OpenImageIO's IOProxy (the same 8-bit values
+// write_color_image writes to a file).
+#include <cmath>
+
+#include <OpenImageIO/filesystem.h>
+#include <OpenImageIO/imageio.h>
+
+#include "render/film.h"
+#include "src/core/errors.h"
+#include "src/viewer/view_session.h"
+
+namespace colonray::viewer {
+
+std::string encode_png(const std::vector<glm::vec3>& linear_rgb, int width, int height) {
+  if (width <= 0 || height <= 0 || linear_rgb.size() != static_cast<std::size_t>(width) * static_cast<std::size_t>(height)) {
+    throw InternalError(concat("encode_png: ", width, " x ", height, " does not match ", linear_rgb.size(), " pixels"));
+  }
+  std::vector<std::uint8_t> bytes(linear_rgb.size() * 3);
+  for (std::size_t i = 0; i < linear_rgb.size(); ++i) {
+    for (int c = 0; c < 3; ++c) {
+      bytes[i * 3 + static_cast<std::size_t>(c)] =
+          static_cast<std::uint8_t>(std::lround(linear_to_srgb(linear_rgb[i][c]) * 255.0f));
+    }
+  }
+  std::vector<unsigned char> buffer;
+  OIIO::Filesystem::IOVecOutput proxy(buffer);
+  std::unique_ptr<OIIO::ImageOutput> out = OIIO::ImageOutput::create("png");
+  if (!out) throw InternalError("OpenImageIO has no PNG writer");
+  OIIO::ImageSpec spec(width, height, 3, OIIO::TypeDesc::UINT8);
+  spec.attribute("png:compressionLevel", 1);  // frames are sent once: speed over size
+  if (!out->set_ioproxy(&proxy) || !out->open("frame.png", spec) ||
+      !out->write_image(OIIO::TypeDesc::UINT8, bytes.data()) || !out->close()) {
+    throw InternalError(concat("encoding a PNG frame failed: ", out->geterror()));
+  }
+  return std::string(buffer.begin(), buffer.end());
+}
+
+}  // namespace colonray::viewer
