@@ -131,7 +131,9 @@ TEST_F(ViewerBall, ProgressiveLevelsEndWithTheViewAndItsBookmarkRendersTheSame) 
   EXPECT_EQ(frames[3].samples, 20);
   EXPECT_TRUE(frames[3].final);
   EXPECT_FALSE(frames[2].final);
-  EXPECT_NE(frames[0].images.at(0).png, frames[3].images.at(0).png);
+  EXPECT_TRUE(frames[0].images.at(0).jpeg);  // previews
+  EXPECT_TRUE(frames[2].images.at(0).jpeg);
+  EXPECT_FALSE(frames[3].images.at(0).jpeg);  // the exact frame
 
   const std::filesystem::path file = session_->save_bookmark("ball-view", r);
   EXPECT_EQ(file, dir_.path() / "bookmarks" / "ball-view.toml");
@@ -162,12 +164,17 @@ TEST_F(ViewerBall, DifferenceModeSendsBothPathsAndCompareNumbers) {
     frames.push_back(m);
     return true;
   });
-  ASSERT_EQ(frames.size(), 1u);
-  ASSERT_EQ(frames[0].images.size(), 3u);
-  EXPECT_EQ(frames[0].images[0].label, "mesh");
-  EXPECT_EQ(frames[0].images[1].label, "implicit");
-  ASSERT_TRUE(frames[0].metrics);
-  const json& m = *frames[0].metrics;
+  ASSERT_EQ(frames.size(), 2u);  // one level: its JPEG preview, then the PNG
+  EXPECT_FALSE(frames[0].final);
+  EXPECT_TRUE(frames[0].images.at(0).jpeg);
+  ASSERT_TRUE(frames[1].final);
+  ASSERT_EQ(frames[1].images.size(), 3u);
+  EXPECT_FALSE(frames[1].images[2].jpeg);
+  EXPECT_EQ(frames[1].images[0].label, "mesh");
+  EXPECT_EQ(frames[1].images[1].label, "implicit");
+  EXPECT_EQ(frames[1].images[2].label, "difference");
+  ASSERT_TRUE(frames[1].metrics);
+  const json& m = *frames[1].metrics;
   EXPECT_LT(m["depth_mm"]["rms"].get<double>(), 0.1) << m.dump();  // both see the ball at R
   EXPECT_EQ(m["only_mesh"].get<int>() + m["only_implicit"].get<int>(), 0) << m.dump();
 }

@@ -82,7 +82,9 @@ std::string encode_message(const FrameMessage& m) {
               {"look_at", {m.look_at.x, m.look_at.y, m.look_at.z}},
               {"up", {m.up.x, m.up.y, m.up.z}}};
   json images = json::array();
-  for (const FrameImage& i : m.images) images.push_back({{"label", i.label}, {"bytes", i.png.size()}});
+  for (const FrameImage& i : m.images) {
+    images.push_back({{"label", i.label}, {"bytes", i.png.size()}, {"type", i.jpeg ? "image/jpeg" : "image/png"}});
+  }
   header["images"] = images;
   if (m.metrics) header["metrics"] = *m.metrics;
   const std::string h = header.dump();

@@ -396,11 +396,12 @@ void ViewSession::render(const ViewRequest& request, const std::atomic<bool>& ca
     msg.look_at = pose.look_at;
     msg.up = pose.up;
     bool cancelled = false;
+    std::vector<Film> films;
+    std::vector<RenderPath> paths;
     arena_->arena.execute([&] {
       const Scene level_scene = parse_scene(text, name_, scene_folder_, extra);
-      std::vector<RenderPath> paths{level_scene.render.path};
+      paths = {level_scene.render.path};
       if (both) paths = {RenderPath::kMesh, RenderPath::kImplicit};
-      std::vector<Film> films;
       double voxel_mm = 1.0;
       for (RenderPath path : paths) {
         Pipeline p(level_scene, cache_, timings_);
@@ -408,9 +409,8 @@ void ViewSession::render(const ViewRequest& request, const std::atomic<bool>& ca
         const std::unique_ptr<Camera> camera = p.make_camera();
         const double cpu0 = process_cpu_seconds();
         const Stopwatch watch;
-        std::optional<Film> film;
         try {
-          film.emplace(p.render(*camera, path, nullptr, &cancel));
+          films.push_back(p.render(*camera, path, nullptr, &cancel));
         } catch (const RenderCancelled&) {
           cancelled = true;
           return;
@@ -419,24 +419,35 @@ void ViewSession::render(const ViewRequest& request, const std::atomic<bool>& ca
         msg.cpu_ms += 1e3 * (process_cpu_seconds() - cpu0);
         const VolumeGeometry& g = p.volume()->geometry();
         voxel_mm = std::cbrt(g.spacing.x * g.spacing.y * g.spacing.z);
-        films.push_back(std::move(*film));
-      }
-      const Stopwatch encode;
-      for (std::size_t i = 0; i < films.size(); ++i) {
-        msg.images.push_back({std::string(to_string(paths[i])),
-                              encode_png(films[i].color(), films[i].width(), films[i].height())});
       }
       if (request.mode == ViewMode::kDifference) {
-        const GeometryErrorMetrics g = compare_geometry(films[0], films[1], voxel_mm);
-        const ImageErrorMetrics im = compare_images(films[0], films[1]);
-        msg.metrics = metrics_json(g, im, voxel_mm);
-        msg.images.push_back({"difference", encode_png(difference_image(films[0], films[1]), films[0].width(),
-                                                       films[0].height())});
+        msg.metrics = metrics_json(compare_geometry(films[0], films[1], voxel_mm), compare_images(films[0], films[1]),
+                                   voxel_mm);
       }
-      msg.encode_ms = 1e3 * encode.seconds();
     });
     if (cancelled || cancel.load()) return;
-    if (!send(msg)) return;
+    std::vector<std::pair<std::string, std::vector<glm::vec3>>> images;
+    for (std::size_t i = 0; i < films.size(); ++i) images.emplace_back(to_string(paths[i]), films[i].color());
+    if (request.mode == ViewMode::kDifference) images.emplace_back("difference", difference_image(films[0], films[1]));
+    const int w = films[0].width(), h = films[0].height();
+    const auto encoded = [&](bool png) {
+      FrameMessage m = msg;
+      const Stopwatch encode;
+      for (const auto& [label, rgb] : images) {
+        m.images.push_back({label, png ? encode_png(rgb, w, h) : encode_jpeg(rgb, w, h), !png});
+      }
+      m.encode_ms = 1e3 * encode.seconds();
+      return m;
+    };
+    if (!msg.final || li == 0) {
+      // A JPEG at once: every level before the last, and the preview of a one-level view.
+      FrameMessage preview = encoded(false);
+      preview.final = false;
+      if (!send(preview)) return;
+      if (!msg.final) continue;
+    }
+    if (cancel.load()) return;
+    if (!send(encoded(true))) return;  // the exact frame
   }
 }
 

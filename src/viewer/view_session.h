@@ -11,6 +11,9 @@
 // ... samples and finally at N (each level a complete render of the view with
 // ao.samples overridden; the last level is the view itself). Other views have one
 // level. A level stops as soon as the request's cancel flag is raised (a new input).
+// Levels before the last are sent as JPEG (fast to encode); the last as PNG, the exact
+// frame, preceded by a JPEG of it when it is also the first (a view with one level), so
+// the first frame on the page never waits for the PNG encoder.
 #pragma once
 
 #include <atomic>
@@ -83,7 +86,8 @@ std::string_view scene_reference_text();
 // One image of a frame message.
 struct FrameImage {
   std::string label;     // "mesh", "implicit", "difference"
-  std::string png;       // the encoded image
+  std::string png;       // the encoded image: PNG, or JPEG when `jpeg`
+  bool jpeg = false;
 };
 struct FrameMessage {
   int level = 0;
@@ -158,5 +162,7 @@ class ViewSession {
 // An RGB film as an 8-bit sRGB PNG in memory, the bytes `colonray render` writes
 // (linear → sRGB, rounded); zlib level 1.
 std::string encode_png(const std::vector<glm::vec3>& linear_rgb, int width, int height);
+// The same as a JPEG (quality 90): the quick preview of a frame that is not final yet.
+std::string encode_jpeg(const std::vector<glm::vec3>& linear_rgb, int width, int height);
 
 }  // namespace colonray::viewer

@@ -171,7 +171,7 @@ function canvasFor(i, label, w, h) {
 }
 
 async function showFrame(header, pngs, first) {
-  const bitmaps = await Promise.all(pngs.map((p) => createImageBitmap(new Blob([p], { type: 'image/png' }))));
+  const bitmaps = await Promise.all(pngs.map((p, i) => createImageBitmap(new Blob([p], { type: header.images[i].type }))));
   const labels = header.images.map((i) => i.label);
   const frames = $('frames');
   let count = bitmaps.length;
