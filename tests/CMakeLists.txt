@@ -120,4 +120,4 @@ find_program(COLONRAY_SYSTEM_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH REQUI
 add_test(NAME browser_viewer
   COMMAND ${COLONRAY_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/browser/viewer_test.py
     --colonray $<TARGET_FILE:colonray> --work ${CMAKE_CURRENT_BINARY_DIR}/browser_viewer)
-set_tests_properties(browser_viewer PROPERTIES TIMEOUT 900)
+set_tests_properties(browser_viewer PROPERTIES TIMEOUT 900 ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)

@@ -173,7 +173,16 @@ def main():
         browser.wait_for("window.colonray.refined && window.colonray.last.header.samples === 8 &&"
                          " document.getElementById('error').hidden", args.timeout, "the frame with ao.samples = 8")
 
-        # --- reference side by side and difference ---
+        # --- reference side by side, split and difference ---
+        for mode in ("side", "split"):
+            browser.evaluate(f"(() => {{ const s = document.getElementById('mode'); s.value = '{mode}';"
+                             " s.dispatchEvent(new Event('change')); })()")
+            browser.wait_for(f"window.colonray.refined && window.colonray.last.view.mode === '{mode}'", args.timeout,
+                             f"the {mode} view")
+            labels = browser.evaluate("window.colonray.last.labels")
+            canvases = browser.evaluate("document.querySelectorAll('#frames canvas').length")
+            check(labels == ["mesh", "implicit"] and canvases == (2 if mode == "side" else 1),
+                  f"{mode} view: {labels} on {canvases} canvas(es)")
         browser.evaluate("(() => { const s = document.getElementById('mode'); s.value = 'difference';"
                          " s.dispatchEvent(new Event('change')); })()")
         browser.wait_for("window.colonray.refined && window.colonray.last.header.metrics", args.timeout,
