@@ -14,6 +14,8 @@ COLONRAY_PACKAGES=(
   python3-nibabel clang-14 libclang-rt-14-dev
   # the Python module (src/python, docs/python.md): binding, its tests, the example's plots
   pybind11-dev python3-dev python3-pytest python3-matplotlib python3-openimageio
+  # the viewer (src/viewer, docs/viewer.md): its HTTP server library; the browser test's chromium and DevTools client
+  libcpp-httplib-dev chromium python3-websocket
 )
 
 # Installs the packages that are missing; silent when nothing is missing.
