@@ -33,6 +33,7 @@ add_subdirectory(src/io)
 add_subdirectory(src/prefilter)
 add_subdirectory(src/scene)
 add_subdirectory(src/pipeline)
+add_subdirectory(src/study)
 add_subdirectory(src/app)
 
 if(COLONRAY_BUILD_TESTS)

@@ -12,6 +12,8 @@ COLONRAY_PACKAGES=(
   python3 python3-vtk9 python3-numpy python3-pydicom python3-skimage ffmpeg
   # real-world input: third-party DICOM and NIfTI test files; clang with libFuzzer (scripts/fuzz)
   python3-nibabel clang-14 libclang-rt-14-dev
+  # studies: a real single-node Slurm cluster for the study tests (docs/studies.md)
+  slurm-wlm munge
 )
 
 # Installs the packages that are missing; silent when nothing is missing.

@@ -1,3 +1,4 @@
-add_executable(colonray main.cpp commands.cpp navigation_commands.cpp lesion_commands.cpp compare_commands.cpp)
-target_link_libraries(colonray PRIVATE colonray_pipeline CLI11::CLI11 colonray_build_flags)
+add_executable(colonray main.cpp commands.cpp navigation_commands.cpp lesion_commands.cpp compare_commands.cpp
+  study_command.cpp)
+target_link_libraries(colonray PRIVATE colonray_pipeline colonray_study CLI11::CLI11 colonray_build_flags)
 target_include_directories(colonray PRIVATE ${PROJECT_SOURCE_DIR})

@@ -119,4 +119,22 @@ struct CompareArgs {
 };
 int run_compare(const CompareArgs& args, const CommonArgs& common);
 
+// colonray study (docs/studies.md): a manifest run locally or as a Slurm job array, the
+// merge of a study folder, and the one-task entry point both back ends start.
+struct StudyArgs {
+  std::string manifest;               // MANIFEST.toml (run a study)
+  std::string output;                 // -o DIR
+  std::string collect;                // --collect DIR
+  std::vector<std::string> run_task;  // --run-task DIR ID (internal: one task)
+  int jobs = 1;                       // local: tasks at once
+  bool slurm = false;
+  bool no_wait = false;
+  double poll_seconds = 10.0;         // Slurm: squeue interval while waiting
+  std::optional<std::string> partition, time, memory;
+  std::optional<int> cpus_per_task, array_throttle;
+  std::vector<std::string> sbatch;    // extra #SBATCH lines
+  std::vector<std::string> setup;     // extra shell lines before each task
+};
+int run_study(const StudyArgs& args, const CommonArgs& common);
+
 }  // namespace colonray::app

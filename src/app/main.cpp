@@ -147,6 +147,32 @@ int main(int argc, char** argv) {
   evaluate_cmd->add_option("--json", evaluate.json, "Also write the evaluation as JSON");
   evaluate_cmd->add_option("--froc", evaluate.froc, "Also write the FROC points (one per candidate score) as CSV");
 
+  app::StudyArgs study;
+  CLI::App* study_cmd = cli.add_subcommand("study", "Run a study manifest over many scans, locally or as a Slurm job array (docs/studies.md)");
+  study_cmd->add_option("manifest", study.manifest, "Study manifest (TOML)");
+  study_cmd->add_option("-o,--output", study.output, "Study folder: tasks/, results.csv, report.html");
+  study_cmd->add_option("--collect", study.collect, "Merge what has finished in a study folder into results.csv and report.html")
+      ->type_name("DIR");
+  study_cmd->add_option("--run-task", study.run_task, "Run one task of a study folder (what both back ends start)")
+      ->expected(2)
+      ->type_name("DIR ID");
+  study_cmd->add_option("--jobs,-j", study.jobs, "Local: tasks run at once")->check(CLI::Range(1, 4096))->capture_default_str();
+  CLI::Option* slurm_opt = study_cmd->add_flag("--slurm", study.slurm, "Submit the tasks as one Slurm job array (sbatch)");
+  study_cmd->add_flag("--no-wait", study.no_wait, "Slurm: return after submitting; merge later with --collect")->needs(slurm_opt);
+  study_cmd->add_option("--poll", study.poll_seconds, "Slurm: seconds between squeue polls while waiting")
+      ->check(CLI::Range(0.1, 3600.0))->capture_default_str()->needs(slurm_opt);
+  study_cmd->add_option("--partition", study.partition, "Slurm partition (overrides slurm.partition)")->needs(slurm_opt);
+  study_cmd->add_option("--time", study.time, "Slurm time limit per task, e.g. 00:30:00 (overrides slurm.time)")->needs(slurm_opt);
+  study_cmd->add_option("--mem", study.memory, "Slurm memory per task, e.g. 4G (overrides slurm.memory)")->needs(slurm_opt);
+  study_cmd->add_option("--cpus-per-task", study.cpus_per_task, "Slurm CPUs per task (overrides slurm.cpus_per_task)")
+      ->check(CLI::Range(1, 4096))->needs(slurm_opt);
+  study_cmd->add_option("--array-throttle", study.array_throttle, "Slurm: at most N array tasks at once (overrides slurm.array_throttle)")
+      ->check(CLI::Range(0, 1000000))->needs(slurm_opt);
+  study_cmd->add_option("--sbatch", study.sbatch, "Extra #SBATCH option, e.g. --account=lab (repeatable)")
+      ->allow_extra_args(false)->type_name("OPTION")->needs(slurm_opt);
+  study_cmd->add_option("--setup", study.setup, "Shell line run before each task, e.g. 'module load gcc' (repeatable)")
+      ->allow_extra_args(false)->type_name("LINE")->needs(slurm_opt);
+
   // CLI11 reports a mistyped command as "a subcommand is required"; name the word instead.
   const auto commands = cli.get_subcommands([](const CLI::App*) { return true; });
   for (int a = 1; a < argc; ++a) {
@@ -184,6 +210,7 @@ int main(int argc, char** argv) {
       if (*candidates_cmd) return app::run_candidates(candidates, common);
       if (*evaluate_cmd) return app::run_evaluate(evaluate, common);
       if (*compare_cmd) return app::run_compare(compare, common);
+      if (*study_cmd) return app::run_study(study, common);
       throw InternalError("no command selected although CLI11 requires one");
     });
   } catch (const std::exception& e) {
