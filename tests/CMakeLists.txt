@@ -111,3 +111,10 @@ colonray_add_test(test_fuzz_regressions SOURCES test_fuzz_regressions.cpp fuzz/f
   fuzz/centerline_target.cpp LIBS colonray_io colonray_scene colonray_features)
 # experiments: converged references, grids, Pareto, the reference cache
 colonray_add_test(test_experiment SOURCES test_experiment.cpp LIBS colonray_pipeline)
+# studies: manifest, task ids, the one-task runner, the merge, through the command line; and a
+# study through a real single-node Slurm cluster (munged, slurmctld, slurmd; needs root)
+colonray_add_test(test_study SOURCES study/test_study.cpp LIBS colonray_study)
+add_dependencies(test_study colonray)
+add_test(NAME study_slurm COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/study/slurm_study_test.sh
+  $<TARGET_FILE:colonray> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/study_slurm_state)
+set_tests_properties(study_slurm PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77)
