@@ -355,8 +355,8 @@ CollectSummary collect(const fs::path& dir, const Plan& plan) {
       if (r.status == "ok") continue;
       page << "<h3>" << html(r.task->id) << " — " << r.status << "</h3>\n";
       if (r.status == "failed") {
-        page << "<p>" << html(r.st.value("error", "")) << " (exit " << number_text(r.st.value("exit_code", json(0)))
-             << ")</p>\n<details open><summary>end of log.txt</summary><pre>"
+        page << "<p>" << html(r.st.value("error", "")) << "; <code>" << html(task_dir(dir, r.task->id).string())
+             << "/log.txt</code></p>\n<details open><summary>end of log.txt</summary><pre>"
              << html(tail_of(task_dir(dir, r.task->id) / "log.txt", 40)) << "</pre></details>\n";
       } else {
         page << "<p>"

@@ -24,8 +24,10 @@ struct ChildResult {
 std::filesystem::path self_executable();
 
 // Starts `argv[0]` (searched on PATH when it has no '/') with `argv`; stdin from /dev/null,
-// stdout and stderr to `out_fd` / `err_fd` (-1: inherited). Throws IoError if it cannot start.
-pid_t spawn(const std::vector<std::string>& argv, int out_fd = -1, int err_fd = -1);
+// stdout and stderr to `out_fd` / `err_fd` (-1: inherited), in the folder `cwd` (empty:
+// this process's). Throws IoError if it cannot start.
+pid_t spawn(const std::vector<std::string>& argv, int out_fd = -1, int err_fd = -1,
+            const std::filesystem::path& cwd = {});
 
 // Waits for `pid`; fills exit status, CPU time and peak RSS (wall time is the caller's).
 ChildResult wait_child(pid_t pid);

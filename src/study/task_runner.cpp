@@ -32,10 +32,12 @@ std::string replace_all(std::string text, const std::string& from, const std::st
   return text;
 }
 
-std::string substitute(const std::string& arg, const fs::path& out, const fs::path& scene, const fs::path& volume) {
-  std::string s = replace_all(arg, "{out}", out.string());
-  s = replace_all(s, "{scene}", scene.string());
-  return replace_all(s, "{volume}", volume.string());
+// Steps run in the task's folder, so "{out}/x" becomes "x": the log shows paths that stay
+// true after the folder is renamed into place.
+std::string substitute(const std::string& arg) {
+  std::string s = replace_all(arg, "{out}/", "");
+  s = replace_all(s, "{out}", ".");
+  return replace_all(s, "{scene}", "scene.toml");
 }
 
 std::string shell_quote(const std::string& s) {
@@ -167,7 +169,7 @@ bool run_task(const fs::path& dir, const Plan& plan, const Task& task, int threa
   fs::create_directories(out, ec);
   if (ec) throw IoError(concat(out.string(), ": cannot create the task folder: ", ec.message()));
   const fs::path exe = self_executable();
-  const fs::path volume = substitute(task.volume.string(), out, {}, {});
+  const fs::path volume = substitute(task.volume.string());  // relative: resolved against scene.toml's folder
   const fs::path scene = out / "scene.toml";
   {
     json planned = json::object();
@@ -182,7 +184,8 @@ bool run_task(const fs::path& dir, const Plan& plan, const Task& task, int threa
   }
   Log log(out / "log.txt");
   log.line(concat("# task ", task.id, " on ", host_name(), ", started ", utc_now()));
-  log.line(concat("# outputs go to ", out.string(), " while it runs; it becomes ", target.string(), " when it ends"));
+  log.line(concat("# the steps run in ", out.filename().string(), ", which becomes ", target.string(),
+                  " when the task ends"));
   json status = {{"id", task.id},           {"scan", task.scan},    {"command", task.command},
                  {"run", task.run},         {"variant", task.variant}, {"fingerprint", task.fingerprint},
                  {"host", host_name()},     {"started", utc_now()}, {"exit_code", 0},
@@ -211,7 +214,7 @@ bool run_task(const fs::path& dir, const Plan& plan, const Task& task, int threa
     }
     std::vector<std::string> argv = {exe.string()};
     if (threads > 0) argv.insert(argv.end(), {"--threads", std::to_string(threads)});
-    for (const std::string& a : step.args) argv.push_back(substitute(a, out, scene, volume));
+    for (const std::string& a : step.args) argv.push_back(substitute(a));
     std::string line = "$ colonray";
     for (std::size_t i = 1; i < argv.size(); ++i) {
       line += ' ';
@@ -221,7 +224,7 @@ bool run_task(const fs::path& dir, const Plan& plan, const Task& task, int threa
     Stopwatch watch;
     ChildResult r;
     try {
-      r = wait_child(spawn(argv, log.fd(), log.fd()));
+      r = wait_child(spawn(argv, log.fd(), log.fd(), out));
     } catch (const IoError& e) {
       r.exit_code = kExitFailure;
       log.line(concat("colonray study: ", e.what()));

@@ -54,7 +54,8 @@ std::string task_scene_text(const fs::path& scene, const fs::path& volume) {
     vol = doc.get_as<toml::table>("volume");
   }
   vol->erase("phantom");
-  vol->insert_or_assign("path", fs::absolute(volume).lexically_normal().string());
+  // A relative volume (a task's generated phantom) stays relative to the task's scene.toml.
+  vol->insert_or_assign("path", volume.lexically_normal().string());
   absolutize(doc.get_as<toml::table>("centerline"), "path", directory);
   absolutize(doc.get_as<toml::table>("candidates"), "path", directory);
   std::ostringstream out;

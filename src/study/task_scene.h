@@ -9,7 +9,8 @@
 namespace colonray::study {
 
 // TOML text of `scene` (empty: the built-in default scene) reading `volume` instead of its
-// own volume.path or volume.phantom; every other [volume] key is kept. SceneError for a
+// own volume.path or volume.phantom (a relative `volume` is relative to where the text is
+// written); every other [volume] key is kept. SceneError for a
 // scene that does not parse, IoError if it cannot be read.
 std::string task_scene_text(const std::filesystem::path& scene, const std::filesystem::path& volume);
 

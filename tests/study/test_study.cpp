@@ -283,6 +283,29 @@ TEST(StudyTaskRunner, StaleTemporariesOfATaskAreFoundByItsIdOnly) {
   EXPECT_FALSE(is_timing_column("status"));
 }
 
+TEST(StudyManifest, TheReferenceExampleInDocsParses) {
+  const std::string doc = read(fs::path(COLONRAY_SOURCE_DIR) / "docs" / "studies.md");
+  const std::size_t begin = doc.find("```toml\n");
+  ASSERT_NE(begin, std::string::npos);
+  const std::size_t end = doc.find("```", begin + 8);
+  const std::string text = doc.substr(begin + 8, end - begin - 8);
+  TempDir dir;
+  for (const char* f : {"extra/case00.nii.gz", "extra/case00.truth.json", "scans/case01.nii.gz",
+                        "scans/case01.truth.json", "scans/case02.nii.gz", "scans/case02.truth.json"}) {
+    write(dir.path() / f, "x");
+  }
+  write(dir.path() / "scenes" / "lesions.toml", kSmallScene);
+  write(dir.path() / "scenes" / "small.toml", kSmallScene);
+  const Plan plan = build_plan(parse_manifest(text, dir.path() / "cohort.toml"));
+  ASSERT_EQ(plan.scans.size(), 3u + 1u + 2u);
+  EXPECT_EQ(plan.scans[3].name, "case00");
+  EXPECT_EQ(plan.scans[5].name, "case02");
+  EXPECT_EQ(plan.scans[5].truth, dir.path() / "scans" / "case02.truth.json");
+  EXPECT_EQ(plan.commands.size(), 4u);
+  EXPECT_EQ(plan.tasks.size(), 6u * (1u + 2u + 1u + 1u));
+  EXPECT_EQ(plan.tasks[1].id, "ph-s1.compare.surface.step-1");
+}
+
 // --- through the command line -----------------------------------------------------------
 
 std::vector<std::string> csv_lines(const fs::path& file) {
