@@ -129,8 +129,13 @@ set -e
 grep -q "8/9 tasks finished" collect.out || { cat collect.out; fail "--collect should count 8 of 9 tasks"; }
 grep -q "^$victim,.*,missing," slurm/results.csv || fail "results.csv should list $victim as missing"
 grep -q "$victim" slurm/report.html || fail "report.html should name the missing task $victim"
-ls slurm/tasks/ | grep -q '^\.' && fail "a killed task must leave no folder under its id: $(ls -a slurm/tasks)"
+grep -q "CANCELLED" slurm/report.html || fail "report.html should show the end of the cancelled task's Slurm output"
 [ -e "slurm/tasks/$victim" ] && fail "the cancelled task has a result folder"
+# What the killed task left is only its temporary (".<id stem>.partial-<pid>-<n>..."), if anything.
+for left in $(ls -A slurm/tasks | grep '^\.' || true); do
+  echo "left by the killed task: $left"
+  case "$left" in .${victim%%.*}.partial-*) ;; *) fail "unexpected leftover slurm/tasks/$left" ;; esac
+done
 
 step "re-run: only $victim is submitted"
 stat -c '%n %i %Y' slurm/tasks/*/status.json | sort >before.txt
@@ -140,6 +145,7 @@ grep -q "8 finished already, 1 to run" rerun.out || { cat rerun.out; fail "the r
 stat -c '%n %i %Y' slurm/tasks/*/status.json | sort | grep -v "/$victim/" >after.txt
 diff before.txt after.txt || fail "finished tasks were touched by the re-run"
 [ -f "slurm/tasks/$victim/status.json" ] || fail "the re-run did not finish $victim"
+[ -z "$(ls -A slurm/tasks | grep '^\.' || true)" ] || fail "the re-run left temporaries: $(ls -A slurm/tasks)"
 
 step "results.csv of Slurm equals the local run's apart from timings"
 # Drop the timing and memory columns (wall_s, cpu_s, peak_rss_mib and every *_s figure).
