@@ -108,6 +108,8 @@ int run_study(const StudyArgs& args, const CommonArgs& common) {
   if (failed || stale) std::cerr << " (" << failed << " failed before, " << stale << " changed since they ran)";
   std::cerr << '\n';
   if (!to_run.empty()) {
+    // Threads per task: --threads, else the manifest's study.threads, else the back end's default.
+    const int threads = common.threads > 0 ? common.threads : manifest.threads;
     std::unique_ptr<Backend> backend;
     if (args.slurm) {
       SlurmOptions o;
@@ -121,10 +123,10 @@ int run_study(const StudyArgs& args, const CommonArgs& common) {
       o.spec.setup.insert(o.spec.setup.end(), args.setup.begin(), args.setup.end());
       o.wait = !args.no_wait;
       o.poll_seconds = args.poll_seconds;
-      o.threads = common.threads;
+      o.threads = threads;
       backend = make_slurm_backend(o);
     } else {
-      backend = make_local_backend(LocalOptions{args.jobs, common.threads});
+      backend = make_local_backend(LocalOptions{args.jobs, threads});
     }
     bool ended = false;
     {

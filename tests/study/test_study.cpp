@@ -73,6 +73,7 @@ TEST(StudyManifest, ExpandsPhantomSeedsPathsAndGlobsIntoNamedScans) {
   write(dir.path() / "scans" / "a.truth.json", "{}");
   write(dir.path() / "scans" / "b.truth.json", "{}");
   write(dir.path() / "one.mha", "x");
+  write(dir.path() / "dicom" / "case7" / "IM0001.dcm", "x");
   write(dir.path() / "s.toml", kSmallScene);
   const Manifest m = parse_manifest(R"(
 [study]
@@ -90,6 +91,9 @@ truth = "scans/{stem}.truth.json"
 [[input]]
 path = "one.mha"
 name = "case-one"
+
+[[input]]
+path = "dicom/case7/"
 
 [[command]]
 run = "candidates"
@@ -112,7 +116,8 @@ setup = ["module load colonray"]
   EXPECT_EQ(m.threads, 2);
   std::vector<std::string> names;
   for (const ScanSpec& s : m.scans) names.push_back(s.name);
-  EXPECT_EQ(names, (std::vector<std::string>{"phantom-small-s3", "phantom-small-s1", "a", "b", "case-one"}));
+  EXPECT_EQ(names, (std::vector<std::string>{"phantom-small-s3", "phantom-small-s1", "a", "b", "case-one", "case7"}));
+  EXPECT_TRUE(m.scans[5].path.is_absolute()) << "a DICOM folder, resolved against the manifest's folder";
   EXPECT_EQ(m.scans[2].truth, dir.path() / "scans" / "a.truth.json");
   EXPECT_TRUE(m.scans[4].truth.empty());
   ASSERT_EQ(m.commands.size(), 2u);
@@ -400,6 +405,42 @@ set = ["volume.max_memory_mib=1"]
   const CliResult c = run_colonray("study --collect out", dir.path());
   EXPECT_EQ(c.exit_code, 1) << c.output;
   EXPECT_EQ(csv_lines(dir.path() / "out" / "results.csv").size(), 3u);
+}
+
+}  // namespace
+}  // namespace colonray::study
+
+namespace colonray::study {
+namespace {
+
+TEST(StudyCli, FlythroughAndMeshTasksReportTheirFigures) {
+  TempDir dir;
+  write(dir.path() / "s.toml", kSmallScene);
+  write(dir.path() / "m.toml", R"(
+[[input]]
+phantom = "small"
+seed = 5
+
+[[command]]
+run = "flythrough"
+scene = "s.toml"
+frames = 2
+
+[[command]]
+run = "mesh"
+scene = "s.toml"
+format = "obj"
+)");
+  const CliResult r = run_colonray("-q study m.toml -o out --jobs 2", dir.path());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::vector<std::string> rows = csv_lines(dir.path() / "out" / "results.csv");
+  ASSERT_EQ(rows.size(), 3u);
+  EXPECT_TRUE(contains(rows[0], ",frames,mesh_bytes")) << rows[0];
+  EXPECT_TRUE(contains(rows[1], ",ok,0,,") && rows[1].find(",2,") != std::string::npos) << rows[1];
+  EXPECT_TRUE(fs::exists(dir.path() / "out" / "tasks" / "phantom-small-s5.flythrough" / "flythrough" / "frame_00001.png"));
+  const fs::path mesh = dir.path() / "out" / "tasks" / "phantom-small-s5.mesh" / "mesh.obj";
+  ASSERT_TRUE(fs::exists(mesh));
+  EXPECT_TRUE(contains(rows[2], concat(",", fs::file_size(mesh)))) << rows[2];
 }
 
 }  // namespace
