@@ -16,6 +16,8 @@ COLONRAY_PACKAGES=(
   pybind11-dev python3-dev python3-pytest python3-matplotlib python3-openimageio
   # the viewer (src/viewer, docs/viewer.md): its HTTP server library; the browser test's chromium and DevTools client
   libcpp-httplib-dev chromium python3-websocket
+  # studies: a real single-node Slurm cluster for the study tests (docs/studies.md)
+  slurm-wlm munge
 )
 
 # Installs the packages that are missing; silent when nothing is missing.
