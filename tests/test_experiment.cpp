@@ -6,15 +6,18 @@
 // uniform in [0, 1] under uniform solid angle, so the converged AO factor is D / (2R)
 // at every pixel, and random sampling with N rays has the per-pixel standard deviation
 // √(p(1 − p) / N) exactly.
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <sstream>
 #include <string>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "render/camera.h"
 #include "src/core/errors.h"
 #include "src/pipeline/compare.h"
 #include "src/pipeline/experiment.h"
@@ -258,6 +261,110 @@ TEST(Experiment, ProbeStepsConvergeAgainstAFineStepReference) {
   EXPECT_GT(x.rows[0].errors.at("behind_wall").rmse, 2.0 * x.rows[1].errors.at("behind_wall").rmse);
   EXPECT_GT(x.rows[0].errors.at("behind_wall").rmse, 0.0);
   EXPECT_EQ(x.rows[0].errors.at("depth").max, 0.0) << "same mesh, same hits";
+}
+
+// The shadow fixture: the air ball with a solid ball of radius r floating in it, and a
+// point light off the camera. Seen from the centre every ray that misses the occluder
+// meets the wall at depth R exactly, at X; X is in shadow iff the segment from X to
+// the light passes within r of the occluder's centre. Pixels within half a voxel of that
+// boundary, and pixels that see the occluder itself, are not judged.
+// Placed so that a quarter of the judged pixels are in shadow and the occluder stays
+// (nearly) out of the view.
+const glm::dvec3 kOccluder = kCentre + glm::dvec3(4.9, -5.0, -0.4);
+constexpr double kOccluderRadius = 2.5;
+const glm::dvec3 kLight = kCentre + glm::dvec3(-2.0, -8.0, 0.0);
+
+std::filesystem::path write_ball_with_occluder(const fs::path& dir) {
+  VolumeGeometry g;
+  g.dims = {33, 33, 33};
+  g.spacing = glm::dvec3(kSpacing);
+  g.origin = glm::dvec3(-16.0 * kSpacing);
+  Volume v(g, 0.0f);
+  for (int k = 0; k < g.dims.z; ++k)
+    for (int j = 0; j < g.dims.y; ++j)
+      for (int i = 0; i < g.dims.x; ++i) {
+        const glm::dvec3 p = g.world_from_voxel(glm::dvec3(i, j, k));
+        const double wall = -650.0 + 175.0 * (glm::length(p - kCentre) - kRadius);
+        const double occluder = -650.0 + 175.0 * (kOccluderRadius - glm::length(p - kOccluder));
+        v.at(i, j, k) = static_cast<float>(std::clamp(std::max(wall, occluder), -1000.0, 300.0));
+      }
+  const fs::path file = dir / "occluded_ball.nrrd";
+  write_volume(v, file);
+  return file;
+}
+
+double segment_distance(const glm::dvec3& a, const glm::dvec3& b, const glm::dvec3& p) {
+  const glm::dvec3 ab = b - a;
+  const double t = std::clamp(glm::dot(p - a, ab) / glm::dot(ab, ab), 0.0, 1.0);
+  return glm::length(a + t * ab - p);
+}
+
+// -1: not judged; 0: in shadow; 1: lit.
+int analytic_shadow(const Ray& ray) {
+  const glm::dvec3 w = glm::normalize(ray.direction);
+  const glm::dvec3 oc = ray.origin - kOccluder;
+  const double b = glm::dot(oc, w);
+  const double c = glm::dot(oc, oc) - (kOccluderRadius + 1.0) * (kOccluderRadius + 1.0);
+  if (b * b - c >= 0.0 && -b + std::sqrt(b * b - c) > 0.0) return -1;  // sees (or grazes) the occluder
+  const glm::dvec3 x = ray.origin + kRadius * w;
+  const double d = segment_distance(x, kLight, kOccluder);
+  if (std::abs(d - kOccluderRadius) < 0.5 * kSpacing) return -1;
+  return d > kOccluderRadius ? 1 : 0;
+}
+
+TEST(Experiment, ShadowChannelMatchesTheAnalyticShadowOfAFloatingBall) {
+  TempDir dir;
+  const fs::path volume = write_ball_with_occluder(dir.path());
+  std::ostringstream light;
+  light << "[lighting]\nmodel = \"point\"\nposition = [" << kLight.x << ", " << kLight.y << ", " << kLight.z
+        << "]\n[shadows]\nlight = \"model\"\n";
+  const std::string text = ball_scene(volume) + light.str();
+  Timings timings;
+  CompareSession session(
+      [&](const std::vector<std::string>& sets) { return parse_scene(text, "shadow.toml", dir.path(), sets); },
+      timings);
+  const Scene scene = session.load({});
+  StageCache cache;
+  Timings camera_timings;
+  Pipeline pipeline(scene, cache, camera_timings);
+  const std::unique_ptr<Camera> camera = pipeline.make_camera();
+  for (RenderPath path : {RenderPath::kMesh, RenderPath::kImplicit}) {
+    const PathRun run = session.run(scene, path);
+    const int channel = run.film.find_channel("shadow");
+    ASSERT_GE(channel, 0) << run.label;
+    const std::vector<float>& shadow = run.film.channel(channel).data;
+    std::size_t judged = 0, agree = 0, shadowed = 0;
+    for (int y = 0; y < camera->height(); ++y)
+      for (int x = 0; x < camera->width(); ++x) {
+        Ray ray;
+        ASSERT_TRUE(camera->generate_ray(x + 0.5, y + 0.5, ray));
+        const int truth = analytic_shadow(ray);
+        if (truth < 0) continue;
+        ++judged;
+        shadowed += truth == 0;
+        agree += (shadow[run.film.pixel_index(x, y)] > 0.5f) == (truth == 1);
+      }
+    EXPECT_GT(judged, camera->width() * camera->height() / 2u) << run.label;
+    EXPECT_GT(shadowed, judged / 20) << "the occluder casts a visible shadow";
+    EXPECT_LT(shadowed, judged / 2);
+    EXPECT_GE(static_cast<double>(agree), 0.99 * static_cast<double>(judged))
+        << run.label << ": " << agree << " of " << judged << " pixels (" << shadowed << " in shadow)";
+  }
+  // The experiment measures the shadow channel of each path against the reference's
+  // (implicit exact): both paths see the same shadow up to the boundary pixels.
+  ExperimentOptions o;
+  o.sweeps = {parse_sweep("render.path=mesh,implicit")};
+  const ExperimentResult x = run_experiment(session, o);
+  ASSERT_EQ(x.rows.size(), 2u);
+  for (const ExperimentRow& row : x.rows) {
+    ASSERT_TRUE(row.errors.count("shadow")) << row.candidate.label;
+    const ChannelError& e = row.errors.at("shadow");
+    EXPECT_GT(e.count, 500u);
+    EXPECT_LE(e.rmse * e.rmse, 0.03) << row.candidate.label << ": the fraction of pixels whose shadow differs";
+    EXPECT_TRUE(std::isfinite(e.bias));
+  }
+  // Shadows through the same geometry: a swept shadow key is judged on this channel.
+  EXPECT_EQ(primary_channel({parse_sweep("shadows.light=model")}), "shadow");
 }
 
 TEST(Experiment, PhantomHitsAgainstTheAnalyticSurface) {

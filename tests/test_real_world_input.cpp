@@ -3,6 +3,7 @@
 // reports, DICOMDIR, damaged files, several series), ACR-NEMA style files, NIfTI-2,
 // and header transforms that must be refused before ITK sees them.
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -159,6 +160,47 @@ TEST(RealWorldDicom, DuplicatesAndDamagedSlicesOfASeriesAreRefusedNamingThem) {
   fs::copy_file(kPydicom / "MR_truncated.dcm", dir.path() / "MR_truncated.dcm");
   r = read(dir.path() / "MR_small.dcm");
   EXPECT_TRUE(contains(r.error, "MR_truncated.dcm") && contains(r.error, "truncated")) << r.error;
+}
+
+// GDCM aborts the whole process on an assertion when a file meta element has a value
+// representation the standard does not define, or is a sequence: such a file must be
+// refused by colonray's walker, naming the element, before GDCM reads it.
+TEST(RealWorldDicom, FileMetaElementsWithAnUndefinedVrOrASequenceAreRefusedBeforeGdcm) {
+  TempDir dir;
+  write_series(dir.path(), "1.2.826.0.1.3680043.2.1143.77");
+  fs::path slice;
+  for (const fs::directory_entry& e : fs::directory_iterator(dir.path())) slice = e.path();
+  const std::string bytes = slurp(slice);
+  // (0002,0016) SourceApplicationEntityTitle, which GDCM's writer always puts in.
+  const std::string source_title("\x02\x00\x16\x00" "AE", 6);
+  const std::size_t at = bytes.find(source_title);
+  ASSERT_NE(at, std::string::npos);
+  ASSERT_LT(at, std::size_t{512}) << "not in the file meta information";
+  ASSERT_TRUE(read(slice).error.empty()) << read(slice).error;
+  // A damaged file is an I/O error naming the element, like any other damage the walker
+  // finds (a truncated file, an impossible length).
+  std::string damaged = bytes;
+  damaged[at + 4] = 'Q';
+  const fs::path undefined_vr = dir.path() / "meta_QE.dcm";
+  spit(undefined_vr, damaged);
+  Read r = read(undefined_vr);
+  EXPECT_FALSE(r.invalid_input) << r.error;
+  EXPECT_TRUE(contains(r.error, "meta_QE.dcm") && contains(r.error, "(0002,0016)") &&
+              contains(r.error, "value representation \"QE\"")) << r.error;
+  fs::remove(undefined_vr);
+  // A sequence: the short AE header rewritten as SQ with a defined 32-bit length and an
+  // empty value, which is valid DICOM encoding but not valid file meta information.
+  const std::uint16_t old_length = static_cast<unsigned char>(bytes[at + 6]) |
+                                   (static_cast<unsigned char>(bytes[at + 7]) << 8);
+  std::string sequence = bytes.substr(0, at) + std::string("\x02\x00\x16\x00" "SQ\0\0\0\0\0\0", 12) +
+                         bytes.substr(at + 8 + old_length);
+  // The group length (0002,0000) at byte 132 no longer matches; the walker does not
+  // rely on it, and neither does this test.
+  const fs::path meta_sequence = dir.path() / "meta_SQ.dcm";
+  spit(meta_sequence, sequence);
+  r = read(meta_sequence);
+  EXPECT_TRUE(contains(r.error, "meta_SQ.dcm") && contains(r.error, "(0002,0016)") && contains(r.error, "sequence"))
+      << r.error;
 }
 
 TEST(RealWorldDicom, ColourMultiFrameAndSegmentationsAreRefusedAsBadInput) {

@@ -110,6 +110,19 @@ constexpr ExpectedVr kExpectedVrs[] = {
     {kPixelRepresentation, "US"}, {kRescaleIntercept, "DS"}, {kRescaleSlope, "DS"},
 };
 
+// The value representations of the standard (PS3.5 6.2). GDCM aborts the process on an
+// assertion when a file meta element has a VR outside this list, or is a sequence, so the
+// file meta information is refused on both before GDCM reads the file.
+constexpr const char* kStandardVrs[] = {"AE", "AS", "AT", "CS", "DA", "DS", "DT", "FD", "FL", "IS", "LO",
+                                        "LT", "OB", "OD", "OF", "OL", "OV", "OW", "PN", "SH", "SL", "SQ",
+                                        "SS", "ST", "SV", "TM", "UC", "UI", "UL", "UN", "UR", "US", "UT",
+                                        "UV"};
+
+bool standard_vr(const char vr[2]) {
+  return std::any_of(std::begin(kStandardVrs), std::end(kStandardVrs),
+                     [&](const char* v) { return v[0] == vr[0] && v[1] == vr[1]; });
+}
+
 std::string tag_name(std::uint32_t t) {
   std::ostringstream s;
   s << '(' << std::hex << std::uppercase << std::setfill('0') << std::setw(4) << (t >> 16) << ','
@@ -194,6 +207,11 @@ class DicomWalker {
       if ((g[0] | (g[1] << 8)) != 0x0002) break;
       const Header h = header(pos, size_, true, true);
       if (h.undefined) fail(h.tag, pos, "has an undefined length in the file meta information");
+      if (!standard_vr(h.vr)) {
+        fail(h.tag, pos, concat("has the value representation \"", std::string(h.vr, 2),
+                                "\", which the standard does not define (malformed file meta information)"));
+      }
+      if (h.vr[0] == 'S' && h.vr[1] == 'Q') fail(h.tag, pos, "is a sequence in the file meta information");
       if (h.tag == kTransferSyntax) syntax = trim_value(value(h));
       if (h.tag == kMediaStorageSop && h.length <= 1024) f_.values[kMediaStorageSop] = value(h);
       pos = h.value_pos + h.length;
