@@ -275,10 +275,11 @@ TEST(Cli, FlythroughStepBuildsEveryStageOnceAndWritesTheVideo) {
   EXPECT_GE(frames, 3);
   for (int i = 0; i < frames; ++i) EXPECT_TRUE(fs::exists(dir.path() / ("f/frame_0000" + std::to_string(i) + ".png")));
   const auto stages = stage_lines(r.output);
-  for (const char* stage : {"volume", "marching cubes", "mesh build", "bvh build", "centerline"}) {
+  for (const char* stage : {"volume", "marching cubes", "bvh build", "centerline"}) {
     ASSERT_TRUE(stages.count(stage)) << stage << " missing from\n" << r.output;
     EXPECT_EQ(stages.at(stage).runs, 1) << stage << " was built more than once\n" << r.output;
   }
+  EXPECT_FALSE(stages.count("mesh build")) << "plain frames need no OpenMesh surface\n" << r.output;
   EXPECT_EQ(stages.at("bvh build").reused, frames - 1) << r.output;
   ASSERT_TRUE(stages.count("trace + shade"));
   EXPECT_EQ(stages.at("trace + shade").runs, frames);
