@@ -335,26 +335,6 @@ void MeshTracer::intersect(std::span<const Ray> rays, std::span<SurfaceHit> hits
       }
     }
     rtcIntersect16(valid, bvh_->scene_->handle(), &context, &packet);
-    // The hit records read three vertex records of a triangle no neighbour touched:
-    // start all lanes' loads before the first record is built, so their cache misses
-    // overlap instead of queueing one after another.
-    const MeshBvh& bvh = *bvh_;
-    auto hit_lane = [&](int lane) {
-      return valid[lane] != 0 && packet.hit.geomID[lane] != RTC_INVALID_GEOMETRY_ID &&
-             packet.hit.primID[lane] < bvh.triangles_.size();
-    };
-    for (int lane = 0; lane < n; ++lane) {
-      if (hit_lane(lane)) __builtin_prefetch(&bvh.triangles_[packet.hit.primID[lane]]);
-    }
-    for (int lane = 0; lane < n; ++lane) {
-      if (!hit_lane(lane)) continue;
-      for (const std::uint32_t v : bvh.triangles_[packet.hit.primID[lane]]) {
-        // A 36-byte record may straddle two cache lines.
-        const char* record = reinterpret_cast<const char*>(&bvh.vertices_[v]);
-        __builtin_prefetch(record);
-        __builtin_prefetch(record + sizeof(MeshBvh::VertexRecord) - 1);
-      }
-    }
     for (int lane = 0; lane < n; ++lane) {
       const std::size_t i = first + static_cast<std::size_t>(lane);
       SurfaceHit& hit = hits[i];
