@@ -13,5 +13,5 @@ colonray_add_library(colonray_study SOURCES
   svg_plot.cpp
   collect.cpp
 )
-target_link_libraries(colonray_study PUBLIC colonray_scene colonray_features nlohmann_json::nlohmann_json
+target_link_libraries(colonray_study PUBLIC colonray_scene colonray_features colonray_io nlohmann_json::nlohmann_json
   PRIVATE tomlplusplus::tomlplusplus)

@@ -10,6 +10,8 @@
 #include <sstream>
 
 #include "features/evaluation.h"
+#include "src/io/candidates_json.h"
+#include "src/io/evaluation_json.h"
 #include "src/core/atomic_file.h"
 #include "src/core/errors.h"
 #include "src/study/figures.h"
