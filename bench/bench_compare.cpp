@@ -1,4 +1,4 @@
-// The issue-4 figures, side by side in one run: the default phantom from the default
+// The compare figures, side by side in one run: the default phantom from the default
 // scene camera at 1024 x 1024 (ViewForum shading), implicit `exact` rays/s, mesh-path
 // rays/s, the speed-up, and the mesh path's depth and normal error against the exact
 // render; the same at surface.step 2 and decimation 0.25 for the cost/accuracy

@@ -1,4 +1,4 @@
-// Lighting, shadows and AO on the `default` phantom (lighting task, issue 6): a
+// Lighting, shadows and AO on the `default` phantom: a
 // side-by-side program (plain main; each figure is one frame or one ray set, best of
 // a few runs), printing the tables of bench/README.md "Lighting, shadows and AO":
 //   1. per-pixel AO, 128 rays per pixel, 3 voxels, 512 x 512 (the thesis: ~5 minutes);

@@ -10,12 +10,12 @@ target_include_directories(colonray_features_jet_fitting PRIVATE ${PROJECT_SOURC
 colonray_add_library(colonray_features SOURCES
   gaussian_smooth.cpp
   shape_index.cpp
-  # navigation: lumen mask, distance transform, centerline (navigation task, issue 5)
+  # navigation: lumen mask, distance transform, centerline
   centerline.cpp
   lumen_graph.cpp
   distance_transform.cpp
   lumen_mask.cpp
-  # lesions: wall masks, masked filter, dilation, contrast clusters, candidates, evaluation (issue 8)
+  # lesions: wall masks, masked filter, dilation, contrast clusters, candidates, evaluation
   candidates.cpp
   connected_components.cpp
   contrast_clusters.cpp

@@ -19,7 +19,7 @@ endfunction()
 colonray_add_test(test_volume SOURCES test_volume.cpp LIBS colonray_core)
 colonray_add_test(test_gaussian_smooth SOURCES test_gaussian_smooth.cpp LIBS colonray_features)
 
-# meshing: marching cubes, mesh invariants and PLY export (marching cubes task)
+# meshing: marching cubes, mesh invariants and PLY export
 colonray_add_test(test_marching_cubes SOURCES test_marching_cubes.cpp LIBS colonray_meshing)
 colonray_add_test(test_mesh_topology SOURCES test_mesh_topology.cpp LIBS colonray_meshing)
 colonray_add_test(test_mesh_export SOURCES test_mesh_export.cpp LIBS colonray_meshing)
@@ -33,30 +33,30 @@ colonray_add_test(test_cli SOURCES test_cli.cpp LIBS colonray_io nlohmann_json::
 colonray_add_test(test_image_metrics SOURCES test_image_metrics.cpp LIBS colonray_render)
 add_dependencies(test_cli colonray)
 
-# io: medical volume formats through ITK and DICOM series through GDCM (issue 3, io task)
+# io: medical volume formats through ITK and DICOM series through GDCM
 colonray_add_test(test_volume_formats SOURCES test_volume_formats.cpp LIBS colonray_io colonray_meshing)
 colonray_add_test(test_dicom_series SOURCES test_dicom_series.cpp LIBS colonray_io colonray_meshing)
 
-# render: Embree mesh path, pinhole camera, integrator, Phong / ViewForum (render task)
+# render: Embree mesh path, pinhole camera, integrator, Phong / ViewForum
 colonray_add_test(test_camera SOURCES test_camera.cpp LIBS colonray_render)
 colonray_add_test(test_mesh_tracer SOURCES test_mesh_tracer.cpp LIBS colonray_render)
 colonray_add_test(test_integrator SOURCES test_integrator.cpp LIBS colonray_render)
 colonray_add_test(test_phong SOURCES test_phong.cpp LIBS colonray_render)
 
-# phantom: the built-in colon phantom with ground truth (phantom task)
+# phantom: the built-in colon phantom with ground truth
 colonray_add_test(test_phantom SOURCES test_phantom.cpp LIBS colonray_phantom)
 colonray_add_test(test_phantom_cache SOURCES test_phantom_cache.cpp LIBS colonray_phantom)
 colonray_add_test(test_stage_cache SOURCES test_stage_cache.cpp LIBS colonray_pipeline)
 colonray_add_test(test_table_reader SOURCES test_table_reader.cpp LIBS colonray_scene tomlplusplus::tomlplusplus)
 colonray_add_test(test_plot SOURCES test_plot.cpp LIBS colonray_io)
 
-# render: implicit iso-surface caster, root finding, numerical stability of both paths (implicit task)
+# render: implicit iso-surface caster, root finding, numerical stability of both paths
 colonray_add_test(test_cubic_roots SOURCES test_cubic_roots.cpp LIBS colonray_render)
 colonray_add_test(test_implicit_tracer SOURCES test_implicit_tracer.cpp LIBS colonray_render)
 colonray_add_test(test_stability SOURCES test_stability.cpp LIBS colonray_render)
 
 # curvature: volumetric and mesh shape index / curvedness, colour maps, curvature shader,
-# annotated mesh export (curvature task, issue 7)
+# annotated mesh export
 colonray_add_test(test_shape_index SOURCES test_shape_index.cpp LIBS colonray_features)
 colonray_add_test(test_mesh_curvature SOURCES test_mesh_curvature.cpp LIBS colonray_features)
 colonray_add_test(test_mesh_attributes_export SOURCES test_mesh_attributes_export.cpp
@@ -64,7 +64,7 @@ colonray_add_test(test_mesh_attributes_export SOURCES test_mesh_attributes_expor
 colonray_add_test(test_colormap SOURCES test_colormap.cpp LIBS colonray_render)
 colonray_add_test(test_curvature_shader SOURCES test_curvature_shader.cpp LIBS colonray_render)
 
-# navigation: lumen mask, centerline, camera path, unfolded cube, flattened wall (navigation task, issue 5)
+# navigation: lumen mask, centerline, camera path, unfolded cube, flattened wall
 colonray_add_test(test_lumen_mask SOURCES test_lumen_mask.cpp LIBS colonray_features)
 colonray_add_test(test_centerline SOURCES test_centerline.cpp LIBS colonray_io colonray_phantom)
 colonray_add_test(test_camera_path SOURCES test_camera_path.cpp LIBS colonray_render)
@@ -72,7 +72,7 @@ colonray_add_test(test_unfolded_cube SOURCES test_unfolded_cube.cpp LIBS colonra
 colonray_add_test(test_flattened_wall SOURCES test_flattened_wall.cpp LIBS colonray_render colonray_phantom)
 
 # lesions: wall masks, masked filter, flat-lesion dilation, contrast clusters, candidates and
-# evaluation (lesion task, issue 8)
+# evaluation
 colonray_add_test(test_wall_masks SOURCES test_wall_masks.cpp LIBS colonray_features)
 colonray_add_test(test_masked_filter SOURCES test_masked_filter.cpp LIBS colonray_features)
 colonray_add_test(test_dilation SOURCES test_dilation.cpp LIBS colonray_features)
@@ -82,11 +82,11 @@ colonray_add_test(test_lesion_cli SOURCES test_lesion_cli.cpp LIBS colonray_feat
 add_dependencies(test_lesion_cli colonray)
 colonray_add_test(test_lesion_scene SOURCES test_lesion_scene.cpp LIBS colonray_scene colonray_render)
 
-# compare: mesh resolution knobs, colonray compare and sweeps (compare task, issue 4)
+# compare: mesh resolution knobs, colonray compare and sweeps
 colonray_add_test(test_mesh_resolution SOURCES test_mesh_resolution.cpp LIBS colonray_meshing)
 colonray_add_test(test_compare SOURCES test_compare.cpp LIBS colonray_pipeline)
 
-# lighting models, hard shadows, ambient occlusion on both paths (lighting task, issue 6)
+# lighting models, hard shadows, ambient occlusion on both paths
 colonray_add_test(test_ao SOURCES test_ao.cpp LIBS colonray_render)
 colonray_add_test(test_lighting SOURCES test_lighting.cpp LIBS colonray_render)
 colonray_add_test(test_lighting_pipeline SOURCES test_lighting_pipeline.cpp LIBS colonray_pipeline)
@@ -94,7 +94,7 @@ colonray_add_test(test_lighting_pipeline SOURCES test_lighting_pipeline.cpp LIBS
 colonray_add_test(test_anisotropic_diffusion SOURCES test_anisotropic_diffusion.cpp LIBS colonray_pipeline)
 
 # behind the wall: threshold projection, transparency, wall-parallel filters, wall thickness,
-# magic lens, candidate visualization, Perlin noise (wall task, issue 9)
+# magic lens, candidate visualization, Perlin noise
 colonray_add_test(test_perlin_noise SOURCES test_perlin_noise.cpp LIBS colonray_render)
 colonray_add_test(test_behind_wall SOURCES test_behind_wall.cpp LIBS colonray_pipeline)
 add_dependencies(test_behind_wall colonray)

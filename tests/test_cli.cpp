@@ -370,7 +370,7 @@ TEST(Cli, LegendIsWrittenForCurvatureAndRefusedForViewForumBeforeRendering) {
   EXPECT_FALSE(fs::exists(dir.path() / "w.legend.png"));
 }
 
-// --- colonray compare (compare task, issue 4) ---
+// --- colonray compare ---
 
 TEST(Cli, CompareWritesTheReportAndPrintsTheTables) {
   TempDir dir;

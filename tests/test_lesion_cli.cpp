@@ -1,4 +1,4 @@
-// End-to-end tests of `colonray candidates` and `colonray evaluate` (issue 8), and of the
+// End-to-end tests of `colonray candidates` and `colonray evaluate`, and of the
 // lesion scene keys through `colonray mesh` and `colonray render`.
 #include <sys/wait.h>
 

@@ -1,5 +1,5 @@
 // The lesion scene keys ([lesions], surface.source, the dilation and contrast shading
-// models) and the lesion shader (issue 8).
+// models) and the lesion shader.
 #include <memory>
 #include <string>
 #include <vector>

@@ -176,7 +176,7 @@ TEST(Pipeline, ImplicitPathNeedsNoMeshAndNoBvh) {
 }
 
 
-// ---- lesion stages (issue 8) ----------------------------------------------------------
+// ---- lesion stages ----------------------------------------------------------
 
 int lesion_stage_requests(const StageCache& cache) {
   int n = 0;

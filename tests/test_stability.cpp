@@ -1,4 +1,4 @@
-// Numerical stability of both ray paths (issue 4): degenerate rays, cameras and fields.
+// Numerical stability of both ray paths: degenerate rays, cameras and fields.
 //
 // Every case states its expected outcome: hit or miss, the depth's tolerance against an
 // analytic answer, finite unit normals, no NaN or inf anywhere. The implicit path is

@@ -1,5 +1,5 @@
 // One volume through every format: geometry, samples and extracted surfaces must come
-// back at the same world positions (issue 3's criterion: surfaces within 1e-3 mm).
+// back at the same world positions (surfaces within 1e-3 mm).
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -103,7 +103,7 @@ TEST_P(VolumeFormats, Float32RoundTripKeepsGeometrySamplesAndSurface) {
   for (std::size_t n = 0; n < original.size(); ++n) {
     ASSERT_EQ(original.samples()[n], back.samples()[n]) << c.file << " sample " << n;  // float32: bit-exact
   }
-  // The issue's criterion: the surfaces land at the same world positions.
+  // What a format round trip must keep: the surfaces land at the same world positions.
   const IsoSurface s0 = marching_cubes(original, {});
   const IsoSurface s1 = marching_cubes(back, {});
   ASSERT_GT(s0.vertex_count(), 500u);

@@ -1,4 +1,4 @@
-// colonray candidates and colonray evaluate (lesion task, issue 8; docs/lesions.md).
+// colonray candidates and colonray evaluate (docs/lesions.md).
 #include <cmath>
 #include <filesystem>
 #include <fstream>

@@ -10,7 +10,7 @@ colonray_add_library(colonray_scene SOURCES
   table_reader.cpp
   lesion_scene.cpp
   lighting_scene.cpp
-  behind_wall_scene.cpp  # wall task, issue 9
+  behind_wall_scene.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/default_scene.cpp
 )
 target_link_libraries(colonray_scene PUBLIC colonray_core colonray_phantom colonray_render

@@ -1,5 +1,5 @@
 // Scene sections of the behind-the-wall shadings and the candidate visualization
-// (issue 9; docs/behind-the-wall.md, docs/scene-reference.md):
+// (docs/behind-the-wall.md, docs/scene-reference.md):
 //   [threshold_projection], [transparency] (with its transfer function),
 //   [wall_thickness], [magic_lens], [candidates].
 #pragma once

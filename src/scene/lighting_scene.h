@@ -1,5 +1,5 @@
-// Internal to src/scene: the [lighting], [lighting.rim], [shadows] and [ao] sections
-// (lighting task, issue 6). Keys and defaults: docs/scene-reference.md.
+// Internal to src/scene: the [lighting], [lighting.rim], [shadows] and [ao] sections.
+// Keys and defaults: docs/scene-reference.md.
 #pragma once
 
 #include "src/scene/scene.h"
