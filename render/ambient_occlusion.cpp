@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <numbers>
 
 #include "render/tracer.h"
 #include "src/core/check.h"
@@ -14,7 +15,6 @@ namespace colonray {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 // Rays a batch: one stack buffer per call, 8 Embree 16-wide packets.
 constexpr int kBatch = 128;
 // Stream of the per-pixel Cranley–Patterson offsets (any constant apart from sample indices).
@@ -94,7 +94,7 @@ AoSampler::AoSampler(const AoParams& params, double max_distance_mm)
   if (!(params_.strength >= 0.0f && params_.strength <= 1.0f)) {
     throw InvalidInput(concat("ambient occlusion: strength ", params_.strength, " must be in [0, 1]"));
   }
-  const double theta = params_.cone_angle_deg * kPi / 180.0;
+  const double theta = params_.cone_angle_deg * std::numbers::pi / 180.0;
   cos_max_ = params_.cone_angle_deg == 90.0 ? 0.0 : std::cos(theta);
   sin2_max_ = params_.cone_angle_deg == 90.0 ? 1.0 : std::sin(theta) * std::sin(theta);
   strata_x_ = std::max(1, static_cast<int>(std::floor(std::sqrt(static_cast<double>(params_.samples)))));
@@ -151,7 +151,7 @@ glm::dvec3 AoSampler::direction_in(const glm::dvec2& u, const glm::dvec3& t, con
     cos_theta = std::sqrt(std::max(0.0, 1.0 - u.x * sin2_max_));
   }
   const double sin_theta = std::sqrt(std::max(0.0, 1.0 - cos_theta * cos_theta));
-  const double phi = 2.0 * kPi * u.y;
+  const double phi = 2.0 * std::numbers::pi * u.y;
   return sin_theta * std::cos(phi) * t + sin_theta * std::sin(phi) * b + cos_theta * normal;
 }
 

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "src/core/errors.h"
+#include "src/core/geometry.h"
 
 namespace colonray {
 
@@ -16,10 +17,6 @@ void check_intensity(const glm::vec3& intensity, const char* light) {
                                 intensity.b, ") must be finite and non-negative (linear RGB)"));
     }
   }
-}
-
-bool finite3(const glm::dvec3& v) {
-  return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 #include "meshing/marching_cubes.h"
 #include "src/core/check.h"
 #include "src/core/errors.h"
+#include "src/core/geometry.h"
 
 namespace colonray {
 
@@ -14,10 +15,6 @@ namespace {
 
 constexpr int kPacketSize = 16;
 constexpr float kInfinity = std::numeric_limits<float>::infinity();
-
-bool finite3(const glm::dvec3& v) {
-  return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
-}
 
 const char* attribute_label(Attribute a) {
   switch (a) {

@@ -41,7 +41,7 @@ colonray_add_test(test_dicom_series SOURCES test_dicom_series.cpp LIBS colonray_
 colonray_add_test(test_camera SOURCES test_camera.cpp LIBS colonray_render)
 colonray_add_test(test_mesh_tracer SOURCES test_mesh_tracer.cpp LIBS colonray_render)
 colonray_add_test(test_integrator SOURCES test_integrator.cpp LIBS colonray_render)
-colonray_add_test(test_phong SOURCES test_phong.cpp LIBS colonray_render)
+colonray_add_test(test_phong_shader SOURCES test_phong_shader.cpp LIBS colonray_render)
 
 # phantom: the built-in colon phantom with ground truth
 colonray_add_test(test_phantom SOURCES test_phantom.cpp LIBS colonray_phantom)
@@ -87,9 +87,9 @@ colonray_add_test(test_mesh_resolution SOURCES test_mesh_resolution.cpp LIBS col
 colonray_add_test(test_compare SOURCES test_compare.cpp LIBS colonray_pipeline)
 
 # lighting models, hard shadows, ambient occlusion on both paths
-colonray_add_test(test_ao SOURCES test_ao.cpp LIBS colonray_render)
-colonray_add_test(test_lighting SOURCES test_lighting.cpp LIBS colonray_render)
-colonray_add_test(test_lighting_pipeline SOURCES test_lighting_pipeline.cpp LIBS colonray_pipeline)
+colonray_add_test(test_ambient_occlusion SOURCES test_ambient_occlusion.cpp LIBS colonray_render)
+colonray_add_test(test_lights SOURCES test_lights.cpp LIBS colonray_render)
+colonray_add_test(test_lighting_stage SOURCES test_lighting_stage.cpp LIBS colonray_pipeline)
 # anisotropic diffusion pre-filter (thesis §2.2.2)
 colonray_add_test(test_anisotropic_diffusion SOURCES test_anisotropic_diffusion.cpp LIBS colonray_pipeline)
 
