@@ -10,8 +10,9 @@ and the BVH are built once for all rows and the reference.
 
     PYTHONPATH=build/python /usr/bin/python3 examples/ao_experiment.py -o out/ao_experiment.png
 
-Options: --size N renders N x N pixels (default 128: a minute or two on two cores; the
-scene's own 512 takes about 16 times longer), --samples and --sequences choose the grid,
+Options: --size N renders N x N pixels (default 128; the scene's own 512 costs about 16
+times the tracing; a 48-pixel 2 x 2 grid took 41 s wall on a heavily shared 2-core machine,
+most of it building the phantom), --samples and --sequences choose the grid,
 --reference mesh|implicit the path of the converged reference (default mesh, the
 cheaper; the sampling error does not depend on the surface it is sampled on, see
 bench/README.md "Experiments").
