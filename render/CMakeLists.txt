@@ -7,23 +7,23 @@ colonray_add_library(colonray_render SOURCES
   lights.cpp
   mesh_tracer.cpp
   phong_shader.cpp
-  # implicit iso-surface caster (implicit task)
+  # implicit iso-surface caster
   cubic_roots.cpp
   implicit_tracer.cpp
   minmax_bricks.cpp
-  # navigation: camera path, unfolded cube, flattened wall (navigation task, issue 5)
+  # navigation: camera path, unfolded cube, flattened wall
   camera_path.cpp
   flattened_wall_camera.cpp
   unfolded_cube_camera.cpp
-  # curvature colour maps and shader (curvature task, issue 7)
+  # curvature colour maps and shader
   curvature_shader.cpp
-  # lesion colouring: dilation and contrast (lesion task, issue 8)
+  # lesion colouring: dilation and contrast
   lesion_shader.cpp
-  # lighting models, shadows, ambient occlusion (lighting task, issue 6)
+  # lighting models, shadows, ambient occlusion
   ambient_occlusion.cpp
   ao_bake.cpp
   polyline_nearest.cpp
-  # behind the wall and candidate visualization (wall task, issue 9)
+  # behind the wall and candidate visualization
   behind_wall.cpp
   candidate_shader.cpp
   perlin_noise.cpp

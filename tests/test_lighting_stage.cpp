@@ -295,7 +295,7 @@ TEST(LightingScene, EveryLightingShadowAndAoSceneFileParses) {
     const std::string file = concat(COLONRAY_SOURCE_DIR, "/scenes/", name, ".toml");
     const Scene s = load_scene(file);
     const bool lit = s.lighting.model != LightingModel::kViewForum || s.lighting.rim.enabled;
-    EXPECT_TRUE(lit || s.shadows.enabled || s.ao.enabled) << name << " sets nothing of the lighting task";
+    EXPECT_TRUE(lit || s.shadows.enabled || s.ao.enabled) << name << " sets nothing of the lighting stages";
   }
   const Scene thesis = load_scene(concat(COLONRAY_SOURCE_DIR, "/scenes/ao_128rays_3vox.toml"));
   EXPECT_EQ(thesis.ao.samples, 128);

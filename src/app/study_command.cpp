@@ -1,4 +1,4 @@
-// colonray study (issue 20, docs/studies.md): the study runner's front end.
+// colonray study (docs/studies.md): the study runner's front end.
 #include <fstream>
 #include <iostream>
 #include <sstream>

@@ -6,7 +6,7 @@ colonray_add_library(colonray_pipeline SOURCES
   compare_report.cpp
   experiment.cpp           # converged references, grids, Pareto
   reference_cache.cpp
-  behind_wall_shading.cpp  # wall task, issue 9
+  behind_wall_shading.cpp
 )
 target_link_libraries(colonray_pipeline PUBLIC colonray_scene colonray_io colonray_prefilter colonray_phantom
   colonray_meshing colonray_render colonray_features)

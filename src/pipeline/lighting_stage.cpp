@@ -1,4 +1,4 @@
-// The pipeline's lighting stages (lighting task, issue 6): lights of [lighting] for one
+// The pipeline's lighting stages: lights of [lighting] for one
 // frame, the shadow light of [shadows], per-pixel or baked AO of [ao], and the
 // centerline index they share. DESIGN.md: no AO rays without AO, and the AO bake is
 // keyed by the mesh and the AO sampling parameters only, so light changes re-use it.

@@ -608,7 +608,7 @@ Film Pipeline::render(const Camera& camera, RenderPath path, RenderStats* stats,
   const std::shared_ptr<const SurfaceTracer> surface_tracer = tracer(path, shader->required_attributes());
   Film film(camera.width(), camera.height());
   for (const std::string& aov : scene_.output.aovs) film.add_aov(aov);
-  if (!scene_.output.ao_image.empty()) film.add_aov("ao");  // lighting task: [output] ao_image
+  if (!scene_.output.ao_image.empty()) film.add_aov("ao");  // [output] ao_image
   ShadingServices services;
   services.tracer = surface_tracer.get();
   services.seed = scene_.render.seed;

@@ -55,7 +55,7 @@ inline constexpr std::string_view kBricks = "min/max bricks";
 inline constexpr std::string_view kAnnotate = "mesh attributes";
 inline constexpr std::string_view kCenterline = "centerline";
 inline constexpr std::string_view kRender = "trace + shade";
-// lesions (issue 8)
+// lesions
 inline constexpr std::string_view kWallMasks = "wall masks";
 inline constexpr std::string_view kWallFilter = "wall filter";
 inline constexpr std::string_view kContrastClusters = "contrast clusters";

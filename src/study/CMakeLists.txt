@@ -1,4 +1,4 @@
-# The study runner (issue 20, docs/studies.md): manifest, plan, one-task runner, local and
+# The study runner (docs/studies.md): manifest, plan, one-task runner, local and
 # Slurm back ends behind one interface, and the merge into results.csv and report.html.
 colonray_add_library(colonray_study SOURCES
   manifest.cpp

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# A study through a real single-node Slurm cluster (issue 20, docs/studies.md):
+# A study through a real single-node Slurm cluster (docs/studies.md):
 #   1. the study (three small phantom seeds x candidates + evaluate, and a two-value compare
 #      sweep) run locally with --jobs 2;
 #   2. the same study submitted with --slurm --no-wait; one array task is cancelled while it

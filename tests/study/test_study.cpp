@@ -1,4 +1,4 @@
-// The study runner (issue 20, docs/studies.md): manifest validation, stable task ids,
+// The study runner (docs/studies.md): manifest validation, stable task ids,
 // sweeps, the task scene, the Slurm batch script, stale temporaries, and a small study
 // through the command line (failures reported and kept apart, re-runs skip finished tasks).
 // The run through a real Slurm cluster is tests/study/slurm_study_test.sh.
