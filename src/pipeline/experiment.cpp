@@ -594,7 +594,7 @@ ExperimentResult run_experiment(CompareSession& session, const ExperimentOptions
     }
 
     // The phantom's analytic surface.
-    if (scene.volume.phantom && scene.surface.source == SurfaceSource::kOriginal) {
+    if (scene.volume.phantom && !scene.volume.memory && scene.surface.source == SurfaceSource::kOriginal) {
       const PhantomParams& pp = *scene.volume.phantom;
       const std::string field_key = concat(phantom_size_name(pp.size), ' ', pp.seed, ' ',
                                            patient_position_name(pp.position), ' ', number_text(pp.blur_sigma_mm));

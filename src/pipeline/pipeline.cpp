@@ -61,6 +61,7 @@ std::string Pipeline::volume_key() const {
 
 std::string Pipeline::source_volume_key() const {
   const VolumeSpec& v = scene_.volume;
+  if (v.memory) return concat("memory ", v.memory_id);
   if (v.phantom) {
     const PhantomParams& p = *v.phantom;
     return concat("phantom size=", phantom_size_name(p.size), " seed=", p.seed,
@@ -248,7 +249,9 @@ std::shared_ptr<const VolumeStage> Pipeline::volume_stage() {
       stage::kVolume, source_volume_key(),
       [this]() -> std::shared_ptr<const VolumeStage> {
         auto result = std::make_shared<VolumeStage>();
-        if (scene_.volume.phantom) {
+        if (scene_.volume.memory) {
+          result->volume = scene_.volume.memory;
+        } else if (scene_.volume.phantom) {
           Progress progress("phantom", static_cast<std::size_t>(phantom_geometry(*scene_.volume.phantom).dims.z),
                             progress_lines_ && stderr_is_terminal());
           auto phantom = std::make_shared<const Phantom>(

@@ -39,6 +39,9 @@ class SceneSource {
   // scene text, its folder, the volume file's size and time, the overrides), so the
   // module and the command line share converged references.
   std::string identity() const;
+  // Renders `volume` instead of the scene's phantom or file, in this scene and every
+  // scene derived from it (VolumeSpec::memory); the stage keys name its contents.
+  void attach_volume(std::shared_ptr<const Volume> volume);
 
  private:
   enum class Kind { kDefault, kFile, kText };
@@ -49,6 +52,8 @@ class SceneSource {
   std::string name_;
   std::filesystem::path directory_;
   std::vector<std::string> overrides_;
+  std::shared_ptr<const Volume> memory_;
+  std::string memory_id_;
   Scene scene_;
 };
 

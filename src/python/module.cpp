@@ -59,8 +59,17 @@ SceneSource SceneSource::from_toml(std::string text, std::string name, fs::path 
 }
 
 Scene SceneSource::parse(const std::vector<std::string>& overrides) const {
-  if (kind_ == Kind::kDefault) return colonray::default_scene(overrides);
-  return parse_scene(text_, name_, directory_, overrides);
+  Scene scene = kind_ == Kind::kDefault ? colonray::default_scene(overrides)
+                                        : parse_scene(text_, name_, directory_, overrides);
+  scene.volume.memory = memory_;
+  scene.volume.memory_id = memory_id_;
+  return scene;
+}
+
+void SceneSource::attach_volume(std::shared_ptr<const Volume> volume) {
+  memory_id_ = memory_volume_id(*volume);
+  memory_ = std::move(volume);
+  scene_ = parse(overrides_);
 }
 
 void SceneSource::set(const std::string& assignment) {
@@ -86,7 +95,9 @@ std::string SceneSource::identity() const {
     case Kind::kText: id << name_ << '\n' << text_; break;
   }
   id << "\ndirectory " << fs::absolute(scene_.directory).string();
-  if (!scene_.volume.path.empty()) {
+  if (memory_) {
+    id << "\nvolume memory " << memory_id_;
+  } else if (!scene_.volume.path.empty()) {
     std::error_code ec;
     const auto size = fs::file_size(scene_.volume.path, ec);
     const auto time = fs::last_write_time(scene_.volume.path, ec);

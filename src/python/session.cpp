@@ -379,12 +379,17 @@ whose parameters hold it are built again. timings() and stage_runs() show what w
 computed and what reused. Native work runs with the GIL released; Ctrl-C stops a render
 at its next tile and raises KeyboardInterrupt (the session stays usable).
 )doc")
-      .def(py::init([](const std::optional<SceneSource>& scene, int threads, bool progress) {
-             return std::make_unique<Session>(scene ? *scene : SceneSource::default_scene(), threads, progress);
+      .def(py::init([](const std::optional<SceneSource>& scene, const std::optional<PyVolume>& volume, int threads,
+                       bool progress) {
+             SceneSource source = scene ? *scene : SceneSource::default_scene();
+             if (volume) source.attach_volume(volume->volume);
+             return std::make_unique<Session>(source, threads, progress);
            }),
-           py::arg("scene") = py::none(), py::arg("threads") = 0, py::arg("progress") = false,
-           "A session on a copy of `scene` (default: the built-in scene); threads: TBB worker threads (0: all); "
-           "progress: draw progress lines on a terminal's stderr.")
+           py::arg("scene") = py::none(), py::kw_only(), py::arg("volume") = py::none(), py::arg("threads") = 0,
+           py::arg("progress") = false,
+           "A session on a copy of `scene` (default: the built-in scene); volume: a Volume rendered instead of the "
+           "scene's phantom or file (no copy; stage keys name its contents, so an equal volume reuses the stages); "
+           "threads: TBB worker threads (0: all); progress: draw progress lines on a terminal's stderr.")
       .def_property_readonly("scene", &Session::scene, "A copy of the session's scene.")
       .def("set",
            [](Session& s, const std::string& key, py::object value) -> Session& {

@@ -1,9 +1,11 @@
 #include "src/scene/scene.h"
 
 #include <fstream>
+#include <span>
 #include <sstream>
 
 #include "src/core/errors.h"
+#include "src/core/hash.h"
 #include "src/scene/lighting_scene.h"
 #include "src/scene/table_reader.h"
 #include "src/scene/lesion_scene.h"
@@ -14,6 +16,19 @@ namespace colonray {
 namespace fs = std::filesystem;
 using scene_detail::Range;
 using scene_detail::TableReader;
+
+std::string memory_volume_id(const Volume& volume) {
+  const VolumeGeometry& g = volume.geometry();
+  const std::uint64_t sum = checksum_64(std::as_bytes(volume.samples()));
+  std::ostringstream id;
+  id.precision(17);
+  id << "samples=" << std::hex << sum << std::dec << " dims=" << g.dims.x << ',' << g.dims.y << ',' << g.dims.z
+     << " spacing=" << g.spacing.x << ',' << g.spacing.y << ',' << g.spacing.z << " origin=" << g.origin.x << ','
+     << g.origin.y << ',' << g.origin.z << " direction=";
+  for (int c = 0; c < 3; ++c)
+    for (int r = 0; r < 3; ++r) id << g.direction[c][r] << (c == 2 && r == 2 ? "" : ",");
+  return id.str();
+}
 
 std::string SourceLocation::str() const {
   if (line <= 0) return file;

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -52,7 +53,16 @@ struct VolumeSpec {
   // reads it (§2.2.2); unset: none.
   std::optional<AnisotropicDiffusionParams> prefilter;
   std::uint64_t max_memory_mib = 0;      // refuse volumes needing more to read; 0: half the physical memory
+  // A volume handed over in memory (the Python module's Session(volume=...)): used
+  // instead of the phantom or the file; `memory_id` identifies its samples and geometry
+  // in the stage keys (memory_volume_id()).
+  std::shared_ptr<const Volume> memory;
+  std::string memory_id;
 };
+
+// What identifies an in-memory volume in stage keys: a checksum of its samples and its
+// exact geometry.
+std::string memory_volume_id(const Volume& volume);
 
 // [surface]: the iso-surface both ray paths render.
 struct SurfaceSpec {

@@ -21,6 +21,7 @@ target_link_libraries(colonray_build_flags INTERFACE colonray_fuzz_sections)
 colonray_add_library(colonray_fuzz_core SOURCES
   ${PROJECT_SOURCE_DIR}/src/core/atomic_file.cpp
   ${PROJECT_SOURCE_DIR}/src/core/colormap.cpp
+  ${PROJECT_SOURCE_DIR}/src/core/hash.cpp
   ${PROJECT_SOURCE_DIR}/src/core/gaussian.cpp
   ${PROJECT_SOURCE_DIR}/src/core/parallel.cpp
   ${PROJECT_SOURCE_DIR}/src/core/progress.cpp

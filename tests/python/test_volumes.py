@@ -68,3 +68,34 @@ def test_bad_volumes_raise_the_command_line_errors(cli, tmp_path):
     assert "missing.nii.gz" in str(error.value) and str(error.value).endswith(message.split("missing.nii.gz", 1)[1])
     with pytest.raises(colonray.InvalidInput, match="size"):
         colonray.phantom(size="huge")
+
+
+def test_a_session_renders_a_numpy_volume_as_the_same_volume_read_from_a_file(tmp_path):
+    phantom, _ = colonray.phantom(size="small", seed=4)
+    # A numpy volume: the phantom's samples and geometry, altered so it is not the phantom.
+    samples = phantom.array.copy()
+    samples[:, :, : samples.shape[2] // 2] -= 25.0
+    volume = colonray.Volume(samples, spacing=phantom.spacing, origin=phantom.origin, direction=phantom.direction)
+    volume.write(tmp_path / "v.json")
+    camera = ("[camera]\nposition = [0.0, 0.0, -25.0]\nlook_at = [0.0, 0.0, 20.0]\n"
+              "width = 40\nheight = 24\n")
+    from_file = colonray.Session(colonray.Scene.from_toml(
+        f'[volume]\npath = "{tmp_path / "v.json"}"\n' + camera, name="file"))
+    # The scene names the phantom; the session's volume replaces it (and its truth).
+    scene = colonray.Scene.from_toml('[volume.phantom]\nsize = "small"\nseed = 4\n' + camera, name="memory")
+    in_memory = colonray.Session(scene, volume=volume)
+    assert in_memory.truth() is None
+    for path in ("mesh", "implicit"):
+        a = in_memory.render(path=path, aovs=["depth"])
+        b = from_file.render(path=path, aovs=["depth"])
+        np.testing.assert_array_equal(a["image"], b["image"])
+        np.testing.assert_array_equal(a["depth"], b["depth"])
+    plain = colonray.Session(scene).render(aovs=["depth"])
+    assert not np.array_equal(plain["depth"], in_memory.render(aovs=["depth"])["depth"]), "not the phantom"
+
+    # A camera change keeps the in-memory volume's stage.
+    runs = in_memory.stage_runs()
+    in_memory.set("camera.fov", 50)
+    in_memory.render(aovs=[])
+    assert sum(1 for r in in_memory.stage_runs() if r["stage"] == "volume" and not r["reused"]) == \
+        sum(1 for r in runs if r["stage"] == "volume" and not r["reused"]) == 1
