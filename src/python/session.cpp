@@ -18,6 +18,7 @@
 #include <pybind11/stl/filesystem.h>
 
 #include "src/core/errors.h"
+#include "src/io/candidates_json.h"
 #include "src/io/centerline_json.h"
 #include "src/phantom/phantom.h"
 #include "src/pipeline/compare.h"
