@@ -235,6 +235,17 @@ def main():
         check(numpy.array_equal(pixels(os.path.join(work, "reloaded.png")), b), "the reloaded bookmark shows the same frame")
         code, body = status_of(f"{base}/files/bookmarks/browser1.toml?token={token}")
         check(code == 200 and b"[camera]" in body, "the bookmark file is served from the bookmark folder")
+    except Exception:
+        # What the page showed, for the failure report.
+        if browser:
+            try:
+                print("page status:", browser.evaluate("document.getElementById('status').textContent"),
+                      "| error:", browser.evaluate("document.getElementById('error').textContent"),
+                      "| stats:", json.dumps(browser.evaluate("window.colonray.stats")), file=sys.stderr)
+            except Exception as e:  # noqa: BLE001
+                print(f"(the page could not be read: {e})", file=sys.stderr)
+        print("".join(viewer.stderr)[-4000:], file=sys.stderr)
+        raise
     finally:
         if browser:
             browser.close()

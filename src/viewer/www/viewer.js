@@ -104,10 +104,13 @@ function requestFrame() {
   const id = ++window.colonray.requestId;
   window.colonray.refined = false;
   showArc();
-  fetch('/api/frame', {
-    method: 'POST', headers: { 'Content-Type': 'application/json' },
-    body: JSON.stringify(viewJson()), signal: controller.signal,
-  }).then(async (res) => {
+  const body = JSON.stringify(viewJson());
+  const post = () => fetch('/api/frame', {
+    method: 'POST', headers: { 'Content-Type': 'application/json' }, body, signal: controller.signal,
+  });
+  // A POST on a keep-alive connection the server is closing just then fails without an
+  // answer (browsers retry only idempotent requests): send it once more.
+  post().catch((e) => { if (e.name === 'AbortError') throw e; return post(); }).then(async (res) => {
     if (!res.ok) {
       const body = await res.json().catch(() => ({ error: res.statusText }));
       markInvalid(body.error);
