@@ -139,7 +139,9 @@ TEST(AmbientOcclusion, BatchedPointsEqualOnePointAtATime) {
       ASSERT_EQ(batched[i], one) << samples << " samples, point " << i;
       mean += one / static_cast<double>(queries.size());
     }
-    if (samples >= 128) EXPECT_NEAR(mean, 1.0 - 1.0 / std::sqrt(2.0), 0.02 + kDiscretisation) << samples;
+    if (samples >= 128) {
+      EXPECT_NEAR(mean, 1.0 - 1.0 / std::sqrt(2.0), 0.02 + kDiscretisation) << samples;
+    }
   }
 }
 

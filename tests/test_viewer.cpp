@@ -1,4 +1,4 @@
-// The viewer's model (src/viewer, issue 19) without a browser: controls generated from
+// The viewer's model (src/viewer) without a browser: controls generated from
 // the scene reference, view requests and their limits, bookmarks that reproduce the
 // frame, cancellation, and the folder rule of the file routes. The page itself is
 // tested in a real browser (tests/browser/viewer_test.py).

@@ -1,4 +1,4 @@
-# The viewer (`colonray view`, issue 19): an HTTP server (cpp-httplib) over one
+# The viewer (`colonray view`): an HTTP server (cpp-httplib) over one
 # pipeline session, and its page, compiled in (docs/viewer.md).
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The viewer in a real browser (issue 19): Debian's chromium, headless, over the
+"""The viewer in a real browser: Debian's chromium, headless, over the
 DevTools protocol. Loads the page, moves the camera by keyboard and mouse, switches
 shading models from the generated controls, waits for refined frames, saves a
 bookmark and checks that `colonray render` of it equals the frame the page shows
