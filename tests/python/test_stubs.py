@@ -59,6 +59,8 @@ def test_every_stub_method_exists_with_the_same_keywords():
             if issubclass(runtime, BaseException):
                 continue
             stub_args = [a.arg for a in fn.args.args if a.arg != "self"]
+            if fn.args.kwonlyargs:  # pybind11 shows py::kw_only() as a "*" argument
+                stub_args += ["*"] + [a.arg for a in fn.args.kwonlyargs]
             doc = member.__doc__ or ""
             if fn.name == "__init__" and "Overloaded" not in doc and stub_args:
                 assert keywords(doc, "__init__") == stub_args, f"{cls.name}.__init__"
