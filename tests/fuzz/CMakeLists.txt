@@ -76,6 +76,7 @@ colonray_add_library(colonray_fuzz_parsers SOURCES
   ${PROJECT_SOURCE_DIR}/render/ambient_occlusion.cpp
   ${PROJECT_SOURCE_DIR}/render/behind_wall.cpp
   ${PROJECT_SOURCE_DIR}/render/cubic_roots.cpp
+  ${PROJECT_SOURCE_DIR}/render/embree_device.cpp
   ${PROJECT_SOURCE_DIR}/render/lights.cpp
   ${PROJECT_SOURCE_DIR}/render/phong_shader.cpp
   ${PROJECT_SOURCE_DIR}/render/polyline_nearest.cpp
