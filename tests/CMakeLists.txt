@@ -130,7 +130,7 @@ if(COLONRAY_BUILD_PYTHON)
   add_test(NAME test_python
     COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
   set_tests_properties(test_python PROPERTIES TIMEOUT 900
-    ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;COLONRAY_BINARY=$<TARGET_FILE:colonray>;PYTHONDONTWRITEBYTECODE=1")
+    ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;COLONRAY_BINARY=$<TARGET_FILE:colonray>;PYTHONDONTWRITEBYTECODE=1;XDG_CACHE_HOME=${CMAKE_BINARY_DIR}/test-cache")
 endif()
 # viewer: `colonray view` without a browser; the browser test is below
 colonray_add_test(test_viewer SOURCES test_viewer.cpp LIBS colonray_viewer colonray_io)
@@ -140,11 +140,13 @@ find_program(COLONRAY_SYSTEM_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH REQUI
 add_test(NAME browser_viewer
   COMMAND ${COLONRAY_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/browser/viewer_test.py
     --colonray $<TARGET_FILE:colonray> --work ${CMAKE_CURRENT_BINARY_DIR}/browser_viewer)
-set_tests_properties(browser_viewer PROPERTIES TIMEOUT 900 ENVIRONMENT PYTHONDONTWRITEBYTECODE=1)
+set_tests_properties(browser_viewer PROPERTIES TIMEOUT 900
+  ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1;XDG_CACHE_HOME=${CMAKE_BINARY_DIR}/test-cache")
 # studies: manifest, task ids, the one-task runner, the merge, through the command line; and a
 # study through a real single-node Slurm cluster (munged, slurmctld, slurmd; needs root)
 colonray_add_test(test_study SOURCES study/test_study.cpp LIBS colonray_study)
 add_dependencies(test_study colonray)
 add_test(NAME study_slurm COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/study/slurm_study_test.sh
   $<TARGET_FILE:colonray> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/study_slurm_state)
-set_tests_properties(study_slurm PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77)
+set_tests_properties(study_slurm PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77
+  ENVIRONMENT "XDG_CACHE_HOME=${CMAKE_BINARY_DIR}/test-cache")
