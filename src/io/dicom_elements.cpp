@@ -379,13 +379,36 @@ class DicomWalker {
 
   // Encapsulated pixel data: items of defined length up to the sequence delimiter.
   std::uint64_t fragments(std::uint64_t pos, std::uint64_t end) {
+    int items = 0;
     for (;;) {
       if (pos + 8 > end) throw IoError("truncated: the encapsulated pixel data has no sequence delimiter");
       const Header h = header(pos, end, false, true);
       if (h.tag == kSequenceEnd) return h.value_pos;
       if (h.tag != kItem || h.undefined) fail(h.tag, pos, "is not a pixel data fragment (malformed file)");
+      // Item 0 is the basic offset table; item 1 starts the first frame.
+      if (++items == 2) codestream_size(h.value_pos, h.length);
       pos = h.value_pos + h.length;
     }
+  }
+
+  // The SIZ marker of a JPEG 2000 codestream (ISO 15444-1 A.5.1: SOC, SIZ, Lsiz, Rsiz,
+  // Xsiz, Ysiz, XOsiz, YOsiz, ..., Csiz), bare or inside a JP2 file, found in the first
+  // 4 KB of the fragment.
+  void codestream_size(std::uint64_t pos, std::uint64_t length) {
+    const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(length, 4096));
+    if (n < 42) return;
+    std::string bytes(n, '\0');
+    read(pos, bytes.data(), n);
+    const std::size_t at = bytes.find(std::string("\xFF\x4F\xFF\x51", 4));
+    if (at == std::string::npos || at + 42 > n) return;
+    const auto* b = reinterpret_cast<const unsigned char*>(bytes.data()) + at + 4;
+    auto be32 = [&](std::size_t o) {
+      return (std::uint32_t{b[o]} << 24) | (std::uint32_t{b[o + 1]} << 16) | (std::uint32_t{b[o + 2]} << 8) | b[o + 3];
+    };
+    const std::uint32_t x = be32(4), y = be32(8), x0 = be32(12), y0 = be32(16);
+    f_.j2k_width = x > x0 ? x - x0 : 0;
+    f_.j2k_height = y > y0 ? y - y0 : 0;
+    f_.j2k_components = (std::uint32_t{b[36]} << 8) | b[37];
   }
 
   static constexpr std::uint64_t kBlock = 1 << 16;
@@ -422,6 +445,17 @@ FileFacts scan_file(const fs::path& path) {
                            ") without pixel data: the file is truncated or damaged");
     }
     return facts;
+  }
+  // A JPEG 2000 codestream must describe the image the header describes.
+  if (facts.encapsulated && facts.j2k_components != 0) {
+    const std::uint32_t rows = static_cast<std::uint32_t>(facts.us(kRows).value_or(0));
+    const std::uint32_t columns = static_cast<std::uint32_t>(facts.us(kColumns).value_or(0));
+    const std::uint32_t samples = static_cast<std::uint32_t>(facts.us(kSamplesPerPixel).value_or(1));
+    if (facts.j2k_width != columns || facts.j2k_height != rows || facts.j2k_components != samples) {
+      facts.error = concat("its JPEG 2000 codestream describes a ", facts.j2k_width, " x ", facts.j2k_height,
+                           " image with ", facts.j2k_components, " components, but the header says ", columns,
+                           " columns x ", rows, " rows x ", samples, " samples (damaged or inconsistent)");
+    }
   }
   // Native pixel data must hold every pixel the header describes.
   if (!facts.encapsulated) {

@@ -59,6 +59,11 @@ struct FileFacts {
   bool has_pixel_data = false;
   bool encapsulated = false;
   std::uint64_t pixel_bytes = 0;  // native pixel data length
+  // The image size and components the first JPEG 2000 codestream of encapsulated pixel
+  // data declares in its SIZ marker (zero when there is none): OpenJPEG allocates what
+  // they claim before decoding, so they are checked against Rows, Columns and
+  // SamplesPerPixel first.
+  std::uint32_t j2k_width = 0, j2k_height = 0, j2k_components = 0;
   std::map<std::uint32_t, std::string> values;  // raw values of kKeptTags
 
   std::string text(std::uint32_t t) const {
