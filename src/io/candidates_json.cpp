@@ -7,6 +7,7 @@
 
 #include "src/core/atomic_file.h"
 #include "src/core/errors.h"
+#include "src/io/json_file.h"
 
 namespace colonray {
 
@@ -177,14 +178,7 @@ void write_candidates_json(const std::vector<Candidate>& candidates,
 }
 
 std::vector<Candidate> read_candidates_json(const std::filesystem::path& path) {
-  std::ifstream file(path, std::ios::binary);
-  if (!file) throw IoError(concat(path.string(), ": cannot open the candidates file"));
-  nlohmann::json doc;
-  try {
-    doc = nlohmann::json::parse(file);
-  } catch (const nlohmann::json::exception& e) {  // parse_error, or out_of_range for "1e999"
-    throw InvalidInput(concat(path.string(), ": not valid JSON: ", e.what()));
-  }
+  const nlohmann::json doc = read_json_file(path, "candidates");
   try {
     return candidates_from_json(doc);
   } catch (const InvalidInput& e) {

@@ -8,6 +8,7 @@
 
 #include "src/core/atomic_file.h"
 #include "src/core/errors.h"
+#include "src/io/json_file.h"
 
 namespace colonray {
 
@@ -31,14 +32,7 @@ void write_centerline_json(const Centerline& centerline, const std::filesystem::
 }
 
 Centerline read_centerline_json(const std::filesystem::path& path) {
-  std::ifstream file(path, std::ios::binary);
-  if (!file) throw IoError(concat(path.string(), ": cannot open the centerline file"));
-  nlohmann::json doc;
-  try {
-    doc = nlohmann::json::parse(file);
-  } catch (const nlohmann::json::exception& e) {  // parse_error, or out_of_range for "1e999"
-    throw InvalidInput(concat(path.string(), ": not valid JSON: ", e.what()));
-  }
+  const nlohmann::json doc = read_json_file(path, "centerline");
   const std::string where = path.string();
   auto fail = [&](const std::string& key, const std::string& expected) -> void {
     throw InvalidInput(concat(where, ": ", key, ": expected ", expected));

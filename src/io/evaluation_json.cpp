@@ -5,6 +5,7 @@
 #include <string>
 
 #include "src/core/errors.h"
+#include "src/io/json_file.h"
 
 namespace colonray {
 
@@ -94,14 +95,7 @@ EvaluationTruth evaluation_truth_from_json(const nlohmann::json& root) {
 }
 
 EvaluationTruth read_evaluation_truth_json(const std::filesystem::path& path) {
-  std::ifstream file(path, std::ios::binary);
-  if (!file) throw IoError(concat(path.string(), ": cannot open the truth file"));
-  nlohmann::json doc;
-  try {
-    doc = nlohmann::json::parse(file);
-  } catch (const nlohmann::json::exception& e) {  // parse_error, or out_of_range for "1e999"
-    throw InvalidInput(concat(path.string(), ": not valid JSON: ", e.what()));
-  }
+  const nlohmann::json doc = read_json_file(path, "truth");
   try {
     return evaluation_truth_from_json(doc);
   } catch (const InvalidInput& e) {
