@@ -24,7 +24,12 @@ colonray_add_library(colonray_render SOURCES
   ao_bake.cpp
   polyline_nearest.cpp
   # behind the wall and candidate visualization
-  behind_wall.cpp
+  behind_wall_probes.cpp
+  depth_shaders.cpp
+  lit_wall_shader.cpp
+  magic_lens.cpp
+  transfer_function.cpp
+  transparency_shader.cpp
   candidate_shader.cpp
   perlin_noise.cpp
 )

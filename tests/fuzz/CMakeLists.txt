@@ -74,7 +74,12 @@ colonray_add_library(colonray_fuzz_parsers SOURCES
   ${PROJECT_SOURCE_DIR}/src/scene/behind_wall_scene.cpp
   ${PROJECT_BINARY_DIR}/src/scene/default_scene.cpp
   ${PROJECT_SOURCE_DIR}/render/ambient_occlusion.cpp
-  ${PROJECT_SOURCE_DIR}/render/behind_wall.cpp
+  ${PROJECT_SOURCE_DIR}/render/behind_wall_probes.cpp
+  ${PROJECT_SOURCE_DIR}/render/depth_shaders.cpp
+  ${PROJECT_SOURCE_DIR}/render/lit_wall_shader.cpp
+  ${PROJECT_SOURCE_DIR}/render/magic_lens.cpp
+  ${PROJECT_SOURCE_DIR}/render/transfer_function.cpp
+  ${PROJECT_SOURCE_DIR}/render/transparency_shader.cpp
   ${PROJECT_SOURCE_DIR}/render/cubic_roots.cpp
   ${PROJECT_SOURCE_DIR}/render/embree_device.cpp
   ${PROJECT_SOURCE_DIR}/render/lights.cpp
