@@ -1,6 +1,8 @@
 # One test executable per unit under test, one ctest entry per executable (start-up
 # of executables that link OpenImageIO dominates per-case entries; see shared/LIBS.md).
 #
+find_package(ZLIB REQUIRED)  # test_image_io checks the CRCs of the PNG encoder's chunks
+
 # colonray_add_test(<name> SOURCES <files...> LIBS <targets...>)
 function(colonray_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
@@ -26,7 +28,7 @@ colonray_add_test(test_mesh_export SOURCES test_mesh_export.cpp LIBS colonray_me
 
 # --- lead: io, scene, pipeline, cli ---
 colonray_add_test(test_volume_io SOURCES test_volume_io.cpp LIBS colonray_io)
-colonray_add_test(test_image_io SOURCES test_image_io.cpp LIBS colonray_io colonray_render)
+colonray_add_test(test_image_io SOURCES test_image_io.cpp LIBS colonray_io colonray_render ZLIB::ZLIB)
 colonray_add_test(test_scene SOURCES test_scene.cpp LIBS colonray_scene)
 colonray_add_test(test_pipeline SOURCES test_pipeline.cpp LIBS colonray_pipeline)
 colonray_add_test(test_cli SOURCES test_cli.cpp LIBS colonray_io nlohmann_json::nlohmann_json)

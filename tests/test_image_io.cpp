@@ -4,11 +4,16 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <string>
+#include <vector>
+
+#include <zlib.h>
 
 #include <gtest/gtest.h>
 
 #include "render/film.h"
 #include "src/core/errors.h"
+#include "src/io/png_encoder.h"
 #include "tests/temp_dir.h"
 
 namespace colonray {
@@ -83,6 +88,77 @@ TEST(ImageIo, FailuresNameTheFileAndLeaveNothing) {
   std::size_t entries = 0;
   for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir.path())) ++entries;
   EXPECT_EQ(entries, 1u);
+}
+
+// Reads the 4-byte big-endian integer at `at`.
+std::uint32_t be32(const std::string& s, std::size_t at) {
+  return (static_cast<std::uint32_t>(static_cast<unsigned char>(s[at])) << 24) |
+         (static_cast<std::uint32_t>(static_cast<unsigned char>(s[at + 1])) << 16) |
+         (static_cast<std::uint32_t>(static_cast<unsigned char>(s[at + 2])) << 8) |
+         static_cast<std::uint32_t>(static_cast<unsigned char>(s[at + 3]));
+}
+
+TEST(PngEncoder, ChunksAreWellFormedAndEveryCrcHolds) {
+  const std::vector<std::uint8_t> pixels = {0, 10, 20, 30, 40, 50, 200, 210, 220, 250, 251, 252};  // 2 x 2 RGB
+  PngOptions options;
+  options.srgb = true;
+  options.software = "colonray";
+  const std::string png = encode_png(pixels, 2, 2, 3, options);
+  ASSERT_EQ(png.substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8));
+  std::vector<std::string> types;
+  std::size_t at = 8;
+  while (at + 12 <= png.size()) {
+    const std::uint32_t length = be32(png, at);
+    ASSERT_LE(at + 12 + length, png.size());
+    const std::string type = png.substr(at + 4, 4);
+    const uLong crc = crc32(crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(png.data() + at + 4), 4 + length);
+    EXPECT_EQ(be32(png, at + 8 + length), static_cast<std::uint32_t>(crc)) << "chunk " << type;
+    if (type == "IHDR") {
+      EXPECT_EQ(length, 13u);
+      EXPECT_EQ(be32(png, at + 8), 2u);
+      EXPECT_EQ(be32(png, at + 12), 2u);
+      EXPECT_EQ(png[at + 16], 8);  // bit depth
+      EXPECT_EQ(png[at + 17], 2);  // truecolour
+    }
+    types.push_back(type);
+    at += 12 + length;
+  }
+  EXPECT_EQ(at, png.size());
+  EXPECT_EQ(types, (std::vector<std::string>{"IHDR", "sRGB", "tEXt", "IDAT", "IEND"}));
+}
+
+TEST(PngEncoder, DecodesToTheSameBytesWithAndWithoutFiltering) {
+  TempDir dir;
+  // A gradient with wrap-around, so the Up filter's modulo-256 differences are exercised.
+  const int w = 37, h = 11;
+  for (const int channels : {1, 3}) {
+    std::vector<std::uint8_t> pixels(static_cast<std::size_t>(w * h * channels));
+    for (std::size_t i = 0; i < pixels.size(); ++i) pixels[i] = static_cast<std::uint8_t>((i * 37u + i / 7u) & 0xFFu);
+    for (const bool filter : {true, false}) {
+      PngOptions options;
+      options.filter_rows = filter;
+      options.zlib_level = filter ? 9 : 0;
+      const fs::path file = dir.path() / "p.png";
+      const std::string png = encode_png(pixels, w, h, channels, options);
+      std::ofstream(file, std::ios::binary).write(png.data(), static_cast<std::streamsize>(png.size()));
+      const Image image = read_image(file);  // decoded by OpenImageIO (libpng)
+      ASSERT_EQ(image.width, w);
+      ASSERT_EQ(image.height, h);
+      ASSERT_EQ(image.channels, channels);
+      for (std::size_t i = 0; i < pixels.size(); ++i) {
+        ASSERT_EQ(std::lround(image.pixels[i] * 255.0f), pixels[i])
+            << "byte " << i << ", channels " << channels << ", filter " << filter;
+      }
+    }
+  }
+}
+
+TEST(PngEncoder, RefusesSizesThatDoNotMatch) {
+  const std::vector<std::uint8_t> pixels(12);
+  EXPECT_THROW(encode_png(pixels, 2, 2, 1), InvalidInput);
+  EXPECT_THROW(encode_png(pixels, 2, 2, 4), InvalidInput);
+  EXPECT_THROW(encode_png(pixels, 0, 2, 3), InvalidInput);
+  EXPECT_NO_THROW(encode_png(pixels, 2, 2, 3));
 }
 
 }  // namespace

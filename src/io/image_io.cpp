@@ -1,14 +1,16 @@
 #include "src/io/image_io.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdint>
-
-#include <OpenImageIO/imageio.h>
+#include <fstream>
 
 #include "src/core/atomic_file.h"
 #include "src/core/colormap.h"
 #include "src/core/errors.h"
+#include "src/io/oiio_module.h"
+#include "src/io/png_encoder.h"
 
 namespace colonray {
 
@@ -16,17 +18,47 @@ namespace fs = std::filesystem;
 
 namespace {
 
-void write_pixels(const fs::path& path, const OIIO::ImageSpec& spec, OIIO::TypeDesc type, const void* pixels) {
+bool is_png(const fs::path& path) {
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return ext == ".png";
+}
+
+void write_file(const fs::path& path, const std::string& bytes) {
   AtomicOutput atomic(path);
-  const std::string temp = atomic.temp_path().string();
-  auto out = OIIO::ImageOutput::create(temp);
-  if (!out) {
-    throw IoError(concat(path.string(), ": cannot write this image format: ", OIIO::geterror()));
+  {
+    std::ofstream out(atomic.temp_path(), std::ios::binary);
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    out.close();
+    if (!out) throw IoError(concat(path.string(), ": writing failed"));
   }
-  if (!out->open(temp, spec) || !out->write_image(type, pixels) || !out->close()) {
-    const std::string message = out->geterror();
-    throw IoError(concat(path.string(), ": writing failed: ", message));
+  atomic.commit();
+}
+
+// 8-bit images: PNG with zlib here (no OpenImageIO in the process), other formats
+// through the OpenImageIO module.
+void write_bytes(const fs::path& path, int width, int height, int channels, const std::vector<std::uint8_t>& bytes,
+                 bool srgb) {
+  if (is_png(path)) {
+    PngOptions options;
+    options.srgb = srgb;
+    options.software = "colonray";
+    write_file(path, encode_png(bytes, width, height, channels, options));
+    return;
   }
+  oiio::WriteRequest request;
+  request.width = width;
+  request.height = height;
+  request.channels = channels;
+  request.pixels = bytes.data();
+  if (srgb) request.string_attributes.emplace_back("oiio:ColorSpace", "sRGB");
+  request.string_attributes.emplace_back("Software", "colonray");
+  const oiio::Api& module = oiio::api();
+  AtomicOutput atomic(path);
+  request.path = atomic.temp_path();
+  oiio::Outcome outcome = module.write(request);
+  if (outcome.kind != oiio::Outcome::Kind::kOk) outcome.message = concat(path.string(), ": ", outcome.message);
+  oiio::rethrow(outcome);
   atomic.commit();
 }
 
@@ -51,10 +83,7 @@ void write_color_image(const fs::path& path, const RgbImageView& image) {
       bytes[i * 3 + static_cast<std::size_t>(c)] = static_cast<std::uint8_t>(std::lround(s * 255.0f));
     }
   }
-  OIIO::ImageSpec spec(width, height, 3, OIIO::TypeDesc::UINT8);
-  spec.attribute("oiio:ColorSpace", "sRGB");
-  spec.attribute("Software", "colonray");
-  write_pixels(path, spec, OIIO::TypeDesc::UINT8, bytes.data());
+  write_bytes(path, width, height, 3, bytes, /*srgb=*/true);
 }
 
 void write_gray_image(const fs::path& path, int width, int height, const std::vector<float>& values) {
@@ -67,9 +96,7 @@ void write_gray_image(const fs::path& path, int width, int height, const std::ve
     const float v = std::isfinite(values[i]) ? std::clamp(values[i], 0.0f, 1.0f) : 0.0f;
     bytes[i] = static_cast<std::uint8_t>(std::lround(v * 255.0f));
   }
-  OIIO::ImageSpec spec(width, height, 1, OIIO::TypeDesc::UINT8);
-  spec.attribute("Software", "colonray");
-  write_pixels(path, spec, OIIO::TypeDesc::UINT8, bytes.data());
+  write_bytes(path, width, height, 1, bytes, /*srgb=*/false);
 }
 
 void write_aov_exr(const fs::path& path, const ChannelsView& aovs) {
@@ -83,34 +110,31 @@ void write_aov_exr(const fs::path& path, const ChannelsView& aovs) {
     }
   }
   const std::size_t nc = channels.size();
-  OIIO::ImageSpec spec(aovs.width, aovs.height, static_cast<int>(nc), OIIO::TypeDesc::FLOAT);
-  spec.channelnames.clear();
-  for (const ChannelView& c : channels) spec.channelnames.emplace_back(c.name);
-  spec.attribute("compression", "zip");
-  spec.attribute("Software", "colonray");
   std::vector<float> interleaved(pixels * nc);
   for (std::size_t p = 0; p < pixels; ++p) {
     for (std::size_t c = 0; c < nc; ++c) interleaved[p * nc + c] = channels[c].values[p];
   }
-  write_pixels(path, spec, OIIO::TypeDesc::FLOAT, interleaved.data());
+  oiio::WriteRequest request;
+  request.width = aovs.width;
+  request.height = aovs.height;
+  request.channels = static_cast<int>(nc);
+  request.float_pixels = true;
+  request.pixels = interleaved.data();
+  for (const ChannelView& c : channels) request.channel_names.emplace_back(c.name);
+  request.string_attributes.emplace_back("compression", "zip");
+  request.string_attributes.emplace_back("Software", "colonray");
+  const oiio::Api& module = oiio::api();
+  AtomicOutput atomic(path);
+  request.path = atomic.temp_path();
+  oiio::Outcome outcome = module.write(request);
+  if (outcome.kind != oiio::Outcome::Kind::kOk) outcome.message = concat(path.string(), ": ", outcome.message);
+  oiio::rethrow(outcome);
+  atomic.commit();
 }
 
 Image read_image(const fs::path& path) {
-  auto in = OIIO::ImageInput::open(path.string());
-  if (!in) throw IoError(concat(path.string(), ": cannot read image: ", OIIO::geterror()));
-  const OIIO::ImageSpec& spec = in->spec();
   Image image;
-  image.width = spec.width;
-  image.height = spec.height;
-  image.channels = spec.nchannels;
-  image.channel_names.assign(spec.channelnames.begin(), spec.channelnames.end());
-  image.pixels.resize(static_cast<std::size_t>(spec.width) * static_cast<std::size_t>(spec.height) *
-                      static_cast<std::size_t>(spec.nchannels));
-  if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, image.pixels.data())) {
-    const std::string message = in->geterror();
-    throw IoError(concat(path.string(), ": cannot decode image: ", message));
-  }
-  in->close();
+  oiio::rethrow(oiio::api().read(path, image));
   return image;
 }
 

@@ -26,4 +26,6 @@ endforeach()
 list(TRANSFORM COLONRAY_PYTHON_FILES PREPEND "${CMAKE_CURRENT_SOURCE_DIR}/colonray/")
 
 install(TARGETS colonray_python LIBRARY DESTINATION "${COLONRAY_PYTHON_INSTALL_DIR}/colonray")
+# The OpenImageIO module (src/io/oiio_module.h) beside the extension, where it looks first.
+install(TARGETS colonray_oiio LIBRARY DESTINATION "${COLONRAY_PYTHON_INSTALL_DIR}/colonray")
 install(FILES ${COLONRAY_PYTHON_FILES} DESTINATION "${COLONRAY_PYTHON_INSTALL_DIR}/colonray")

@@ -22,4 +22,4 @@ colonray_add_library(colonray_viewer SOURCES
   ${CMAKE_CURRENT_BINARY_DIR}/embedded_files.cpp
 )
 target_link_libraries(colonray_viewer PUBLIC colonray_pipeline nlohmann_json::nlohmann_json
-  PRIVATE PkgConfig::CPP_HTTPLIB OpenImageIO::OpenImageIO TBB::tbb)
+  PRIVATE PkgConfig::CPP_HTTPLIB TBB::tbb)

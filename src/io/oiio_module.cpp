@@ -1,0 +1,110 @@
+// libcolonray_oiio.so: every use of OpenImageIO, behind the table of oiio_module.h.
+#include <exception>
+#include <stdexcept>
+
+#include <OpenImageIO/filesystem.h>
+#include <OpenImageIO/imageio.h>
+
+#include "src/core/errors.h"
+#include "src/io/legend_image.h"
+#include "src/io/oiio_module.h"
+
+namespace colonray::oiio {
+
+namespace {
+
+// Runs `f`, turning colonray's exceptions into an Outcome: exceptions must not cross the
+// dlopen boundary.
+template <typename F>
+Outcome guarded(F&& f) {
+  try {
+    f();
+    return {};
+  } catch (const IoError& e) {
+    return {Outcome::Kind::kIoError, e.what()};
+  } catch (const InvalidInput& e) {
+    return {Outcome::Kind::kInvalidInput, e.what()};
+  } catch (const std::logic_error& e) {  // InternalError: a bug
+    return {Outcome::Kind::kInternalError, e.what()};
+  } catch (const std::exception& e) {  // OpenImageIO or the system failed
+    return {Outcome::Kind::kIoError, e.what()};
+  }
+}
+
+OIIO::ImageSpec spec_of(const WriteRequest& request) {
+  const OIIO::TypeDesc type = request.float_pixels ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8;
+  OIIO::ImageSpec spec(request.width, request.height, request.channels, type);
+  if (!request.channel_names.empty()) {
+    spec.channelnames.clear();
+    for (const std::string& name : request.channel_names) spec.channelnames.emplace_back(name);
+  }
+  for (const auto& [name, value] : request.string_attributes) spec.attribute(name, value);
+  for (const auto& [name, value] : request.int_attributes) spec.attribute(name, value);
+  return spec;
+}
+
+Outcome write(const WriteRequest& request) {
+  return guarded([&] {
+    const std::string path = request.path.string();
+    auto out = OIIO::ImageOutput::create(path);
+    if (!out) throw IoError(concat("cannot write this image format: ", OIIO::geterror()));
+    const OIIO::TypeDesc type = request.float_pixels ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8;
+    if (!out->open(path, spec_of(request)) || !out->write_image(type, request.pixels) || !out->close()) {
+      const std::string message = out->geterror();
+      throw IoError(concat("writing failed: ", message));
+    }
+  });
+}
+
+Outcome encode(const char* format, const WriteRequest& request, std::string& bytes) {
+  return guarded([&] {
+    std::vector<unsigned char> buffer;
+    OIIO::Filesystem::IOVecOutput proxy(buffer);
+    std::unique_ptr<OIIO::ImageOutput> out = OIIO::ImageOutput::create(format);
+    if (!out) throw InternalError(concat("OpenImageIO has no ", format, " writer"));
+    const OIIO::TypeDesc type = request.float_pixels ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8;
+    if (!out->set_ioproxy(&proxy) || !out->open(concat("frame.", format), spec_of(request)) ||
+        !out->write_image(type, request.pixels) || !out->close()) {
+      throw InternalError(concat("encoding a ", format, " frame failed: ", out->geterror()));
+    }
+    bytes.assign(buffer.begin(), buffer.end());
+  });
+}
+
+Outcome read(const std::filesystem::path& path, Image& image) {
+  return guarded([&] {
+    auto in = OIIO::ImageInput::open(path.string());
+    if (!in) throw IoError(concat(path.string(), ": cannot read image: ", OIIO::geterror()));
+    const OIIO::ImageSpec& spec = in->spec();
+    image = Image{};
+    image.width = spec.width;
+    image.height = spec.height;
+    image.channels = spec.nchannels;
+    image.channel_names.assign(spec.channelnames.begin(), spec.channelnames.end());
+    image.pixels.resize(static_cast<std::size_t>(spec.width) * static_cast<std::size_t>(spec.height) *
+                        static_cast<std::size_t>(spec.nchannels));
+    if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, image.pixels.data())) {
+      const std::string message = in->geterror();
+      throw IoError(concat(path.string(), ": cannot decode image: ", message));
+    }
+    in->close();
+  });
+}
+
+Outcome plot(const std::filesystem::path& path, const PlotSpec& spec) {
+  return guarded([&] { write_plot(path, spec); });
+}
+
+Outcome legend(const std::filesystem::path& path, const LegendImage& image, const std::string& title) {
+  return guarded([&] { write_legend_png(path, image, title); });
+}
+
+const Api kApi{kApiVersion, &write, &encode, &read, &plot, &legend};
+
+}  // namespace
+
+}  // namespace colonray::oiio
+
+extern "C" __attribute__((visibility("default"))) const colonray::oiio::Api* colonray_oiio_api() {
+  return &colonray::oiio::kApi;
+}
