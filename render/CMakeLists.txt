@@ -1,5 +1,6 @@
 colonray_add_library(colonray_render SOURCES
   camera.cpp
+  ray_reach.cpp
   embree_device.cpp
   film.cpp
   image_metrics.cpp

@@ -48,6 +48,8 @@ class PhongLightingProbe {
   WallLighting evaluate(const ShadingPoint& point, const ShadingServices& services) const;
   const glm::vec3& wall_color() const { return wall_color_; }
   const glm::vec3& background() const { return background_; }
+  // The base's rays (PhongShader::extend_reach).
+  bool extend_reach(RayReach& reach) const { return base_->extend_reach(reach); }
 
  private:
   glm::vec3 wall_color_;
@@ -72,6 +74,8 @@ class WallColorShader : public Shader {
   virtual WallLook look(const ShadingPoint& point, const ShadingServices& services) const;
   glm::vec3 shade(const ShadingPoint& point, const ShadingServices& services) const override;
   glm::vec3 background() const override { return probe_.background(); }
+  // The probes march the volume, not the surface: only the lighting traces rays.
+  bool extend_reach(RayReach& reach) const override { return probe_.extend_reach(reach); }
   const PhongLightingProbe& probe() const { return probe_; }
 
  protected:

@@ -1,5 +1,6 @@
 #include "render/camera.h"
 
+#include <array>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -57,6 +58,29 @@ bool PinholeCamera::generate_ray(double x, double y, Ray& ray) const {
   ray.tnear = 0.0;
   ray.tfar = std::numeric_limits<double>::infinity();
   return true;
+}
+
+std::optional<RayReach> PinholeCamera::primary_reach() const {
+  // The corner rays in order around the image; every pixel's ray is a positive
+  // combination of them, so it lies in the pyramid they span.
+  const double w = params_.width, h = params_.height;
+  const std::array<glm::dvec2, 4> corners{glm::dvec2(0.0, 0.0), glm::dvec2(w, 0.0), glm::dvec2(w, h), glm::dvec2(0.0, h)};
+  std::array<glm::dvec3, 4> d;
+  for (std::size_t i = 0; i < 4; ++i) {
+    Ray ray;
+    generate_ray(corners[i].x, corners[i].y, ray);
+    d[i] = ray.direction;
+  }
+  RayReach reach;
+  for (std::size_t i = 0; i < 4; ++i) {
+    glm::dvec3 n = glm::cross(d[i], d[(i + 1) % 4]);
+    const double length = glm::length(n);
+    if (!(length > 0.0)) return std::nullopt;  // a degenerate pyramid: do not bound
+    n /= length;
+    if (glm::dot(n, forward_) > 0.0) n = -n;  // outward: the view direction is inside
+    reach.planes.push_back({n, glm::dot(n, params_.position) + kRayReachMarginMm});
+  }
+  return reach;
 }
 
 }  // namespace colonray

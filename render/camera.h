@@ -4,9 +4,12 @@
 // through pixel centres ((x + 0.5, y + 0.5) for pixel (x, y)), right = forward × up.
 #pragma once
 
+#include <optional>
+
 #include <glm/glm.hpp>
 
 #include "render/ray.h"
+#include "render/ray_reach.h"
 
 namespace colonray {
 
@@ -23,6 +26,10 @@ class Camera {
   // applies to `ray`: the camera's forward axis for a pinhole, the face's axis for an
   // unfolded cube. The ViewForum light and the rim term r' use it.
   virtual glm::dvec3 view_plane_normal(const Ray& ray) const = 0;
+  // A convex region holding every ray generate_ray gives for positions inside the image
+  // (render/ray_reach.h), with kRayReachMarginMm to spare; empty when the camera cannot
+  // bound its rays so (the default).
+  virtual std::optional<RayReach> primary_reach() const { return std::nullopt; }
 };
 
 struct PinholeCameraParams {
@@ -43,6 +50,8 @@ class PinholeCamera final : public Camera {
   int height() const override { return params_.height; }
   bool generate_ray(double x, double y, Ray& ray) const override;
   glm::dvec3 view_plane_normal(const Ray&) const override { return forward_; }
+  // The viewing pyramid: four planes through the position and the image's corner rays.
+  std::optional<RayReach> primary_reach() const override;
 
   const PinholeCameraParams& params() const { return params_; }
   const glm::dvec3& forward() const { return forward_; }

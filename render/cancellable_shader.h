@@ -34,6 +34,7 @@ class CancellableShader final : public Shader {
   glm::vec3 background() const override { return inner_.background(); }
   std::uint32_t required_attributes() const override { return inner_.required_attributes(); }
   std::optional<ShaderLegend> legend() const override { return inner_.legend(); }
+  bool extend_reach(RayReach& reach) const override { return inner_.extend_reach(reach); }
 
  private:
   void check() const {

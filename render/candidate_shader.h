@@ -62,6 +62,9 @@ class CandidateShader final : public WallColorShader {
   double weight(const glm::dvec3& position) const;
   WallLook look(const ShadingPoint& point, const ShadingServices& services) const override;
   std::uint32_t required_attributes() const override { return inner_->required_attributes(); }
+  bool extend_reach(RayReach& reach) const override {
+    return WallColorShader::extend_reach(reach) && inner_->extend_reach(reach);
+  }
   std::size_t candidate_count() const { return candidates_.size(); }
 
  private:

@@ -76,6 +76,8 @@ class CurvatureShader final : public Shader {
   std::uint32_t required_attributes() const override;
   // Shape index (cup ... cap) or curvedness (mm⁻¹) ticks under the mode's colour map.
   std::optional<ShaderLegend> legend() const override;
+  // Phong's rays (the colour comes from attributes, not from rays).
+  bool extend_reach(RayReach& reach) const override { return phong_->extend_reach(reach); }
 
   // The wall colour (linear RGB) this shader gives a hit with these attributes.
   glm::vec3 surface_color(const AttributeSet& attributes) const;

@@ -67,6 +67,8 @@ class LesionShader final : public Shader {
   // kDilation: Attribute::kDisplacement; kContrast: kContrast and kContrastPeak (plus
   // what the Phong look needs: baked AO).
   std::uint32_t required_attributes() const override;
+  // Phong's rays (the colour comes from attributes, not from rays).
+  bool extend_reach(RayReach& reach) const override { return phong_->extend_reach(reach); }
 
   // The wall colour (linear RGB) for a hit with these attributes. Throws InternalError if
   // a required attribute is missing.

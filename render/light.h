@@ -27,6 +27,16 @@ class Light {
   virtual ~Light() = default;
   // The light arriving at point.hit.position (point.hit.hit is true). Thread-safe.
   virtual LightSample sample(const ShadingPoint& point) const = 0;
+  // Where every shadow ray towards this light ends, so a frame can bound the surface its
+  // rays reach (render/ray_reach.h): kPoint at `position` for a point light, kAtCamera
+  // for one at the primary ray's origin; kUnbounded (the default) for lights with no
+  // single position (a directional light's rays run to infinity).
+  struct Reach {
+    enum class Kind { kUnbounded, kAtCamera, kPoint };
+    Kind kind = Kind::kUnbounded;
+    glm::dvec3 position{0.0};  // world mm, for kPoint
+  };
+  virtual Reach shadow_reach() const { return {}; }
 };
 
 }  // namespace colonray

@@ -52,6 +52,9 @@ class PointLight final : public Light {
   explicit PointLight(const PointLightParams& params);
   LightSample sample(const ShadingPoint& point) const override;
   bool at_camera() const { return !position_.has_value(); }
+  Reach shadow_reach() const override {
+    return position_ ? Reach{Reach::Kind::kPoint, *position_} : Reach{Reach::Kind::kAtCamera, glm::dvec3(0.0)};
+  }
 
  private:
   std::optional<glm::dvec3> position_;

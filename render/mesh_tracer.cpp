@@ -135,7 +135,7 @@ MeshBvh::MeshBvh(const SurfaceMesh& mesh, const EmbreeSceneOptions& options,
 }
 
 MeshBvh::MeshBvh(const IsoSurface& surface, const EmbreeSceneOptions& options,
-                 std::shared_ptr<const EmbreeDevice> device) {
+                 std::shared_ptr<const EmbreeDevice> device, const RayReach* reach) {
   const std::size_t nv = surface.positions.size();
   CHECK(nv < std::numeric_limits<std::uint32_t>::max() &&
             surface.triangles.size() < std::numeric_limits<std::uint32_t>::max(),
@@ -158,10 +158,11 @@ MeshBvh::MeshBvh(const IsoSurface& surface, const EmbreeSceneOptions& options,
     }
   }
   triangles_ = surface.triangles;
-  build(options, std::move(device));
+  build(options, std::move(device), reach);
 }
 
-void MeshBvh::build(const EmbreeSceneOptions& options, std::shared_ptr<const EmbreeDevice> device) {
+void MeshBvh::build(const EmbreeSceneOptions& options, std::shared_ptr<const EmbreeDevice> device,
+                    const RayReach* reach) {
   const std::size_t nv = vertices_.size();
   glm::dvec3 lo(std::numeric_limits<double>::infinity());
   glm::dvec3 hi(-std::numeric_limits<double>::infinity());
@@ -185,7 +186,22 @@ void MeshBvh::build(const EmbreeSceneOptions& options, std::shared_ptr<const Emb
   secondary_ray_offset_ = secondary_ray_offset_for(extent_, max_abs_local);
   if (!device) device = std::make_shared<const EmbreeDevice>();
   scene_ = std::make_unique<EmbreeScene>(std::move(device), options);
-  scene_->add_triangle_mesh(local, triangles_);
+  if (reach && !reach->planes.empty()) {
+    // Only the triangles the reach does not exclude (the box test is exact in double).
+    std::vector<std::array<std::uint32_t, 3>> kept;
+    for (std::size_t f = 0; f < triangles_.size(); ++f) {
+      const std::array<std::uint32_t, 3>& t = triangles_[f];
+      const glm::dvec3& a = vertices_[t[0]].position;
+      const glm::dvec3& b = vertices_[t[1]].position;
+      const glm::dvec3& c = vertices_[t[2]].position;
+      if (reach->excludes_box(glm::min(a, glm::min(b, c)), glm::max(a, glm::max(b, c)))) continue;
+      primitive_of_.push_back(static_cast<std::uint32_t>(f));
+      kept.push_back(t);
+    }
+    scene_->add_triangle_mesh(local, kept);
+  } else {
+    scene_->add_triangle_mesh(local, triangles_);
+  }
   scene_->commit();
 }
 
@@ -251,11 +267,13 @@ void MeshTracer::bind_attributes(const SurfaceMesh& mesh, const std::vector<Attr
   }
 }
 
-void MeshTracer::fill_hit(const Ray& ray, std::uint32_t primitive, float u, float v,
+void MeshTracer::fill_hit(const Ray& ray, std::uint32_t embree_primitive, float u, float v,
                           const glm::vec3& ng, SurfaceHit& hit) const {
   const MeshBvh& bvh = *bvh_;
-  CHECK(primitive < bvh.triangles_.size(), "Embree returned primitive ", primitive, " of ",
-        bvh.triangles_.size());
+  CHECK(embree_primitive < bvh.traced_triangle_count(), "Embree returned primitive ", embree_primitive, " of ",
+        bvh.traced_triangle_count());
+  const std::uint32_t primitive =
+      bvh.primitive_of_.empty() ? embree_primitive : bvh.primitive_of_[embree_primitive];
   const std::array<std::uint32_t, 3>& tri = bvh.triangles_[primitive];
   const MeshBvh::VertexRecord& r0 = bvh.vertices_[tri[0]];
   const MeshBvh::VertexRecord& r1 = bvh.vertices_[tri[1]];

@@ -32,6 +32,7 @@
 #include "meshing/surface_mesh.h"
 #include "render/embree_device.h"
 #include "render/ray.h"
+#include "render/ray_reach.h"
 #include "render/tracer.h"
 
 namespace colonray {
@@ -83,13 +84,21 @@ class MeshBvh {
   // vertices, normals and triangles in the same order, hence the same primitive ids
   // and hits as to_surface_mesh(surface) would give. Throws InvalidInput for a
   // non-finite point or a triangle naming a vertex out of range.
+  // With a `reach` (render/ray_reach.h), Embree gets only the triangles whose bounding
+  // box the region does not exclude: every ray inside the region has the same hits and
+  // primitive ids as over the whole surface, and a BVH for one frame is built in a
+  // fraction of the time. Rays leaving the region may miss what lies outside it.
   MeshBvh(const IsoSurface& surface, const EmbreeSceneOptions& options,
-          std::shared_ptr<const EmbreeDevice> device = nullptr);
+          std::shared_ptr<const EmbreeDevice> device = nullptr, const RayReach* reach = nullptr);
 
   const glm::dvec3& anchor() const { return anchor_; }
   double extent() const { return extent_; }
   double secondary_ray_offset() const { return secondary_ray_offset_; }
   std::size_t triangle_count() const { return triangles_.size(); }
+  // The triangles Embree holds: triangle_count() unless a reach left some out.
+  std::size_t traced_triangle_count() const {
+    return primitive_of_.empty() ? triangles_.size() : primitive_of_.size();
+  }
   std::size_t vertex_count() const { return vertices_.size(); }
   const EmbreeScene& scene() const { return *scene_; }
   glm::vec3 local_from_world(const glm::dvec3& world) const { return glm::vec3(world - anchor_); }
@@ -97,7 +106,8 @@ class MeshBvh {
  private:
   friend class MeshTracer;
   // Anchor, offset and the Embree scene, once vertices_ and triangles_ are filled.
-  void build(const EmbreeSceneOptions& options, std::shared_ptr<const EmbreeDevice> device);
+  void build(const EmbreeSceneOptions& options, std::shared_ptr<const EmbreeDevice> device,
+             const RayReach* reach = nullptr);
 
   glm::dvec3 anchor_{0.0};
   double extent_ = 0.0;
@@ -111,6 +121,9 @@ class MeshBvh {
   };
   std::vector<VertexRecord> vertices_;
   std::vector<std::array<std::uint32_t, 3>> triangles_;
+  // Embree's primitive id -> index into triangles_, when a reach left triangles out;
+  // empty when Embree holds them all in order.
+  std::vector<std::uint32_t> primitive_of_;
   std::unique_ptr<EmbreeScene> scene_;
 };
 

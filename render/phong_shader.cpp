@@ -88,6 +88,24 @@ PhongShader::PhongShader(const PhongParams& params, std::vector<std::shared_ptr<
   specular_ = glm::dvec3(params_.ks);
 }
 
+bool PhongShader::extend_reach(RayReach& reach) const {
+  if (occlusion_.shadows) {
+    RayReach widened = reach;
+    for (const std::shared_ptr<const Light>& light : lights_) {
+      const Light::Reach r = light->shadow_reach();
+      switch (r.kind) {
+        case Light::Reach::Kind::kUnbounded: return false;
+        case Light::Reach::Kind::kAtCamera: break;  // the primary rays' origin is inside already
+        case Light::Reach::Kind::kPoint: widened.include(r.position); break;
+      }
+    }
+    reach = std::move(widened);
+  }
+  // AO rays start a secondary-ray offset off the surface (far below the reach's margin).
+  if (occlusion_.ao) reach.dilate(occlusion_.ao->max_distance_mm());
+  return true;
+}
+
 std::uint32_t PhongShader::required_attributes() const {
   return occlusion_.baked_ao ? 1u << static_cast<int>(Attribute::kAmbientOcclusion) : 0u;
 }

@@ -122,6 +122,10 @@ class PhongShader final : public Shader {
   }
   // Attribute::kAmbientOcclusion when the AO is baked.
   std::uint32_t required_attributes() const override;
+  // Per-pixel AO rays run at most the sampler's max distance from the hit; shadow rays
+  // end at their light: bounded for point lights and lights at the camera, not for
+  // directional or tube lights (false).
+  bool extend_reach(RayReach& reach) const override;
   const PhongOcclusion& occlusion() const { return occlusion_; }
   glm::vec3 background() const override { return params_.background; }
 

@@ -16,6 +16,7 @@
 
 #include "render/colormap.h"
 #include "render/ray.h"
+#include "render/ray_reach.h"
 
 namespace colonray {
 
@@ -70,6 +71,14 @@ class Shader {
   virtual std::uint32_t required_attributes() const { return 0; }
   // The colour map of the wall colour, when the shader colours the wall by a value.
   virtual std::optional<ShaderLegend> legend() const { return std::nullopt; }
+  // Widens `reach`, a region holding the frame's primary rays (render/ray_reach.h), to
+  // hold every ray the shader traces for hits inside it, and returns true; returns
+  // false when it cannot bound them, and then the whole surface stays traceable. The
+  // default (false) is right for any shader.
+  virtual bool extend_reach(RayReach& reach) const {
+    static_cast<void>(reach);
+    return false;
+  }
 };
 
 }  // namespace colonray

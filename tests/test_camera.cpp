@@ -146,5 +146,60 @@ TEST(PinholeCamera, RejectsBadParameters) {
   }
 }
 
+TEST(RayReach, PinholePyramidHoldsEveryPixelRayAndExcludesWhatLiesBehindOrBeside) {
+  PinholeCameraParams p;
+  p.position = {10.0, -5.0, 3.0};
+  p.look_at = {40.0, 20.0, -7.0};
+  p.up = {0.0, 0.0, 1.0};
+  p.fov_degrees = 60.0;
+  p.width = 40;
+  p.height = 24;  // not square: the horizontal extent differs from the vertical one
+  const PinholeCamera camera(p);
+  const std::optional<RayReach> reach = camera.primary_reach();
+  ASSERT_TRUE(reach.has_value());
+  ASSERT_EQ(reach->planes.size(), 4u);
+  // Points along every pixel's ray (corners of the image included) are inside: a box of
+  // zero size there is not excluded.
+  for (int y = 0; y <= p.height; y += 4) {
+    for (int x = 0; x <= p.width; x += 5) {
+      Ray ray;
+      ASSERT_TRUE(camera.generate_ray(x, y, ray));
+      for (const double t : {0.0, 0.5, 10.0, 1000.0}) {
+        const glm::dvec3 q = ray.origin + t * ray.direction;
+        EXPECT_FALSE(reach->excludes_box(q, q)) << "pixel (" << x << ", " << y << ") at t = " << t;
+      }
+    }
+  }
+  // Behind the camera, and beside the image at 2 margins out, are excluded.
+  const glm::dvec3 behind = p.position - 50.0 * camera.forward();
+  EXPECT_TRUE(reach->excludes_box(behind - 1.0, behind + 1.0));
+  Ray corner;
+  camera.generate_ray(0.0, 0.0, corner);
+  const glm::dvec3 beside = p.position + 100.0 * corner.direction - (2.0 * kRayReachMarginMm + 5.0) * camera.right();
+  EXPECT_TRUE(reach->excludes_box(beside, beside));
+  // A box that straddles the pyramid's edge is kept.
+  const glm::dvec3 on_edge = p.position + 100.0 * corner.direction;
+  EXPECT_FALSE(reach->excludes_box(on_edge - 10.0, on_edge + 10.0));
+}
+
+TEST(RayReach, IncludeAndDilateGrowEveryHalfSpaceJustEnough) {
+  RayReach reach;
+  reach.planes.push_back({{1.0, 0.0, 0.0}, 2.0});   // x <= 2
+  reach.planes.push_back({{0.0, -1.0, 0.0}, 0.0});  // y >= 0
+  EXPECT_TRUE(reach.excludes_box({2.5, 1.0, 0.0}, {3.0, 2.0, 0.0}));
+  reach.include({5.0, -3.0, 0.0});  // x <= 5, y >= -3
+  EXPECT_DOUBLE_EQ(reach.planes[0].offset, 5.0);
+  EXPECT_DOUBLE_EQ(reach.planes[1].offset, 3.0);
+  EXPECT_FALSE(reach.excludes_box({2.5, 1.0, 0.0}, {3.0, 2.0, 0.0}));
+  reach.include({0.0, 1.0, 0.0});  // already inside: nothing moves
+  EXPECT_DOUBLE_EQ(reach.planes[0].offset, 5.0);
+  EXPECT_DOUBLE_EQ(reach.planes[1].offset, 3.0);
+  reach.dilate(1.5);
+  EXPECT_FALSE(reach.excludes_box({6.4, 0.0, 0.0}, {6.4, 0.0, 0.0}));
+  EXPECT_TRUE(reach.excludes_box({6.6, 0.0, 0.0}, {7.0, 0.0, 0.0}));
+  EXPECT_TRUE(reach.excludes_box({0.0, -4.6, 0.0}, {0.0, -4.6, 0.0}));
+  EXPECT_NE(reach.key(), RayReach{}.key());
+}
+
 }  // namespace
 }  // namespace colonray

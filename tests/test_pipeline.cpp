@@ -7,6 +7,7 @@
 
 #include "features/dilation.h"
 #include "src/core/errors.h"
+#include "render/mesh_tracer.h"
 #include "src/io/volume_io.h"
 #include "tests/temp_dir.h"
 
@@ -83,7 +84,8 @@ TEST(Pipeline, BvhQualityIsAKeyOfTheBvhAloneAndKeepsTheSurface) {
   Pipeline medium(small_scene({"output.aovs=[\"depth\"]"}), cache, timings);
   Pipeline low(small_scene({"render.bvh_quality=\"low\"", "output.aovs=[\"depth\"]"}), cache, timings);
   EXPECT_EQ(low.scene().render.bvh_quality, BvhQuality::kLow);
-  EXPECT_EQ(medium.scene().render.bvh_quality, BvhQuality::kMedium);
+  EXPECT_FALSE(medium.scene().render.bvh_quality.has_value()) << "the default is auto";
+  EXPECT_EQ(medium.bvh_quality(), BvhQuality::kMedium) << "auto, not a single view";
   const Film a = medium.render();
   const Film b = low.render();
   EXPECT_EQ(cache.computed(stage::kMarchingCubes), 1);
@@ -105,6 +107,58 @@ TEST(Pipeline, BvhQualityIsAKeyOfTheBvhAloneAndKeepsTheSurface) {
     FAIL() << "an unknown quality must be refused";
   } catch (const SceneError& e) {
     EXPECT_NE(std::string(e.what()).find("render.bvh_quality"), std::string::npos) << e.what();
+  }
+}
+
+// A single view builds its BVH over the triangles its rays can reach: fewer triangles,
+// the same frame, for shadings with and without secondary rays.
+TEST(Pipeline, SingleViewBvhHoldsOnlyTheReachableTrianglesAndRendersTheSameFrame) {
+  const std::vector<std::vector<std::string>> cases = {
+      {},
+      {"ao.enabled=true", "ao.samples=8", "ao.max_distance=4.0", "ao.unit=\"mm\""},
+      {"lighting.model=\"point\"", "shadows.enabled=true"},                            // the light ahead
+      {"lighting.model=\"point\"", "shadows.enabled=true", "shadows.light=\"model\""},  // at the camera
+  };
+  for (const std::vector<std::string>& extra : cases) {
+    std::vector<std::string> overrides = {"render.bvh_quality=\"medium\"", "output.aovs=[\"depth\", \"normal\"]"};
+    overrides.insert(overrides.end(), extra.begin(), extra.end());
+    std::string label;
+    for (const std::string& o : extra) label += o + " ";
+    StageCache cache;
+    Timings timings;
+    Pipeline whole(small_scene(overrides), cache, timings);
+    Pipeline single(small_scene(overrides), cache, timings);
+    single.set_single_view(true);
+    const Film a = whole.render();
+    const Film b = single.render();
+    EXPECT_EQ(cache.computed(stage::kMarchingCubes), 1) << label;
+    ASSERT_EQ(cache.computed(stage::kBvh), 2) << label << ": the single view's BVH is its own";
+
+    const std::unique_ptr<Camera> camera = single.make_camera();
+    std::optional<RayReach> reach = camera->primary_reach();
+    ASSERT_TRUE(reach.has_value());
+    const std::shared_ptr<const MeshBvh> bvh = single.mesh_bvh(&*reach);
+    EXPECT_LT(bvh->traced_triangle_count(), bvh->triangle_count()) << label;
+    EXPECT_GT(bvh->traced_triangle_count(), 0u) << label;
+
+    const std::vector<float>& da = a.channel(a.find_channel("depth")).data;
+    const std::vector<float>& db = b.channel(b.find_channel("depth")).data;
+    const std::vector<float>& na = a.channel(a.find_channel("normal.z")).data;
+    const std::vector<float>& nb = b.channel(b.find_channel("normal.z")).data;
+    int hits = 0, color_differs = 0;
+    for (std::size_t p = 0; p < da.size(); ++p) {
+      ASSERT_EQ(std::isfinite(da[p]), std::isfinite(db[p])) << label << "pixel " << p;
+      if (std::isfinite(da[p])) {
+        ++hits;
+        EXPECT_NEAR(da[p], db[p], 1e-4f) << label << "pixel " << p;
+        EXPECT_NEAR(na[p], nb[p], 1e-4f) << label << "pixel " << p;
+      }
+      const glm::vec3 d = glm::abs(a.color()[p] - b.color()[p]);
+      if (std::max({d.x, d.y, d.z}) > 1e-4f) ++color_differs;
+    }
+    EXPECT_GT(hits, 900) << label;
+    // Only a tie on a shared edge may pick the neighbouring triangle (another BVH).
+    EXPECT_LE(color_differs, 2) << label;
   }
 }
 

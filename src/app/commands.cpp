@@ -60,6 +60,9 @@ int run_render(const RenderArgs& args, const CommonArgs& common) {
   }
   StageCache cache;
   Pipeline pipeline(std::move(scene), cache, timings);
+  // One frame: its BVH holds only what the frame's rays reach, built at low quality
+  // unless the scene names one.
+  pipeline.set_single_view(true);
   // A shader that colours the wall by a value has a legend, written beside the image.
   // Checked before rendering, so a scene asking for a legend it cannot have writes nothing.
   const std::optional<ShaderLegend> legend = pipeline.legend();

@@ -434,10 +434,15 @@ std::shared_ptr<const SurfaceMesh> Pipeline::annotated_mesh(std::vector<std::str
       &timings_);
 }
 
-std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint32_t attribute_mask) {
+BvhQuality Pipeline::bvh_quality() const {
+  return scene_.render.bvh_quality.value_or(single_view_ ? BvhQuality::kLow : BvhQuality::kMedium);
+}
+
+std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint32_t attribute_mask,
+                                                      const RayReach* reach) {
   switch (path) {
     case RenderPath::kMesh: {
-      const std::shared_ptr<const MeshBvh> bvh = mesh_bvh();
+      const std::shared_ptr<const MeshBvh> bvh = mesh_bvh(reach);
       if (attribute_mask == 0) return std::make_shared<const MeshTracer>(bvh, nullptr, std::vector<AttributeBinding>{});
       std::vector<std::string> properties;
       const std::vector<AttributeBinding> bindings = default_attribute_bindings(attribute_mask);
@@ -447,7 +452,7 @@ std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint
       const bool baked_ao = attribute_mask & (1u << static_cast<int>(Attribute::kAmbientOcclusion));
       return cache_.get<SurfaceTracer>(
           stage::kHitAttributes,
-          concat(surface_key(), " | embree quality=", to_string(scene_.render.bvh_quality), " ",
+          concat(surface_key(), " | embree quality=", to_string(bvh_quality()), " ", reach ? reach->key() : std::string(), " ",
                  attribute_mask_key(attribute_mask), " ", curvature ? curvature_key() : std::string(),
                  lesion_attributes_key(properties), baked_ao ? concat(" ", ao_key()) : std::string()),
           [this, bvh, properties, bindings]() -> std::shared_ptr<const SurfaceTracer> {
@@ -508,15 +513,18 @@ std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint
   throw InternalError("unknown render path");
 }
 
-std::shared_ptr<const MeshBvh> Pipeline::mesh_bvh() {
+std::shared_ptr<const MeshBvh> Pipeline::mesh_bvh(const RayReach* reach) {
+  if (scene_.surface.decimate != 1.0) reach = nullptr;  // the decimated mesh is built whole
   return cache_.get<MeshBvh>(
-      stage::kBvh, concat(surface_key(), " | embree quality=", to_string(scene_.render.bvh_quality)),
-      [this]() -> std::shared_ptr<const MeshBvh> {
+      stage::kBvh, concat(surface_key(), " | embree quality=", to_string(bvh_quality()), " ", reach ? reach->key() : std::string()),
+      [this, reach]() -> std::shared_ptr<const MeshBvh> {
         EmbreeSceneOptions options;
-        options.quality = scene_.render.bvh_quality;
+        options.quality = bvh_quality();
         // The OpenMesh build costs more than marching cubes and adds nothing the BVH
         // needs; it runs only when decimation (or an attribute, an export) asks for it.
-        if (scene_.surface.decimate == 1.0) return std::make_shared<const MeshBvh>(*iso_surface(), options);
+        if (scene_.surface.decimate == 1.0) {
+          return std::make_shared<const MeshBvh>(*iso_surface(), options, nullptr, reach);
+        }
         return std::make_shared<const MeshBvh>(*surface_mesh(), options);
       },
       &timings_);
@@ -608,7 +616,14 @@ Film Pipeline::render(const Camera& camera, RenderPath path, RenderStats* stats,
   std::optional<CancellableShader> cancellable;
   if (cancel) cancellable.emplace(*scene_shader, *cancel);
   const Shader* shader = cancellable ? &*cancellable : scene_shader.get();
-  const std::shared_ptr<const SurfaceTracer> surface_tracer = tracer(path, shader->required_attributes());
+  // One frame: the BVH need hold only what this frame's rays can reach.
+  std::optional<RayReach> reach;
+  if (single_view_ && path == RenderPath::kMesh) {
+    reach = camera.primary_reach();
+    if (reach && !shader->extend_reach(*reach)) reach.reset();
+  }
+  const std::shared_ptr<const SurfaceTracer> surface_tracer =
+      tracer(path, shader->required_attributes(), reach ? &*reach : nullptr);
   Film film(camera.width(), camera.height());
   for (const std::string& aov : scene_.output.aovs) film.add_aov(aov);
   if (!scene_.output.ao_image.empty()) film.add_aov("ao");  // [output] ao_image

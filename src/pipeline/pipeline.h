@@ -76,6 +76,14 @@ class Pipeline {
   // Whether stages draw progress lines (on by default; a fly-through turns them off and
   // draws its own).
   void set_progress_lines(bool on) { progress_lines_ = on; }
+  // Whether the pipeline serves one frame of the scene's camera (a `colonray render`):
+  // then the mesh path's BVH holds only the triangles that frame's rays can reach
+  // (render/ray_reach.h; exact, the same image) and [render] bvh_quality "auto" builds it
+  // at low quality. Off by default: a fly-through, the viewer and a Python session
+  // reuse one BVH for every camera.
+  void set_single_view(bool on) { single_view_ = on; }
+  // [render] bvh_quality, "auto" resolved as set_single_view says.
+  BvhQuality bvh_quality() const;
   // Where the phantom of [volume.phantom] is cached on disk (src/phantom/phantom_cache.h):
   // default_phantom_cache_dir() unless set here; empty turns the disk cache off.
   void set_phantom_cache_dir(std::filesystem::path dir) { phantom_cache_dir_ = std::move(dir); }
@@ -106,11 +114,16 @@ class Pipeline {
   // (bits of Attribute, as Shader::required_attributes()): an Embree BVH over the
   // (annotated) mesh for RenderPath::kMesh; the iso-surface caster with its min/max
   // bricks (no mesh, no BVH) for kImplicit, with attributes evaluated at each hit.
-  std::shared_ptr<const SurfaceTracer> tracer(RenderPath path, std::uint32_t attribute_mask = 0);
+  // With a `reach`, the mesh path's BVH holds only the triangles it does not exclude
+  // (mesh_bvh).
+  std::shared_ptr<const SurfaceTracer> tracer(RenderPath path, std::uint32_t attribute_mask = 0,
+                                              const RayReach* reach = nullptr);
   // The Embree BVH of the mesh path at [render] bvh_quality. It depends on the surface
   // alone (never on shading or attributes); without decimation it is built straight
   // from the marching-cubes output, so a plain render builds no OpenMesh surface.
-  std::shared_ptr<const MeshBvh> mesh_bvh();
+  // With a `reach` (no decimation), over only the triangles the reach does not exclude;
+  // such a BVH is cached under the reach.
+  std::shared_ptr<const MeshBvh> mesh_bvh(const RayReach* reach = nullptr);
 
   // The lumen centerline: read from [centerline] path, or extracted from the volume.
   std::shared_ptr<const Centerline> centerline();
@@ -191,6 +204,7 @@ class Pipeline {
 
   Scene scene_;
   bool progress_lines_ = true;
+  bool single_view_ = false;
   std::filesystem::path phantom_cache_dir_;
   const CancelFlag* cancel_ = nullptr;
   StageCache& cache_;

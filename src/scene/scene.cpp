@@ -242,8 +242,13 @@ void read_render(TableReader& t, RenderSpec& r) {
   r.threads = t.integer("threads", r.threads, 0, 1024);
   r.seed = static_cast<std::uint64_t>(t.integer64("seed", static_cast<std::int64_t>(r.seed), 0,
                                                   std::numeric_limits<std::int64_t>::max()));
-  const std::string quality = t.string("bvh_quality", std::string(to_string(r.bvh_quality)), {"low", "medium", "high"});
-  r.bvh_quality = quality == "low" ? BvhQuality::kLow : quality == "high" ? BvhQuality::kHigh : BvhQuality::kMedium;
+  const std::string quality = t.string("bvh_quality", r.bvh_quality ? std::string(to_string(*r.bvh_quality)) : "auto",
+                                       {"auto", "low", "medium", "high"});
+  if (quality == "auto") {
+    r.bvh_quality.reset();
+  } else {
+    r.bvh_quality = quality == "low" ? BvhQuality::kLow : quality == "high" ? BvhQuality::kHigh : BvhQuality::kMedium;
+  }
   t.finish({"path", "threads", "seed", "bvh_quality"});
 }
 

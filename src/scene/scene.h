@@ -115,8 +115,10 @@ struct RenderSpec {
   int threads = 0;         // 0: all hardware threads
   std::uint64_t seed = 1;  // per-pixel sampling seed
   // Embree build quality of the mesh path's BVH: kLow builds about 4x faster than
-  // kMedium for quick previews and traces somewhat slower; kHigh the reverse.
-  BvhQuality bvh_quality = BvhQuality::kMedium;
+  // kMedium for quick previews and traces somewhat slower; kHigh the reverse. Empty
+  // ("auto"): kLow for a BVH that serves one frame (Pipeline::set_single_view), else
+  // kMedium.
+  std::optional<BvhQuality> bvh_quality;
 };
 
 // [curvature]: how shape index and curvedness are estimated when a shading or an
