@@ -3,6 +3,7 @@ colonray_add_library(colonray_meshing SOURCES
   mesh_resolution.cpp
   mesh_export.cpp
   mesh_topology.cpp
+  ply_check.cpp
   surface_mesh.cpp
   vtp_writer.cpp
 )

@@ -18,10 +18,12 @@
 
 #include <glm/glm.hpp>
 
+#include "meshing/ply_check.h"
 #include "meshing/vtp_writer.h"
 #include "src/core/atomic_file.h"
 #include "src/core/check.h"
 #include "src/core/errors.h"
+#include "src/core/memory_limit.h"
 
 namespace colonray {
 namespace {
@@ -578,7 +580,7 @@ void write_mesh(const SurfaceMesh& mesh, const std::filesystem::path& path,
   output.commit();
 }
 
-SurfaceMesh read_mesh(const std::filesystem::path& path) {
+SurfaceMesh read_mesh(const std::filesystem::path& path, const MeshReadOptions& options) {
   if (lower_extension(path) != ".ply") {
     throw InvalidInput(concat(path.string(), ": cannot read a mesh with extension \"",
                               lower_extension(path), "\"; expected .ply"));
@@ -587,6 +589,7 @@ SurfaceMesh read_mesh(const std::filesystem::path& path) {
   if (!std::filesystem::is_regular_file(path, ec)) {
     throw IoError(concat(path.string(), ": no such file"));
   }
+  check_ply_file(path, options.max_bytes ? options.max_bytes : memory_limit_bytes());
   SurfaceMesh mesh;
   OpenMesh::IO::Options opt = OpenMesh::IO::Options::VertexNormal;
   if (!OpenMesh::IO::read_mesh(mesh, path.string(), opt)) {

@@ -28,6 +28,7 @@
 // it has no VTK XML writer. Reading stays with OpenMesh (read_mesh).
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -79,9 +80,20 @@ void write_mesh(const SurfaceMesh& mesh, const std::filesystem::path& path,
 // OpenMesh's internal ones excluded), in the mesh's property order.
 std::vector<std::string> exportable_vertex_properties(const SurfaceMesh& mesh);
 
-// Reads a PLY mesh with its vertex normals (ASCII or binary). Throws InvalidInput unless
-// the extension is .ply, IoError naming the file if it is missing, unreadable or has no
-// vertex normals.
-SurfaceMesh read_mesh(const std::filesystem::path& path);
+struct MeshReadOptions {
+  // Refuse a mesh whose reading would need more than this many bytes
+  // (ply_mesh_bytes of the header's vertex and face counts, meshing/ply_check.h), checked
+  // before OpenMesh allocates anything (0: memory_limit_bytes(), half the physical memory).
+  std::uint64_t max_bytes = 0;
+};
+
+// Reads a PLY mesh with its vertex normals (ASCII or binary). The whole file is checked
+// first (check_ply_file, meshing/ply_check.h: header grammar, counts the file can hold,
+// complete records, finite coordinates, vertex indices in range), then OpenMesh reads it.
+// Throws InvalidInput unless the extension is .ply or for PLY content read_mesh does not
+// support (naming the property), IoError naming the file if it is missing, unreadable,
+// damaged (naming the header line or the element record), has no vertex normals, or
+// needs more memory than options.max_bytes.
+SurfaceMesh read_mesh(const std::filesystem::path& path, const MeshReadOptions& options = {});
 
 }  // namespace colonray

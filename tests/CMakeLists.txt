@@ -23,6 +23,7 @@ colonray_add_test(test_gaussian_smooth SOURCES test_gaussian_smooth.cpp LIBS col
 colonray_add_test(test_marching_cubes SOURCES test_marching_cubes.cpp LIBS colonray_meshing)
 colonray_add_test(test_mesh_topology SOURCES test_mesh_topology.cpp LIBS colonray_meshing)
 colonray_add_test(test_mesh_export SOURCES test_mesh_export.cpp LIBS colonray_meshing)
+colonray_add_test(test_ply_check SOURCES test_ply_check.cpp LIBS colonray_meshing)
 
 # --- lead: io, scene, pipeline, cli ---
 colonray_add_test(test_volume_io SOURCES test_volume_io.cpp LIBS colonray_io)

@@ -1,8 +1,10 @@
 #include "src/io/image_io.h"
 
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <limits>
 
 #include <gtest/gtest.h>
@@ -83,6 +85,85 @@ TEST(ImageIo, FailuresNameTheFileAndLeaveNothing) {
   std::size_t entries = 0;
   for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir.path())) ++entries;
   EXPECT_EQ(entries, 1u);
+}
+
+// The CRC-32 of PNG chunks (ISO 3309), to write a header that libpng accepts.
+std::uint32_t png_crc(const std::string& bytes) {
+  std::uint32_t crc = 0xFFFFFFFFu;
+  for (const char ch : bytes) {
+    crc ^= static_cast<unsigned char>(ch);
+    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xEDB88320u & (0u - (crc & 1u)));
+  }
+  return crc ^ 0xFFFFFFFFu;
+}
+
+void put_be32(std::string& bytes, std::size_t at, std::uint32_t v) {
+  for (int i = 0; i < 4; ++i) bytes[at + static_cast<std::size_t>(i)] = static_cast<char>((v >> (24 - 8 * i)) & 0xFF);
+}
+
+std::string read_bytes(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+TEST(ImageIo, TheHeaderSizeIsCheckedAgainstALimitThatCanBeRaised) {
+  TempDir dir;
+  const fs::path png = dir.path() / "a.png";
+  write_color_image(png, Film(64, 32).color_view());
+  // 64 x 32 pixels x 3 channels x (4 bytes of float + 1 stored byte).
+  const std::uint64_t need = 64u * 32u * 3u * 5u;
+  try {
+    read_image(png, ImageReadOptions{need - 1});
+    FAIL() << need - 1 << " bytes were enough for " << need;
+  } catch (const IoError& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find(png.string()), std::string::npos) << message;
+    EXPECT_NE(message.find("64 x 32 pixels of 3 channels"), std::string::npos) << message;
+    EXPECT_NE(message.find("ImageReadOptions::max_bytes"), std::string::npos) << message;
+  }
+  EXPECT_EQ(read_image(png, ImageReadOptions{need}).width, 64);
+
+  // The same file whose IHDR claims 60000 x 60000 pixels (CRC rewritten, so libpng takes
+  // it): 54 GB, refused from the header before any pixel buffer exists.
+  std::string bytes = read_bytes(png);
+  ASSERT_EQ(bytes.substr(12, 4), "IHDR");
+  put_be32(bytes, 16, 60000);
+  put_be32(bytes, 20, 60000);
+  put_be32(bytes, 29, png_crc(bytes.substr(12, 17)));
+  const fs::path huge = dir.path() / "huge.png";
+  std::ofstream(huge, std::ios::binary) << bytes;
+  try {
+    read_image(huge, ImageReadOptions{std::uint64_t{1} << 30});
+    FAIL() << "a 60000 x 60000 header was read";
+  } catch (const IoError& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find("huge.png: 60000 x 60000 pixels of 3 channels need 51498 MiB to read, more than the limit of 1024 MiB"),
+              std::string::npos)
+        << message;
+  }
+}
+
+TEST(ImageIo, OnlyTheReaderOfTheExtensionReadsTheFile) {
+  TempDir dir;
+  const fs::path png = dir.path() / "a.png";
+  write_color_image(png, Film(4, 4).color_view());
+  // A PNG named .exr is not handed to the PNG reader behind the user's back.
+  const fs::path exr = dir.path() / "a.exr";
+  fs::copy_file(png, exr);
+  try {
+    read_image(exr);
+    FAIL() << "a PNG was read as .exr";
+  } catch (const IoError& e) {
+    EXPECT_NE(std::string(e.what()).find("a.exr: cannot read image"), std::string::npos) << e.what();
+  }
+  const fs::path bmp = dir.path() / "a.bmp";
+  fs::copy_file(png, bmp);
+  try {
+    read_image(bmp);
+    FAIL() << ".bmp was read";
+  } catch (const InvalidInput& e) {
+    EXPECT_NE(std::string(e.what()).find("expected .png, .exr"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

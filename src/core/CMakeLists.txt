@@ -4,6 +4,7 @@ colonray_add_library(colonray_core SOURCES
   errors.cpp
   gaussian.cpp
   hash.cpp
+  memory_limit.cpp
   parallel.cpp
   progress.cpp
   user_cache.cpp

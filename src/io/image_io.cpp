@@ -1,6 +1,7 @@
 #include "src/io/image_io.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdint>
 
@@ -9,6 +10,7 @@
 #include "src/core/atomic_file.h"
 #include "src/core/colormap.h"
 #include "src/core/errors.h"
+#include "src/core/memory_limit.h"
 
 namespace colonray {
 
@@ -95,17 +97,67 @@ void write_aov_exr(const fs::path& path, const ChannelsView& aovs) {
   write_pixels(path, spec, OIIO::TypeDesc::FLOAT, interleaved.data());
 }
 
-Image read_image(const fs::path& path) {
-  auto in = OIIO::ImageInput::open(path.string());
-  if (!in) throw IoError(concat(path.string(), ": cannot read image: ", OIIO::geterror()));
+namespace {
+
+// OpenImageIO's format names of the extensions read_image accepts.
+const char* image_format_of(const fs::path& path) {
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  if (ext == ".png") return "png";
+  if (ext == ".exr") return "openexr";
+  if (ext == ".jpg" || ext == ".jpeg") return "jpeg";
+  if (ext == ".tif" || ext == ".tiff") return "tiff";
+  throw InvalidInput(concat(path.string(), ": cannot read an image with extension \"", ext,
+                            "\"; expected .png, .exr, .jpg, .jpeg, .tif or .tiff"));
+}
+
+// a · b, or UINT64_MAX if that overflows (the limit check then refuses it).
+std::uint64_t saturating_multiply(std::uint64_t a, std::uint64_t b) {
+  if (a != 0 && b > UINT64_MAX / a) return UINT64_MAX;
+  return a * b;
+}
+
+}  // namespace
+
+Image read_image(const fs::path& path, const ImageReadOptions& options) {
+  const char* format = image_format_of(path);
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) throw IoError(concat(path.string(), ": no such file"));
+  // Created by format name, not by file name: OpenImageIO would otherwise try every
+  // format it knows on a file its extension's reader refuses.
+  auto in = OIIO::ImageInput::create(format);
+  if (!in) throw IoError(concat(path.string(), ": OpenImageIO has no ", format, " reader: ", OIIO::geterror()));
+  OIIO::ImageSpec header;
+  if (!in->open(path.string(), header)) {
+    const std::string message = in->geterror();
+    throw IoError(concat(path.string(), ": cannot read image: ", message));
+  }
   const OIIO::ImageSpec& spec = in->spec();
+  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0) {
+    throw IoError(concat(path.string(), ": the header claims ", spec.width, " x ", spec.height, " pixels of ",
+                         spec.nchannels, " channels"));
+  }
+  if (spec.depth != 1) {
+    throw IoError(concat(path.string(), ": a 3-D image (depth ", spec.depth, "); expected a 2-D image"));
+  }
+  if (spec.deep) throw IoError(concat(path.string(), ": a deep image; expected flat pixels"));
+  const std::uint64_t limit = options.max_bytes ? options.max_bytes : memory_limit_bytes();
+  const std::uint64_t samples = saturating_multiply(
+      saturating_multiply(static_cast<std::uint64_t>(spec.width), static_cast<std::uint64_t>(spec.height)),
+      static_cast<std::uint64_t>(spec.nchannels));
+  const std::uint64_t stored = std::max<std::uint64_t>(spec.format.size(), 1);
+  const std::uint64_t bytes = saturating_multiply(samples, sizeof(float) + stored);
+  if (bytes > limit) {
+    throw IoError(concat(path.string(), ": ", spec.width, " x ", spec.height, " pixels of ", spec.nchannels,
+                         " channels need ", bytes / (1 << 20), " MiB to read, more than the limit of ",
+                         limit / (1 << 20), " MiB (raise it with ImageReadOptions::max_bytes)"));
+  }
   Image image;
   image.width = spec.width;
   image.height = spec.height;
   image.channels = spec.nchannels;
   image.channel_names.assign(spec.channelnames.begin(), spec.channelnames.end());
-  image.pixels.resize(static_cast<std::size_t>(spec.width) * static_cast<std::size_t>(spec.height) *
-                      static_cast<std::size_t>(spec.nchannels));
+  image.pixels.resize(static_cast<std::size_t>(samples));
   if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, image.pixels.data())) {
     const std::string message = in->geterror();
     throw IoError(concat(path.string(), ": cannot decode image: ", message));

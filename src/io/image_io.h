@@ -4,6 +4,7 @@
 // and channels_view()), so file IO does not depend on the renderer.
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -43,7 +44,18 @@ struct Image {
                   static_cast<std::size_t>(c)];
   }
 };
-// Throws IoError naming the file.
-Image read_image(const std::filesystem::path& path);
+struct ImageReadOptions {
+  // Refuse an image whose reading would need more than this many bytes: the float
+  // pixels returned plus the decoder's buffer of the file's own samples (width ×
+  // height × channels × (4 + bytes per stored sample)), checked from the header before
+  // any pixel buffer exists (0: memory_limit_bytes(), half the physical memory).
+  std::uint64_t max_bytes = 0;
+};
+
+// Reads a .png, .exr, .jpg/.jpeg or .tif/.tiff file with the OpenImageIO reader of its
+// extension only (a file that is not what its extension says is an error, never tried
+// with every other format). Throws InvalidInput for another extension, IoError naming
+// the file if it is missing, damaged, a 3-D or deep image, or over options.max_bytes.
+Image read_image(const std::filesystem::path& path, const ImageReadOptions& options = {});
 
 }  // namespace colonray

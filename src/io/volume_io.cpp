@@ -118,13 +118,6 @@ VolumeFormat volume_format_of(const fs::path& path) {
 
 void print_warning(const std::string& message) { std::cerr << "warning: " << message << '\n'; }
 
-std::uint64_t memory_limit_bytes() {
-  const long pages = ::sysconf(_SC_PHYS_PAGES);
-  const long page_size = ::sysconf(_SC_PAGE_SIZE);
-  if (pages <= 0 || page_size <= 0) return std::uint64_t{8} << 30;
-  return static_cast<std::uint64_t>(pages) * static_cast<std::uint64_t>(page_size) / 2;
-}
-
 namespace io_detail {
 
 std::uint64_t read_limit(const VolumeReadOptions& options) {

@@ -25,6 +25,7 @@
 #include <string_view>
 #include <vector>
 
+#include "src/core/memory_limit.h"
 #include "src/core/volume.h"
 #include "src/io/dicom_series.h"
 
@@ -117,7 +118,7 @@ struct VolumeWriteOptions {
 void write_volume(const Volume& volume, const std::filesystem::path& path,
                   const VolumeWriteOptions& options = {});
 
-// Default limit for read_volume: half the physical memory of this machine.
-std::uint64_t memory_limit_bytes();
+// Default limit for read_volume: memory_limit_bytes() (src/core/memory_limit.h, half
+// the physical memory of this machine).
 
 }  // namespace colonray

@@ -23,6 +23,7 @@ colonray_add_library(colonray_fuzz_core SOURCES
   ${PROJECT_SOURCE_DIR}/src/core/colormap.cpp
   ${PROJECT_SOURCE_DIR}/src/core/hash.cpp
   ${PROJECT_SOURCE_DIR}/src/core/gaussian.cpp
+  ${PROJECT_SOURCE_DIR}/src/core/memory_limit.cpp
   ${PROJECT_SOURCE_DIR}/src/core/parallel.cpp
   ${PROJECT_SOURCE_DIR}/src/core/progress.cpp
   ${PROJECT_SOURCE_DIR}/src/core/volume.cpp
