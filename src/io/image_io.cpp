@@ -9,6 +9,7 @@
 #include "src/core/atomic_file.h"
 #include "src/core/colormap.h"
 #include "src/core/errors.h"
+#include "src/core/memory_limit.h"
 #include "src/io/oiio_module.h"
 #include "src/io/png_encoder.h"
 
@@ -132,9 +133,32 @@ void write_aov_exr(const fs::path& path, const ChannelsView& aovs) {
   atomic.commit();
 }
 
-Image read_image(const fs::path& path) {
+namespace {
+
+// OpenImageIO's format names of the extensions read_image accepts.
+const char* image_format_of(const fs::path& path) {
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  if (ext == ".png") return "png";
+  if (ext == ".exr") return "openexr";
+  if (ext == ".jpg" || ext == ".jpeg") return "jpeg";
+  if (ext == ".tif" || ext == ".tiff") return "tiff";
+  throw InvalidInput(concat(path.string(), ": cannot read an image with extension \"", ext,
+                            "\"; expected .png, .exr, .jpg, .jpeg, .tif or .tiff"));
+}
+
+}  // namespace
+
+Image read_image(const fs::path& path, const ImageReadOptions& options) {
+  const char* format = image_format_of(path);
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) throw IoError(concat(path.string(), ": no such file"));
+  oiio::ReadRequest request;
+  request.path = path;
+  request.format = format;
+  request.max_bytes = options.max_bytes ? options.max_bytes : memory_limit_bytes();
   Image image;
-  oiio::rethrow(oiio::api().read(path, image));
+  oiio::rethrow(oiio::api().read(request, image));
   return image;
 }
 

@@ -1,4 +1,6 @@
 // libcolonray_oiio.so: every use of OpenImageIO, behind the table of oiio_module.h.
+#include <algorithm>
+#include <cstdint>
 #include <exception>
 #include <stdexcept>
 
@@ -71,18 +73,49 @@ Outcome encode(const char* format, const WriteRequest& request, std::string& byt
   });
 }
 
-Outcome read(const std::filesystem::path& path, Image& image) {
+// a · b, or UINT64_MAX if that overflows (the limit check then refuses it).
+std::uint64_t saturating_multiply(std::uint64_t a, std::uint64_t b) {
+  if (a != 0 && b > UINT64_MAX / a) return UINT64_MAX;
+  return a * b;
+}
+
+Outcome read(const ReadRequest& request, Image& image) {
   return guarded([&] {
-    auto in = OIIO::ImageInput::open(path.string());
-    if (!in) throw IoError(concat(path.string(), ": cannot read image: ", OIIO::geterror()));
+    const std::filesystem::path& path = request.path;
+    // Created by format name, not by file name: OpenImageIO would otherwise try every
+    // format it knows on a file its extension's reader refuses.
+    auto in = OIIO::ImageInput::create(request.format);
+    if (!in) throw IoError(concat(path.string(), ": OpenImageIO has no ", request.format, " reader: ", OIIO::geterror()));
+    OIIO::ImageSpec header;
+    if (!in->open(path.string(), header)) {
+      const std::string message = in->geterror();
+      throw IoError(concat(path.string(), ": cannot read image: ", message));
+    }
     const OIIO::ImageSpec& spec = in->spec();
+    if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0) {
+      throw IoError(concat(path.string(), ": the header claims ", spec.width, " x ", spec.height, " pixels of ",
+                           spec.nchannels, " channels"));
+    }
+    if (spec.depth != 1) {
+      throw IoError(concat(path.string(), ": a 3-D image (depth ", spec.depth, "); expected a 2-D image"));
+    }
+    if (spec.deep) throw IoError(concat(path.string(), ": a deep image; expected flat pixels"));
+    const std::uint64_t samples = saturating_multiply(
+        saturating_multiply(static_cast<std::uint64_t>(spec.width), static_cast<std::uint64_t>(spec.height)),
+        static_cast<std::uint64_t>(spec.nchannels));
+    const std::uint64_t stored = std::max<std::uint64_t>(spec.format.size(), 1);
+    const std::uint64_t bytes = saturating_multiply(samples, sizeof(float) + stored);
+    if (bytes > request.max_bytes) {
+      throw IoError(concat(path.string(), ": ", spec.width, " x ", spec.height, " pixels of ", spec.nchannels,
+                           " channels need ", bytes / (1 << 20), " MiB to read, more than the limit of ",
+                           request.max_bytes / (1 << 20), " MiB (raise it with ImageReadOptions::max_bytes)"));
+    }
     image = Image{};
     image.width = spec.width;
     image.height = spec.height;
     image.channels = spec.nchannels;
     image.channel_names.assign(spec.channelnames.begin(), spec.channelnames.end());
-    image.pixels.resize(static_cast<std::size_t>(spec.width) * static_cast<std::size_t>(spec.height) *
-                        static_cast<std::size_t>(spec.nchannels));
+    image.pixels.resize(static_cast<std::size_t>(samples));
     if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, image.pixels.data())) {
       const std::string message = in->geterror();
       throw IoError(concat(path.string(), ": cannot decode image: ", message));

@@ -7,6 +7,7 @@
 // Internal to src/io: the public API stays image_io.h, plot.h and legend_image.h.
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
 #include <string>
 #include <utility>
@@ -19,7 +20,7 @@
 namespace colonray::oiio {
 
 // Bump when the table or a request changes, so a stale module is refused.
-inline constexpr int kApiVersion = 1;
+inline constexpr int kApiVersion = 2;
 
 struct Outcome {
   enum class Kind { kOk, kIoError, kInvalidInput, kInternalError };
@@ -40,12 +41,20 @@ struct WriteRequest {
   std::vector<std::pair<std::string, int>> int_attributes;
 };
 
+// read_image's request: the file, the OpenImageIO format its extension names (only that
+// reader is tried) and the most bytes reading may need (checked from the header).
+struct ReadRequest {
+  std::filesystem::path path;
+  const char* format = nullptr;
+  std::uint64_t max_bytes = 0;
+};
+
 struct Api {
   int version = kApiVersion;
   Outcome (*write)(const WriteRequest& request) = nullptr;
   // In memory, for a format named like an extension ("jpg"); `request.path` is ignored.
   Outcome (*encode)(const char* format, const WriteRequest& request, std::string& bytes) = nullptr;
-  Outcome (*read)(const std::filesystem::path& path, Image& image) = nullptr;
+  Outcome (*read)(const ReadRequest& request, Image& image) = nullptr;
   Outcome (*write_plot)(const std::filesystem::path& path, const PlotSpec& spec) = nullptr;
   Outcome (*write_legend)(const std::filesystem::path& path, const LegendImage& legend,
                           const std::string& title) = nullptr;
