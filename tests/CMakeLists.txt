@@ -47,6 +47,7 @@ colonray_add_test(test_phong_shader SOURCES test_phong_shader.cpp LIBS colonray_
 colonray_add_test(test_phantom SOURCES test_phantom.cpp LIBS colonray_phantom)
 colonray_add_test(test_phantom_cache SOURCES test_phantom_cache.cpp LIBS colonray_phantom)
 colonray_add_test(test_stage_cache SOURCES test_stage_cache.cpp LIBS colonray_pipeline)
+colonray_add_test(test_stage_key SOURCES test_stage_key.cpp LIBS colonray_pipeline)
 colonray_add_test(test_table_reader SOURCES test_table_reader.cpp LIBS colonray_scene tomlplusplus::tomlplusplus)
 colonray_add_test(test_plot SOURCES test_plot.cpp LIBS colonray_io)
 

@@ -77,6 +77,24 @@ TEST(Pipeline, AttributesAndDecimationBuildTheOpenMeshSurfaceAndShareTheBvh) {
   EXPECT_EQ(cache.computed(stage::kMeshBuild), 1);
 }
 
+TEST(Pipeline, EveryCenterlineOptionReachesTheCenterlineKey) {
+  // The stage key is built from every field of CenterlineOptions: centering_rays (never
+  // named by the key code) still tells two extractions apart, and equal options share one.
+  StageCache cache;
+  Timings timings;
+  const Scene a = small_scene();
+  Scene b = a;
+  b.centerline.options.centering_rays = a.centerline.options.centering_rays / 2;
+  Pipeline pa(a, cache, timings);
+  Pipeline pa2(a, cache, timings);
+  Pipeline pb(b, cache, timings);
+  const std::shared_ptr<const Centerline> ca = pa.centerline();
+  EXPECT_EQ(pa2.centerline().get(), ca.get());
+  pb.centerline();
+  EXPECT_EQ(cache.computed(stage::kCenterline), 2);
+  EXPECT_EQ(cache.computed(stage::kVolume), 1);
+}
+
 TEST(Pipeline, BvhQualityIsAKeyOfTheBvhAloneAndKeepsTheSurface) {
   StageCache cache;
   Timings timings;

@@ -2,6 +2,7 @@ colonray_add_library(colonray_pipeline SOURCES
   pipeline.cpp
   lighting_stage.cpp
   stage_cache.cpp
+  stage_key.cpp
   compare.cpp
   compare_report.cpp
   experiment.cpp           # converged references, grids, Pareto

@@ -3,8 +3,6 @@
 // centerline index they share. DESIGN.md: no AO rays without AO, and the AO bake is
 // keyed by the mesh and the AO sampling parameters only, so light changes re-use it.
 #include <cmath>
-#include <iomanip>
-#include <sstream>
 
 #include "render/ao_bake.h"
 #include "render/curvature_shader.h"
@@ -14,16 +12,12 @@
 #include "src/core/errors.h"
 #include "src/pipeline/pipeline.h"
 #include "src/pipeline/behind_wall_shading.h"
+#include "src/pipeline/stage_fields.h"
+#include "src/pipeline/stage_key.h"
 
 namespace colonray {
 
 namespace {
-
-std::string number(double v) {
-  std::ostringstream out;
-  out << std::setprecision(17) << v;
-  return out.str();
-}
 
 // Position and forward of the cameras that have one.
 struct CameraPose {
@@ -48,11 +42,15 @@ std::optional<CameraPose> pose_of(const Camera& camera) {
 }  // namespace
 
 std::string Pipeline::ao_key() const {
-  const AoSpec& a = scene_.ao;
-  return concat("ao samples=", a.samples, " distance=", number(a.max_distance), " unit=", to_string(a.unit),
-                " distribution=", to_string(a.distribution), " cone=", number(a.cone_angle_deg),
-                " compensate=", a.compensate, " sequence=", to_string(a.sequence), " seed=", scene_.render.seed);
+  using A = AoParams;
+  // The bake turns AO on and reads neither the mode nor the strength (applied when shading).
+  return StageKey("ao")
+      .params(ignoring(scene_.ao, &A::enabled, &A::mode, &A::strength))
+      .value("seed", scene_.render.seed)
+      .str();
 }
+
+std::string Pipeline::ao_bake_key() const { return StageKey("ao bake").input(surface_key()).input(ao_key()).str(); }
 
 double Pipeline::ao_max_distance_mm() {
   const AoSpec& a = scene_.ao;
@@ -63,7 +61,7 @@ double Pipeline::ao_max_distance_mm() {
 
 std::shared_ptr<const PolylineNearest> Pipeline::centerline_index() {
   return cache_.get<PolylineNearest>(
-      stage::kCenterlineIndex, centerline_key() + " | nearest",
+      stage::kCenterlineIndex, StageKey("nearest").input(centerline_key()).str(),
       [this]() -> std::shared_ptr<const PolylineNearest> {
         const std::vector<glm::dvec3> points = centerline()->positions();
         if (points.empty()) {
@@ -77,7 +75,7 @@ std::shared_ptr<const PolylineNearest> Pipeline::centerline_index() {
 
 std::shared_ptr<const SurfaceMesh> Pipeline::ao_baked_mesh() {
   return cache_.get<SurfaceMesh>(
-      stage::kAoBake, surface_key() + " | " + ao_key(),
+      stage::kAoBake, ao_bake_key(),
       [this]() -> std::shared_ptr<const SurfaceMesh> {
         const std::shared_ptr<const SurfaceTracer> plain = tracer(RenderPath::kMesh, 0);
         auto mesh = std::make_shared<SurfaceMesh>(*surface_mesh());

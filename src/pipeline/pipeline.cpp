@@ -3,8 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <iomanip>
-#include <sstream>
 
 #include "features/mesh_curvature.h"
 #include "features/shape_index.h"
@@ -12,6 +10,8 @@
 #include "render/behind_wall.h"
 #include "render/cancellable_shader.h"
 #include "src/pipeline/behind_wall_shading.h"
+#include "src/pipeline/stage_fields.h"
+#include "src/pipeline/stage_key.h"
 #include "render/curvature_shader.h"
 #include "render/lesion_shader.h"
 #include "features/dilation.h"
@@ -35,16 +35,14 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// Doubles in keys are printed exactly (17 significant digits), so a key changes
-// whenever the value does.
-std::string key_number(double v) {
-  std::ostringstream out;
-  out << std::setprecision(17) << v;
-  return out.str();
-}
-
-std::string key_vec3(const glm::dvec3& v) {
-  return concat("(", key_number(v.x), ",", key_number(v.y), ",", key_number(v.z), ")");
+// What the volume stage reads a file with: the key and the read take their options from here.
+VolumeReadOptions read_options(const VolumeSpec& v) {
+  VolumeReadOptions options;
+  options.series_uid = v.series;
+  options.resample_uneven_slices = v.resample_uneven_slices;
+  options.replace_non_finite = v.replace_non_finite;
+  options.max_bytes = v.max_memory_mib << 20;
+  return options;
 }
 
 }  // namespace
@@ -55,96 +53,87 @@ Pipeline::Pipeline(Scene scene, StageCache& cache, Timings& timings)
 std::string Pipeline::volume_key() const {
   const std::optional<AnisotropicDiffusionParams>& f = scene_.volume.prefilter;
   if (!f) return source_volume_key();
-  return concat(source_volume_key(), " | prefilter ", to_string(f->method), " iterations=", f->iterations,
-                " conductance=", key_number(f->conductance), " time_step=", key_number(f->time_step_mm));
+  return StageKey("prefilter").input(source_volume_key()).params(*f).str();
 }
 
 std::string Pipeline::source_volume_key() const {
   const VolumeSpec& v = scene_.volume;
-  if (v.memory) return concat("memory ", v.memory_id);
-  if (v.phantom) {
-    const PhantomParams& p = *v.phantom;
-    return concat("phantom size=", phantom_size_name(p.size), " seed=", p.seed,
-                  " noise=", key_number(p.noise_sigma_hu), " blur=", key_number(p.blur_sigma_mm),
-                  " spacing=", key_vec3(p.spacing), " position=", patient_position_name(p.position),
-                  " family=", p.family);
-  }
+  if (v.memory) return StageKey("memory").value("id", v.memory_id).str();
+  if (v.phantom) return StageKey("phantom").params(*v.phantom).str();
   // A file is identified by its absolute path, size and modification time, so an
   // edited file is read again.
   std::error_code ec;
   const fs::path abs = fs::absolute(v.path, ec);
-  const auto size = fs::is_regular_file(v.path, ec) ? fs::file_size(v.path, ec) : 0;
+  const std::uintmax_t size = fs::is_regular_file(v.path, ec) ? fs::file_size(v.path, ec) : 0;
   const auto mtime = fs::last_write_time(v.path, ec).time_since_epoch().count();
-  return concat("file ", abs.string(), " size=", size, " mtime=", mtime, " series=", v.series,
-                " resample=", v.resample_uneven_slices, " replace=",
-                v.replace_non_finite ? key_number(*v.replace_non_finite) : std::string("none"),
-                " max_memory_mib=", v.max_memory_mib);
+  return StageKey("file")
+      .value("path", abs.string())
+      .value("size", size)
+      .value("mtime", mtime)
+      .params(read_options(v))
+      .str();
 }
 
 std::string Pipeline::implicit_key() const {
-  const ImplicitOptions& o = scene_.implicit;
-  return concat(surface_volume_key(), " | implicit iso=", key_number(scene_.surface.iso), " mode=", root_mode_name(o.mode),
-                " subdivisions=", o.isvr_subdivisions, " regula_falsi=", o.regula_falsi_iterations,
-                " tolerance=", key_number(o.tolerance_vox), " bricks=", o.brick_cells,
-                " skipping=", o.empty_space_skipping);
+  return StageKey("implicit")
+      .input(surface_volume_key())
+      .value("iso", scene_.surface.iso)
+      .params(scene_.implicit)
+      .str();
 }
 
 std::string Pipeline::curvature_key() const {
   const CurvatureSpec& c = scene_.curvature;
-  if (c.method == CurvatureMethod::kMesh) {
-    return concat("curvature mesh rings=", c.mesh.rings, " degree=", c.mesh.fitting_degree);
-  }
-  return concat("curvature volume sigma=", key_number(c.volume.sigma_mm));
+  if (c.method == CurvatureMethod::kMesh) return StageKey("curvature mesh").params(c.mesh).str();
+  return StageKey("curvature volume").params(c.volume).str();
 }
 
 std::string Pipeline::mesh_key() const {
-  std::string key = concat(surface_volume_key(), " | marching cubes iso=", key_number(scene_.surface.iso));
-  if (scene_.surface.step != 1) key += concat(" step=", scene_.surface.step);
-  return key;
+  return StageKey("marching cubes")
+      .input(surface_volume_key())
+      .value("iso", scene_.surface.iso)
+      .value("step", scene_.surface.step)
+      .str();
 }
 
 std::string Pipeline::surface_key() const {
   if (scene_.surface.decimate == 1.0) return mesh_key();
-  return concat(mesh_key(), " | decimate=", key_number(scene_.surface.decimate));
+  return StageKey("decimate").input(mesh_key()).value("fraction", scene_.surface.decimate).str();
 }
 
 std::string Pipeline::wall_masks_key() const {
-  const WallMaskParams& m = scene_.lesions.masks;
-  return concat(volume_key(), " | wall masks threshold=", key_number(m.lumen_threshold_hu), " layers=", m.layers,
-                " cluster_depth=", key_number(scene_.lesions.clusters.wall_depth_mm),
-                " border_air=", m.exclude_border_air, " first=", connectivity_name(m.first_connectivity));
+  // The clusters' wall depth sets the least number of layers (wall_masks()).
+  return StageKey("wall masks")
+      .input(volume_key())
+      .params(scene_.lesions.masks)
+      .value("cluster_wall_depth_mm", scene_.lesions.clusters.wall_depth_mm)
+      .str();
 }
 
 std::string Pipeline::wall_filter_key() const {
-  const DilationParams& d = scene_.lesions.dilation;
-  if (!d.filter_wall) return concat(wall_masks_key(), " | wall filter none");
-  return concat(wall_masks_key(), " | wall filter kind=", d.filter.kind == MaskedFilterKind::kGaussian ? "gaussian" : "mean",
-                " size=", d.filter.size_vox, " sigma=", key_number(d.filter.sigma_vox));
+  using D = DilationParams;
+  D d = ignoring(scene_.lesions.dilation, &D::threshold_hu, &D::amplitude, &D::splat, &D::contrast);
+  if (!d.filter_wall) d = ignoring(d, &D::filter);
+  return StageKey("wall filter").input(wall_masks_key()).params(d).str();
 }
 
 std::string Pipeline::clusters_key() const {
-  const PhysicalClusterParams& c = scene_.lesions.clusters;
-  return concat(wall_masks_key(), " | clusters threshold=", key_number(c.threshold_hu),
-                " min=", key_number(c.min_volume_mm3), " max=", key_number(c.max_volume_mm3),
-                " ceiling=", key_number(c.ceiling_mm3), " floor=", c.min_voxels_floor, " keep_large=", c.keep_large,
-                " connectivity=", connectivity_name(c.connectivity));
+  return StageKey("clusters").input(wall_masks_key()).params(scene_.lesions.clusters).str();
 }
 
 std::string Pipeline::surface_volume_key() const {
-  const GaussianSplatParams& g = scene_.lesions.dilation.splat;
-  const ContrastSplatParams& cg = scene_.lesions.dilation.contrast;
-  const std::string splat =
-      scene_.lesions.dilation.amplitude == DilationAmplitude::kPerSeed
-          ? concat(" gaussian per_seed size=", g.size_vox, " sigma=", key_number(g.sigma_vox), " peak=",
-                   key_number(g.peak_hu))
-          : concat(" gaussian contrast sigma_mm=", key_number(cg.sigma_mm), " reach=", key_number(cg.reach_sigmas),
-                   " gain=", key_number(cg.gain));
+  using D = DilationParams;
+  // Each amplitude reads one of the two splats.
+  D d = scene_.lesions.dilation;
+  d = d.amplitude == DilationAmplitude::kPerSeed ? ignoring(d, &D::contrast) : ignoring(d, &D::splat);
   switch (scene_.surface.source) {
     case SurfaceSource::kOriginal: return volume_key();
-    case SurfaceSource::kDilatedLesions:
-      return concat(wall_filter_key(), " | dilated lesions threshold=", key_number(scene_.lesions.dilation.threshold_hu),
-                    splat);
-    case SurfaceSource::kDilatedClusters: return concat(clusters_key(), " | dilated clusters", splat);
+    case SurfaceSource::kDilatedLesions: return StageKey("dilated lesions").input(wall_filter_key()).params(d).str();
+    case SurfaceSource::kDilatedClusters:
+      return StageKey("dilated clusters")
+          .input(clusters_key())
+          .params(ignoring(d, &D::filter_wall, &D::filter, &D::threshold_hu))
+          .str();
   }
   throw InternalError("unknown surface source");
 }
@@ -153,10 +142,11 @@ std::string Pipeline::lesion_attributes_key(const std::vector<std::string>& prop
   std::string key;
   for (const std::string& p : properties) {
     if (p == vertex_property::kDisplacement) {
-      key += concat(" displacement max=", key_number(scene_.lesions.displacement.max_distance_mm),
-                    " step=", key_number(scene_.lesions.displacement.step_mm));
+      key += ' ';
+      key += StageKey("displacement").params(scene_.lesions.displacement).str();
     } else if (p == vertex_property::kContrast || p == vertex_property::kContrastPeak) {
-      key += concat(" ", p, " radius=", key_number(scene_.lesions.contrast_radius_mm), " [", clusters_key(), "]");
+      key += ' ';
+      key += StageKey(p).input(clusters_key()).value("radius_mm", scene_.lesions.contrast_radius_mm).str();
     }
   }
   return key;
@@ -233,8 +223,7 @@ std::shared_ptr<const Volume> Pipeline::surface_volume() {
 std::shared_ptr<const std::vector<Candidate>> Pipeline::candidates() {
   return cache_.get<std::vector<Candidate>>(
       stage::kCandidates,
-      concat(clusters_key(), " | candidates gravity=", key_vec3(scene_.lesions.gravity),
-             " min_score=", key_number(scene_.lesions.min_score), " iso=", key_number(scene_.surface.iso)),
+      StageKey("candidates").input(clusters_key()).params(scene_.lesions.candidate_params(scene_.surface.iso)).str(),
       [this]() -> std::shared_ptr<const std::vector<Candidate>> {
         const std::shared_ptr<const ContrastClusters> clusters = contrast_clusters();
         const std::shared_ptr<const WallMasks> masks = wall_masks();
@@ -259,12 +248,7 @@ std::shared_ptr<const VolumeStage> Pipeline::volume_stage() {
           result->volume = std::shared_ptr<const Volume>(phantom, &phantom->volume);
           result->truth = std::shared_ptr<const PhantomTruth>(phantom, &phantom->truth);
         } else {
-          VolumeReadOptions options;
-          options.series_uid = scene_.volume.series;
-          options.resample_uneven_slices = scene_.volume.resample_uneven_slices;
-          options.replace_non_finite = scene_.volume.replace_non_finite;
-          options.max_bytes = scene_.volume.max_memory_mib << 20;
-          result->volume = std::make_shared<const Volume>(read_volume(scene_.volume.path, options));
+          result->volume = std::make_shared<const Volume>(read_volume(scene_.volume.path, read_options(scene_.volume)));
         }
         return result;
       },
@@ -308,7 +292,7 @@ std::shared_ptr<const IsoSurface> Pipeline::iso_surface() {
 std::shared_ptr<const SurfaceMesh> Pipeline::surface_mesh() {
   if (scene_.surface.decimate == 1.0) return undecimated_mesh();
   return cache_.get<SurfaceMesh>(
-      stage::kDecimate, surface_key() + " | openmesh",
+      stage::kDecimate, StageKey("openmesh").input(surface_key()).str(),
       [this]() -> std::shared_ptr<const SurfaceMesh> {
         auto mesh = std::make_shared<SurfaceMesh>(*undecimated_mesh());
         Progress progress("decimate", decimation_work_units(mesh->n_faces(), scene_.surface.decimate),
@@ -321,7 +305,7 @@ std::shared_ptr<const SurfaceMesh> Pipeline::surface_mesh() {
 
 std::shared_ptr<const SurfaceMesh> Pipeline::undecimated_mesh() {
   return cache_.get<SurfaceMesh>(
-      stage::kMeshBuild, mesh_key() + " | openmesh",
+      stage::kMeshBuild, StageKey("openmesh").input(mesh_key()).str(),
       [this]() -> std::shared_ptr<const SurfaceMesh> {
         const std::shared_ptr<const IsoSurface> surface = iso_surface();
         MeshBuildReport report;
@@ -349,50 +333,73 @@ bool is_curvature_property(std::string_view name) {
   return false;
 }
 
-std::string attribute_mask_key(std::uint32_t mask) { return concat("attributes=", mask); }
-
-}  // namespace
-
-std::shared_ptr<const SurfaceMesh> Pipeline::annotated_mesh(std::vector<std::string> properties) {
-  std::sort(properties.begin(), properties.end());
-  properties.erase(std::unique(properties.begin(), properties.end()), properties.end());
-  if (properties.empty()) return surface_mesh();
+// What annotated_mesh computes for a list of vertex properties.
+struct Annotations {
   bool curvature = false;
   bool ao = false;  // baked ambient occlusion (lighting_stage.cpp)
-  std::string key = surface_key() + " | annotate";
+  bool thickness = false;
+  bool lesion = false;
+};
+
+// Throws InvalidInput naming a property colonray does not compute.
+Annotations annotations_of(const std::vector<std::string>& properties) {
+  Annotations a;
   for (const std::string& p : properties) {
     if (is_curvature_property(p)) {
-      curvature = true;
+      a.curvature = true;
     } else if (p == vertex_property::kAmbientOcclusion) {
-      ao = true;
-    } else if (!is_lesion_property(p) && p != vertex_property::kWallThickness) {
+      a.ao = true;
+    } else if (p == vertex_property::kWallThickness) {
+      a.thickness = true;
+    } else if (is_lesion_property(p)) {
+      a.lesion = true;
+    } else {
       throw InvalidInput(concat("mesh attribute '", p, "' is not one colonray computes; expected shape_index, ",
                                 "curvedness, k1, k2, k1_direction, k2_direction, displacement, contrast, ",
                                 "contrast_peak_hu, wall_thickness or ao"));
     }
-    key += ' ';
-    key += p;
   }
-  if (curvature) {
-    key += ' ';
-    key += curvature_key();
+  return a;
+}
+
+std::vector<std::string> sorted_unique(std::vector<std::string> v) {
+  std::sort(v.begin(), v.end());
+  v.erase(std::unique(v.begin(), v.end()), v.end());
+  return v;
+}
+
+// Baked AO alone comes straight from the bake.
+bool ao_only(const Annotations& a) { return a.ao && !a.curvature && !a.thickness && !a.lesion; }
+
+}  // namespace
+
+std::string Pipeline::annotated_mesh_key(const std::vector<std::string>& properties) const {
+  if (properties.empty()) return surface_key();
+  const Annotations a = annotations_of(properties);
+  if (ao_only(a)) return ao_bake_key();
+  std::string names;
+  for (const std::string& p : properties) names += concat(names.empty() ? "" : ",", p);
+  StageKey key("annotate");
+  key.input(surface_key()).value("properties", names);
+  if (a.curvature) key.input(curvature_key());
+  if (a.thickness) {
+    // The probe reads neither the colour map nor its strength.
+    using W = WallThicknessParams;
+    key.params("wall_thickness", ignoring(scene_.behind_wall.wall_thickness, &W::colormap_max_mm, &W::strength));
   }
-  if (std::find(properties.begin(), properties.end(), vertex_property::kWallThickness) != properties.end()) {
-    const WallThicknessParams& w = scene_.behind_wall.wall_thickness;
-    key += concat(" wall_thickness threshold=", key_number(w.threshold_hu), " max=", key_number(w.max_depth_mm),
-                  " step=", key_number(w.step_mm));
-  }
-  const std::string lesion_key = lesion_attributes_key(properties);
-  const bool thickness =
-      std::find(properties.begin(), properties.end(), vertex_property::kWallThickness) != properties.end();
-  if (ao && !curvature && !thickness && lesion_key.empty()) return ao_baked_mesh();
-  key += lesion_key;
-  if (ao) {
-    key += ' ';
-    key += ao_key();
-  }
+  if (a.lesion) key.input(lesion_attributes_key(properties));
+  if (a.ao) key.input(ao_key());
+  return key.str();
+}
+
+std::shared_ptr<const SurfaceMesh> Pipeline::annotated_mesh(std::vector<std::string> requested) {
+  const std::vector<std::string> properties = sorted_unique(std::move(requested));
+  if (properties.empty()) return surface_mesh();
+  const Annotations a = annotations_of(properties);
+  if (ao_only(a)) return ao_baked_mesh();
+  const bool curvature = a.curvature, ao = a.ao, thickness = a.thickness;
   return cache_.get<SurfaceMesh>(
-      stage::kAnnotate, key,
+      stage::kAnnotate, annotated_mesh_key(properties),
       [this, curvature, ao, thickness, properties]() -> std::shared_ptr<const SurfaceMesh> {
         auto mesh = std::make_shared<SurfaceMesh>(ao ? *ao_baked_mesh() : *surface_mesh());
         if (curvature) {
@@ -442,14 +449,13 @@ std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint
       std::vector<std::string> properties;
       const std::vector<AttributeBinding> bindings = default_attribute_bindings(attribute_mask);
       for (const AttributeBinding& b : bindings) properties.push_back(b.property);
-      const bool curvature = attribute_mask & ((1u << static_cast<int>(Attribute::kShapeIndex)) |
-                                               (1u << static_cast<int>(Attribute::kCurvedness)));
-      const bool baked_ao = attribute_mask & (1u << static_cast<int>(Attribute::kAmbientOcclusion));
       return cache_.get<SurfaceTracer>(
           stage::kHitAttributes,
-          concat(surface_key(), " | embree quality=", to_string(scene_.render.bvh_quality), " ",
-                 attribute_mask_key(attribute_mask), " ", curvature ? curvature_key() : std::string(),
-                 lesion_attributes_key(properties), baked_ao ? concat(" ", ao_key()) : std::string()),
+          StageKey("hit attributes")
+              .input(bvh_key())
+              .input(annotated_mesh_key(sorted_unique(properties)))
+              .value("attributes", attribute_mask)
+              .str(),
           [this, bvh, properties, bindings]() -> std::shared_ptr<const SurfaceTracer> {
             const std::shared_ptr<const SurfaceMesh> mesh = annotated_mesh(properties);
             return std::make_shared<const MeshTracer>(bvh, mesh.get(), bindings);
@@ -508,9 +514,13 @@ std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint
   throw InternalError("unknown render path");
 }
 
+std::string Pipeline::bvh_key() const {
+  return StageKey("bvh").input(surface_key()).value("quality", scene_.render.bvh_quality).str();
+}
+
 std::shared_ptr<const MeshBvh> Pipeline::mesh_bvh() {
   return cache_.get<MeshBvh>(
-      stage::kBvh, concat(surface_key(), " | embree quality=", to_string(scene_.render.bvh_quality)),
+      stage::kBvh, bvh_key(),
       [this]() -> std::shared_ptr<const MeshBvh> {
         EmbreeSceneOptions options;
         options.quality = scene_.render.bvh_quality;
@@ -526,14 +536,12 @@ std::string Pipeline::centerline_key() const {
   if (!scene_.centerline.path.empty()) {
     std::error_code ec;
     const auto mtime = std::filesystem::last_write_time(scene_.centerline.path, ec).time_since_epoch().count();
-    return concat("centerline file ", std::filesystem::absolute(scene_.centerline.path, ec).string(), " mtime=", mtime);
+    return StageKey("centerline file")
+        .value("path", std::filesystem::absolute(scene_.centerline.path, ec).string())
+        .value("mtime", mtime)
+        .str();
   }
-  const CenterlineOptions& o = scene_.centerline.options;
-  return concat(volume_key(), " | centerline threshold=", key_number(o.lumen.threshold_hu), " seed=",
-                o.lumen.seed_world ? key_vec3(*o.lumen.seed_world) : std::string("none"),
-                " connectivity=", static_cast<int>(o.lumen.connectivity), " inset=", key_number(o.end_inset_mm),
-                " power=", key_number(o.wall_power), " smoothing=", key_number(o.smoothing_sigma_mm),
-                " centering=", o.centering_iterations, " step=", key_number(o.step_mm));
+  return StageKey("centerline").input(volume_key()).params(scene_.centerline.options).str();
 }
 
 std::shared_ptr<const Centerline> Pipeline::centerline() {

@@ -187,7 +187,12 @@ class Pipeline {
   std::string surface_volume_key() const;
   // Key part for the lesion vertex properties among `properties` (displacement, contrast).
   std::string lesion_attributes_key(const std::vector<std::string>& properties) const;
+  // The AO sampling parameters the bake reads, and the bake's own key.
   std::string ao_key() const;
+  std::string ao_bake_key() const;
+  std::string bvh_key() const;
+  // The key of the stage annotated_mesh(properties) returns (properties sorted, unique).
+  std::string annotated_mesh_key(const std::vector<std::string>& properties) const;
 
   Scene scene_;
   bool progress_lines_ = true;
