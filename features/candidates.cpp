@@ -616,9 +616,9 @@ std::vector<Candidate> candidates_from_clusters(const Volume& volume, const Wall
 
 std::vector<Candidate> find_candidates(const Volume& volume, const CandidateParams& params,
                                        CandidateReport* report) {
-  const ContrastClusterParams cluster_params = resolve_cluster_params(params.clusters, volume.geometry());
-  WallMaskParams mask_params = params.masks;
-  mask_params.layers = std::max(mask_params.layers, cluster_params.wall_layers);
+  const ContrastClusterParams cluster_params =
+      resolve_cluster_params(params.clusters, volume.geometry(), params.masks);
+  const WallMaskParams mask_params = deep_enough(params.masks, volume.geometry(), params.clusters.wall_depth_mm);
   Stopwatch watch;
   const WallMasks masks = layered_wall_masks(volume, mask_params);
   const double masks_seconds = watch.seconds();

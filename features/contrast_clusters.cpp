@@ -134,15 +134,37 @@ ContrastClusters find_contrast_clusters(const Volume& volume, const WallMasks& m
   // Labelling, then the size window (steps 1-3 of §6.5.1).
   const Components comps = connected_components(volume.dims(), mask, params.connectivity);
   out.components = comps.count();
+  // Peaks of the components that only their peak can keep (below the voxel floor).
+  const bool bright = params.bright_sigmas > 0.0 && params.bright_min_voxels < params.min_voxels;
+  std::vector<float> bright_peak(comps.count(), -std::numeric_limits<float>::infinity());
+  double bright_hu = std::numeric_limits<double>::infinity();
+  if (bright) {
+    out.noise_sigma_hu = wall_noise_sigma_hu(volume, masks, params.wall_layers);
+    bright_hu = params.threshold_hu + params.bright_sigmas * out.noise_sigma_hu;
+    const std::size_t nx = static_cast<std::size_t>(volume.dims().x);
+    const std::size_t ny = static_cast<std::size_t>(volume.dims().y);
+    for (std::size_t r = 0; r < comps.runs.size(); ++r) {
+      const std::size_t c = comps.run_component[r] - 1;
+      const std::uint64_t size = comps.component_voxels[c];
+      if (size >= params.min_voxels || size < params.bright_min_voxels) continue;
+      const VoxelRun& run = comps.runs[r];
+      const std::size_t base = nx * (static_cast<std::size_t>(run.y) + ny * static_cast<std::size_t>(run.z));
+      for (int x = run.x_begin; x < run.x_end; ++x) {
+        bright_peak[c] = std::max(bright_peak[c], v[base + static_cast<std::size_t>(x)]);
+      }
+    }
+  }
   std::vector<std::uint8_t> keep(comps.count(), 0);
   for (std::size_t c = 0; c < comps.count(); ++c) {
     const std::uint64_t size = comps.component_voxels[c];
-    if (size < params.min_voxels) {
+    if (size < params.min_voxels &&
+        !(size >= params.bright_min_voxels && bright_peak[c] > bright_hu)) {
       ++out.removed_small;
     } else if ((size > params.max_voxels && !params.keep_large) || size > params.ceiling_voxels) {
       ++out.removed_large;
     } else {
       keep[c] = 1;
+      if (size < params.min_voxels) ++out.kept_bright;
     }
   }
   std::vector<std::vector<std::size_t>> lists = component_voxel_lists(comps, keep);
@@ -172,8 +194,44 @@ ContrastClusters find_contrast_clusters(const Volume& volume, const WallMasks& m
   return out;
 }
 
+double wall_noise_sigma_hu(const Volume& volume, const WallMasks& masks, int wall_layers) {
+  if (masks.layer.size() != volume.size()) {
+    throw InvalidInput("wall noise: the wall masks belong to a volume of another size");
+  }
+  const auto hi = static_cast<std::uint8_t>(std::clamp(wall_layers, 1, 255));
+  const auto lo = static_cast<std::uint8_t>((hi + 1) / 2);
+  const glm::ivec3 d = volume.dims();
+  const std::size_t nx = static_cast<std::size_t>(d.x);
+  const std::size_t rows = static_cast<std::size_t>(d.y) * static_cast<std::size_t>(d.z);
+  const float* v = volume.samples().data();
+  const std::uint8_t* layer = masks.layer.data();
+  auto in = [&](std::size_t i) { return layer[i] >= lo && layer[i] <= hi; };
+  // Per row chunk, its differences; concatenated in chunk order (the median does not
+  // depend on the order anyway).
+  const std::size_t grain = 256;
+  std::vector<std::vector<float>> parts((rows + grain - 1) / grain);
+  tbb::parallel_for(std::size_t{0}, parts.size(), [&](std::size_t c) {
+    for (std::size_t row = c * grain; row < std::min(rows, (c + 1) * grain); ++row) {
+      const std::size_t base = row * nx;
+      for (std::size_t x = 0; x + 1 < nx; ++x) {
+        const std::size_t i = base + x;
+        if (in(i) && in(i + 1)) {
+          const float diff = std::abs(v[i + 1] - v[i]);
+          if (std::isfinite(diff)) parts[c].push_back(diff);
+        }
+      }
+    }
+  });
+  std::vector<float> all;
+  for (const auto& p : parts) all.insert(all.end(), p.begin(), p.end());
+  if (all.empty()) return 0.0;
+  const auto mid = all.begin() + static_cast<std::ptrdiff_t>(all.size() / 2);
+  std::nth_element(all.begin(), mid, all.end());
+  return 1.4826 * static_cast<double>(*mid) / std::sqrt(2.0);
+}
+
 ContrastClusterParams resolve_cluster_params(const PhysicalClusterParams& physical,
-                                             const VolumeGeometry& geometry) {
+                                             const VolumeGeometry& geometry, const WallMaskParams& masks) {
   auto positive = [](double v, const char* name) {
     if (!std::isfinite(v) || !(v > 0.0)) {
       throw InvalidInput(concat("contrast clusters: ", name, " is ", v, "; expected a positive, finite value"));
@@ -193,13 +251,12 @@ ContrastClusterParams resolve_cluster_params(const PhysicalClusterParams& physic
   }
   const double voxel_mm3 =
       geometry.spacing.x * geometry.spacing.y * geometry.spacing.z * std::abs(glm::determinant(geometry.direction));
-  const double in_plane = std::min(geometry.spacing.x, geometry.spacing.y);
   auto count = [&](double mm3) {
     return static_cast<std::size_t>(std::max(1.0, std::round(std::min(mm3 / voxel_mm3, 1e15))));
   };
   ContrastClusterParams p;
   p.threshold_hu = physical.threshold_hu;
-  p.wall_layers = static_cast<int>(std::clamp(std::round(physical.wall_depth_mm / in_plane), 1.0, 255.0));
+  p.wall_layers = wall_layers_for_depth(masks, geometry, physical.wall_depth_mm);
   p.min_voxels = std::max(physical.min_volume_mm3 > 0.0 ? count(physical.min_volume_mm3) : std::size_t{0},
                           physical.min_voxels_floor);
   p.max_voxels = std::max(p.min_voxels, count(physical.max_volume_mm3));
@@ -207,6 +264,12 @@ ContrastClusterParams resolve_cluster_params(const PhysicalClusterParams& physic
   p.ceiling_voxels = physical.keep_large ? std::max(p.max_voxels, count(physical.ceiling_mm3))
                                          : std::numeric_limits<std::size_t>::max();
   p.connectivity = physical.connectivity;
+  if (!std::isfinite(physical.floor_bright_sigmas) || physical.floor_bright_sigmas < 0.0) {
+    throw InvalidInput(concat("contrast clusters: floor_bright_sigmas is ", physical.floor_bright_sigmas,
+                              "; expected a finite value >= 0"));
+  }
+  p.bright_sigmas = physical.floor_bright_sigmas;
+  p.bright_min_voxels = physical.min_volume_mm3 > 0.0 ? count(physical.min_volume_mm3) : std::size_t{1};
   return p;
 }
 

@@ -35,19 +35,19 @@ struct ContrastClusterParams {
   Connectivity connectivity = Connectivity::k26;
   // Even with keep_large, clusters above this are dropped (counted in removed_large).
   std::size_t ceiling_voxels = std::numeric_limits<std::size_t>::max();
+  // A cluster of at least bright_min_voxels but fewer than min_voxels is kept when its peak
+  // lies more than bright_sigmas times the wall's noise σ (wall_noise_sigma_hu) above the
+  // threshold (0: never).
+  std::size_t bright_min_voxels = 0;
+  double bright_sigmas = 0.0;
 };
 
-// The thesis's data (§6.4.2: "512x512x500 voxels which equals approximately 400x400x450
-// mm"): 0.78 x 0.78 x 0.9 mm, 0.549 mm³ a voxel. Its voxel parameters mean these lengths
-// and volumes.
-inline constexpr glm::dvec3 kThesisSpacingMm{400.0 / 512.0, 400.0 / 512.0, 450.0 / 500.0};
-inline constexpr double kThesisVoxelMm3 = kThesisSpacingMm.x * kThesisSpacingMm.y * kThesisSpacingMm.z;
 
 // The cluster chain in physical units, converted per volume by resolve_cluster_params: what
 // scenes and `colonray candidates` use, so resampling a scan does not change what is found.
 struct PhysicalClusterParams {
   float threshold_hu = 100.0f;
-  // The wall mask: six lumen dilations at the thesis's in-plane spacing, 4.69 mm.
+  // The wall mask: the thesis's six lumen dilations at its 0.78 mm, 4.69 mm deep.
   double wall_depth_mm = 6.0 * kThesisSpacingMm.x;
   // The thesis's 20-100 voxel window at its resolution: 11.0-54.9 mm³.
   double min_volume_mm3 = 20.0 * kThesisVoxelMm3;
@@ -61,14 +61,20 @@ struct PhysicalClusterParams {
   // 5 voxels of 0.9 x 0.9 x 2.5 mm, and 5 voxels of white noise over 100 HU in 40 HU wall
   // are common; a film is many voxels at any spacing.
   std::size_t min_voxels_floor = 10;
+  // ... unless its peak is this many noise σ above the threshold: noise clusters of a few
+  // voxels barely pass the threshold, a small film on thick slices has a bright core (the
+  // two films the floor lost at 0.9 x 0.9 x 2.5 mm had 9 voxels and peaks 3.2 and 5.4 σ
+  // above it; noise clusters of 5-14 voxels reached 1.9 σ). 0 turns this off.
+  double floor_bright_sigmas = 2.5;
 };
 
-// The voxel parameters of `physical` on a grid: wall_layers = round(wall_depth_mm / the
-// smaller in-plane spacing) (layers are voxel steps, features/wall_masks.h), volumes /
-// voxel volume rounded to the nearest count (at least 1). Throws InvalidInput for a
-// non-positive or non-finite length or volume, min > max or max > ceiling.
+// The voxel parameters of `physical` on a grid whose wall masks are made with `masks`:
+// wall_layers = the layers within wall_depth_mm (wall_layers_for_depth: round(depth /
+// layer_mm), 6 for the defaults on any spacing), volumes / voxel volume rounded to the
+// nearest count (at least 1). Throws InvalidInput for a non-positive or non-finite length
+// or volume, min > max or max > ceiling.
 ContrastClusterParams resolve_cluster_params(const PhysicalClusterParams& physical,
-                                             const VolumeGeometry& geometry);
+                                             const VolumeGeometry& geometry, const WallMaskParams& masks);
 
 struct ContrastCluster {
   int id = 0;                       // 1..clusters.size(), raster order of the first voxel
@@ -88,7 +94,15 @@ struct ContrastClusters {
   std::size_t components = 0;             // all components before the size window
   std::size_t removed_small = 0;          // components below min_voxels
   std::size_t removed_large = 0;          // components above max_voxels (0 with keep_large)
+  std::size_t kept_bright = 0;            // kept below min_voxels for their peak
+  double noise_sigma_hu = 0.0;            // the wall's noise σ (estimated only for bright_sigmas > 0)
 };
+
+// The noise σ of the wall, HU: 1.4826 · median |v(x + 1) − v(x)| / √2 over the pairs of
+// x-neighbours both in wall layers ceil(wall_layers / 2)..wall_layers (deep enough to miss
+// the lumen edge's gradient). Exact for white noise on a smooth wall; correlated noise
+// reads lower and structure higher. 0 without such pairs. Parallel; deterministic.
+double wall_noise_sigma_hu(const Volume& volume, const WallMasks& masks, int wall_layers);
 
 // Thresholds, masks, labels and filters by size. `masks` must come from
 // layered_wall_masks on this volume with at least params.wall_layers layers. Throws

@@ -1,6 +1,7 @@
 #include "features/masked_filter.h"
 
 #include <algorithm>
+#include <array>
 #include <cstdint>
 #include <cmath>
 #include <vector>
@@ -25,7 +26,7 @@ void check_masks(const Volume& volume, const WallMasks& masks, const char* who) 
 
 // The filter of one wall voxel (x, y, z) of layer `own`: steps 2-5 of §6.4.2, the window
 // centred on the voxel, masked by its own layer and renormalised over the voxels the mask
-// keeps (the centre always counts).
+// keeps (the centre always counts). The weights are separable, wx·wy·wz (masked_filter_axis_weights).
 class LayerFilter {
  public:
   LayerFilter(const Volume& volume, const WallMasks& masks, const MaskedFilterParams& params)
@@ -33,57 +34,35 @@ class LayerFilter {
         layer_(masks.layer.data()),
         d_(volume.dims()),
         nx_(static_cast<std::size_t>(d_.x)),
-        nxy_(nx_ * static_cast<std::size_t>(d_.y)),
-        r_(params.size_vox / 2),
-        w_(params.size_vox),
-        weight_(static_cast<std::size_t>(w_ * w_ * w_), 1.0),
-        mean_(params.kind == MaskedFilterKind::kMean) {
-    if (params.kind == MaskedFilterKind::kGaussian) {
-      const double inv = 1.0 / (2.0 * params.sigma_vox * params.sigma_vox);
-      for (int dz = -r_; dz <= r_; ++dz)
-        for (int dy = -r_; dy <= r_; ++dy)
-          for (int dx = -r_; dx <= r_; ++dx)
-            weight_[static_cast<std::size_t>((dx + r_) + w_ * ((dy + r_) + w_ * (dz + r_)))] =
-                std::exp(-(dx * dx + dy * dy + dz * dz) * inv);
+        nxy_(nx_ * static_cast<std::size_t>(d_.y)) {
+    for (int a = 0; a < 3; ++a) {
+      w_[static_cast<std::size_t>(a)] = masked_filter_axis_weights(params, volume.geometry().spacing[a]);
+      r_[a] = static_cast<int>(w_[static_cast<std::size_t>(a)].size() / 2);
     }
   }
 
   float operator()(int x, int y, int z, std::uint8_t own) const {
-    const int x0 = std::max(0, x - r_), x1 = std::min(d_.x - 1, x + r_);
-    const int y0 = std::max(0, y - r_), y1 = std::min(d_.y - 1, y + r_);
-    const int z0 = std::max(0, z - r_), z1 = std::min(d_.z - 1, z + r_);
-    if (mean_) {
-      // Equal weights: a sum and a count, branch-free over each window row.
-      double sum = 0.0;
-      int count = 0;
-      for (int zz = z0; zz <= z1; ++zz) {
-        for (int yy = y0; yy <= y1; ++yy) {
-          const std::size_t base = nx_ * static_cast<std::size_t>(yy) + nxy_ * static_cast<std::size_t>(zz);
-          const std::uint8_t* l = layer_ + base;
-          const float* v = in_ + base;
-          float row_sum = 0.0f;
-          for (int xx = x0; xx <= x1; ++xx) {
-            const bool same = l[xx] == own;
-            row_sum += same ? v[xx] : 0.0f;
-            count += same ? 1 : 0;
-          }
-          sum += row_sum;
-        }
-      }
-      return static_cast<float>(sum / count);
-    }
+    const int x0 = std::max(0, x - r_.x), x1 = std::min(d_.x - 1, x + r_.x);
+    const int y0 = std::max(0, y - r_.y), y1 = std::min(d_.y - 1, y + r_.y);
+    const int z0 = std::max(0, z - r_.z), z1 = std::min(d_.z - 1, z + r_.z);
+    const double* wx = w_[0].data() + (r_.x - x);  // wx[xx] for xx in x0..x1
     double sum = 0.0, wsum = 0.0;
     for (int zz = z0; zz <= z1; ++zz) {
+      const double wz = w_[2][static_cast<std::size_t>(zz - z + r_.z)];
       for (int yy = y0; yy <= y1; ++yy) {
+        const double wzy = wz * w_[1][static_cast<std::size_t>(yy - y + r_.y)];
         const std::size_t base = nx_ * static_cast<std::size_t>(yy) + nxy_ * static_cast<std::size_t>(zz);
-        const std::size_t wrow = static_cast<std::size_t>(w_ * ((yy - y + r_) + w_ * (zz - z + r_)));
+        const std::uint8_t* l = layer_ + base;
+        const float* v = in_ + base;
+        // Branch-free over the row: voxels of other layers weigh 0.
+        double row_sum = 0.0, row_w = 0.0;
         for (int xx = x0; xx <= x1; ++xx) {
-          const std::size_t q = base + static_cast<std::size_t>(xx);
-          if (layer_[q] != own) continue;
-          const double wt = weight_[wrow + static_cast<std::size_t>(xx - x + r_)];
-          sum += wt * static_cast<double>(in_[q]);
-          wsum += wt;
+          const double w = l[xx] == own ? wx[xx] : 0.0;
+          row_sum += w * static_cast<double>(v[xx]);
+          row_w += w;
         }
+        sum += wzy * row_sum;
+        wsum += wzy * row_w;
       }
     }
     return static_cast<float>(sum / wsum);
@@ -94,22 +73,13 @@ class LayerFilter {
   const std::uint8_t* layer_;
   glm::ivec3 d_;
   std::size_t nx_, nxy_;
-  int r_, w_;
-  std::vector<double> weight_;
-  bool mean_;
+  glm::ivec3 r_{0};
+  std::array<std::vector<double>, 3> w_;
 };
 
 void validate(const Volume& volume, const WallMasks& masks, const MaskedFilterParams& params) {
   check_masks(volume, masks, "masked wall filter");
-  if (params.size_vox < 1 || params.size_vox > 31 || params.size_vox % 2 == 0) {
-    throw InvalidInput(concat("masked wall filter: window of ", params.size_vox,
-                              " voxels; expected an odd size from 1 to 31"));
-  }
-  if (params.kind == MaskedFilterKind::kGaussian &&
-      (!std::isfinite(params.sigma_vox) || params.sigma_vox <= 0.0)) {
-    throw InvalidInput(concat("masked wall filter: Gaussian sigma of ", params.sigma_vox,
-                              " voxels; expected a positive, finite value"));
-  }
+  for (int a = 0; a < 3; ++a) masked_filter_axis_weights(params, volume.geometry().spacing[a]);
 }
 
 // Calls emit(row, x, value) for every wall voxel, rows (y, z) in parallel; rows without
@@ -137,6 +107,40 @@ void filter_wall_rows(const Volume& volume, const WallMasks& masks, const Masked
 }
 
 }  // namespace
+
+std::vector<double> masked_filter_axis_weights(const MaskedFilterParams& params, double spacing_mm) {
+  if (!std::isfinite(params.width_mm) || !(params.width_mm > 0.0)) {
+    throw InvalidInput(concat("masked wall filter: window of ", params.width_mm,
+                              " mm; expected a positive, finite width"));
+  }
+  if (params.kind == MaskedFilterKind::kGaussian && (!std::isfinite(params.sigma_mm) || !(params.sigma_mm > 0.0))) {
+    throw InvalidInput(concat("masked wall filter: Gaussian sigma of ", params.sigma_mm,
+                              " mm; expected a positive, finite value"));
+  }
+  if (!std::isfinite(spacing_mm) || !(spacing_mm > 0.0)) {
+    throw InvalidInput(concat("masked wall filter: spacing of ", spacing_mm, " mm"));
+  }
+  // Sample j stands for the cell [(j - 1/2) s, (j + 1/2) s]; its weight is the part of the
+  // cell inside [-W/2, W/2], in cells. The last offset with a part inside is r.
+  const double half = 0.5 * params.width_mm / spacing_mm;  // in cells
+  const double reach = std::ceil(half - 0.5 - 1e-9);
+  if (reach > 15.0) {
+    throw InvalidInput(concat("masked wall filter: a window of ", params.width_mm, " mm covers ",
+                              2.0 * reach + 1.0, " samples at a spacing of ", spacing_mm, " mm; at most 31"));
+  }
+  const int r = std::max(0, static_cast<int>(reach));
+  std::vector<double> w(static_cast<std::size_t>(2 * r + 1));
+  for (int j = -r; j <= r; ++j) {
+    const double lo = std::max(-half, j - 0.5), hi = std::min(half, j + 0.5);
+    double wj = std::max(0.0, hi - lo);
+    if (params.kind == MaskedFilterKind::kGaussian) {
+      const double d = j * spacing_mm;
+      wj *= std::exp(-d * d / (2.0 * params.sigma_mm * params.sigma_mm));
+    }
+    w[static_cast<std::size_t>(j + r)] = wj;
+  }
+  return w;
+}
 
 Volume masked_wall_filter(const Volume& volume, const WallMasks& masks,
                           const MaskedFilterParams& params) {

@@ -2,14 +2,17 @@
 
 #include <algorithm>
 #include <atomic>
+#include <iterator>
 #include <cmath>
 #include <numeric>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 
 #include "src/core/check.h"
 #include "src/core/errors.h"
+#include "features/distance_transform.h"
 
 namespace colonray {
 
@@ -127,11 +130,124 @@ std::vector<std::uint8_t> threshold_lumen_mask(const Volume& volume, float thres
   return air;
 }
 
+namespace {
+
+int distance_layer_count(const WallMaskParams& params) {
+  if (!std::isfinite(params.depth_mm) || !(params.depth_mm > 0.0)) {
+    throw InvalidInput(concat("wall masks: depth of ", params.depth_mm, " mm; expected a positive, finite value"));
+  }
+  if (!std::isfinite(params.layer_mm) || !(params.layer_mm > 0.0)) {
+    throw InvalidInput(
+        concat("wall masks: layer thickness of ", params.layer_mm, " mm; expected a positive, finite value"));
+  }
+  const double n = std::ceil(params.depth_mm / params.layer_mm - 1e-9);
+  if (n > 255.0) {
+    throw InvalidInput(concat("wall masks: a depth of ", params.depth_mm, " mm in layers of ", params.layer_mm,
+                              " mm makes ", n, " layers; at most 255"));
+  }
+  return std::max(1, static_cast<int>(n));
+}
+
+// Layers by Euclidean depth: the exact distance transform of "not lumen" over the lumen's
+// bounding box grown by the depth (nothing farther can be in the wall), layer k the depths
+// in ((k - 1) t, k t].
+void distance_layers(const WallMaskParams& params, int count, WallMasks& masks) {
+  const VolumeGeometry& g = masks.geometry;
+  const glm::ivec3 d = g.dims;
+  const Grid grid(d);
+  glm::ivec3 lo = d, hi(-1);
+  for (int z = 0; z < d.z; ++z)
+    for (int y = 0; y < d.y; ++y) {
+      const std::uint8_t* row = masks.lumen.data() + grid.index({0, y, z});
+      const std::uint8_t* first = std::find(row, row + d.x, std::uint8_t{1});
+      if (first == row + d.x) continue;
+      const std::uint8_t* last = std::find(std::make_reverse_iterator(row + d.x), std::make_reverse_iterator(row),
+                                           std::uint8_t{1}).base() - 1;
+      lo = glm::min(lo, glm::ivec3(static_cast<int>(first - row), y, z));
+      hi = glm::max(hi, glm::ivec3(static_cast<int>(last - row), y, z));
+    }
+  CHECK(hi.x >= lo.x);
+  for (int a = 0; a < 3; ++a) {
+    const int grow = static_cast<int>(std::ceil(params.depth_mm / g.spacing[a]));
+    lo[a] = std::max(0, lo[a] - grow);
+    hi[a] = std::min(d[a] - 1, hi[a] + grow);
+  }
+  const glm::ivec3 bd = hi - lo + 1;
+  const std::size_t bnx = static_cast<std::size_t>(bd.x), bnxy = bnx * static_cast<std::size_t>(bd.y);
+  const std::size_t box_size = bnxy * static_cast<std::size_t>(bd.z);
+  std::vector<std::uint8_t> tissue(box_size);
+  tbb::parallel_for(0, bd.z, [&](int z) {
+    for (int y = 0; y < bd.y; ++y) {
+      const std::uint8_t* src = masks.lumen.data() + grid.index(glm::ivec3(lo.x, lo.y + y, lo.z + z));
+      std::uint8_t* dst = tissue.data() + bnxy * static_cast<std::size_t>(z) + bnx * static_cast<std::size_t>(y);
+      for (std::size_t x = 0; x < bnx; ++x) dst[x] = src[x] ? 0 : 1;
+    }
+  });
+  const std::vector<float> d2 = squared_distance_to_background_mm2(tissue, bd, g.spacing);
+  tissue = std::vector<std::uint8_t>();
+  // The squared distances are float: depths within 1e-5 of a band's edge count as on it.
+  const double depth2 = params.depth_mm * params.depth_mm * (1.0 + 2e-5);
+  const double inv_layer = 1.0 / params.layer_mm;
+  using Counts = std::vector<std::size_t>;
+  const Counts counts = tbb::parallel_reduce(
+      tbb::blocked_range<int>(0, bd.z), Counts(static_cast<std::size_t>(count), 0),
+      [&](const tbb::blocked_range<int>& r, Counts c) {
+        for (int z = r.begin(); z != r.end(); ++z)
+          for (int y = 0; y < bd.y; ++y) {
+            const float* src = d2.data() + bnxy * static_cast<std::size_t>(z) + bnx * static_cast<std::size_t>(y);
+            std::uint8_t* dst = masks.layer.data() + grid.index(glm::ivec3(lo.x, lo.y + y, lo.z + z));
+            for (std::size_t x = 0; x < bnx; ++x) {
+              const double q = src[x];
+              if (!(q > 0.0) || q > depth2) continue;
+              const int k = std::clamp(static_cast<int>(std::ceil(std::sqrt(q) * inv_layer - 1e-5)), 1, count);
+              dst[x] = static_cast<std::uint8_t>(k);
+              ++c[static_cast<std::size_t>(k - 1)];
+            }
+          }
+        return c;
+      },
+      [](Counts a, const Counts& b) {
+        for (std::size_t k = 0; k < a.size(); ++k) a[k] += b[k];
+        return a;
+      });
+  masks.layer_voxels = counts;
+  masks.layer_count = count;
+  masks.layer_mm = params.layer_mm;
+}
+
+}  // namespace
+
+int wall_layers_for_depth(const WallMaskParams& params, const VolumeGeometry& geometry, double depth_mm) {
+  if (!std::isfinite(depth_mm) || !(depth_mm > 0.0)) {
+    throw InvalidInput(concat("wall masks: depth of ", depth_mm, " mm; expected a positive, finite value"));
+  }
+  const double step = params.metric == WallMetric::kDistance ? params.layer_mm
+                                                              : std::min(geometry.spacing.x, geometry.spacing.y);
+  if (!std::isfinite(step) || !(step > 0.0)) {
+    throw InvalidInput(concat("wall masks: layer thickness of ", step, " mm; expected a positive, finite value"));
+  }
+  return static_cast<int>(std::clamp(std::round(depth_mm / step), 1.0, 255.0));
+}
+
+WallMaskParams deep_enough(WallMaskParams params, const VolumeGeometry& geometry, double depth_mm) {
+  const int layers = wall_layers_for_depth(params, geometry, depth_mm);
+  if (params.metric == WallMetric::kDistance) {
+    params.depth_mm = std::max(params.depth_mm, layers * params.layer_mm);
+  } else {
+    params.layers = std::max(params.layers, layers);
+  }
+  return params;
+}
+
 WallMasks layered_wall_masks(const Volume& volume, const WallMaskParams& params) {
-  if (params.layers < 1 || params.layers > 255) {
+  int distance_layers_count = 0;
+  if (params.metric == WallMetric::kDistance) {
+    distance_layers_count = distance_layer_count(params);
+  } else if (params.layers < 1 || params.layers > 255) {
     throw InvalidInput(concat("wall masks: ", params.layers, " layers; expected 1 to 255"));
   }
   WallMasks masks;
+  masks.metric = params.metric;
   masks.geometry = volume.geometry();
   masks.lumen = threshold_lumen_mask(volume, params.lumen_threshold_hu, params.exclude_border_air,
                                      &masks.border_air_voxels);
@@ -148,6 +264,10 @@ WallMasks layered_wall_masks(const Volume& volume, const WallMaskParams& params)
   }
   const std::size_t n = volume.size();
   masks.layer.assign(n, 0);
+  if (params.metric == WallMetric::kDistance) {
+    distance_layers(params, distance_layers_count, masks);
+    return masks;
+  }
   const Grid grid(volume.dims());
   auto offsets_in_grid = [&](Connectivity c) {
     Offsets o = offsets_for(c);

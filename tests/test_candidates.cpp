@@ -335,17 +335,17 @@ TEST(Candidates, ClusterVolumesInMm3DoNotDependOnTheSpacing) {
     pp.spacing = spacing;
     const Phantom phantom = make_phantom(pp);
     const PhysicalClusterParams physical;
-    resolved.push_back(resolve_cluster_params(physical, phantom.volume.geometry()));
-    WallMaskParams m;
-    m.layers = resolved.back().wall_layers;
+    const WallMaskParams m;  // the wall by distance, 4.69 mm in layers of 0.78 mm
+    resolved.push_back(resolve_cluster_params(physical, phantom.volume.geometry(), m));
     const WallMasks masks = layered_wall_masks(phantom.volume, m);
     found.push_back(find_contrast_clusters(phantom.volume, masks, resolved.back()));
   }
   // 11.0 mm³ is 22 voxels of 0.49 mm³ and 41 voxels of 0.27 mm³.
   EXPECT_EQ(resolved[0].min_voxels, 22u);
   EXPECT_EQ(resolved[1].min_voxels, 41u);
-  EXPECT_EQ(resolved[0].wall_layers, 7);
-  EXPECT_EQ(resolved[1].wall_layers, 8);
+  // The wall depth is a distance: the same six layers of 0.78 mm on every grid.
+  EXPECT_EQ(resolved[0].wall_layers, 6);
+  EXPECT_EQ(resolved[1].wall_layers, 6);
   ASSERT_FALSE(found[0].clusters.empty());
   ASSERT_EQ(found[0].clusters.size(), found[1].clusters.size());
   for (const ContrastCluster& a : found[0].clusters) {

@@ -138,7 +138,9 @@ Colon tube() {
         const double dy = j * 0.7 - cy, dz = k * 1.0 - cz;
         if (dy * dy + dz * dz < 49.0) c.volume.at(i, j, k) = kAir;
       }
-  c.masks = layered_wall_masks(c.volume, {});
+  WallMaskParams m;
+  m.metric = WallMetric::kVoxelSteps;  // layers one voxel step apart, as the tests count them
+  c.masks = layered_wall_masks(c.volume, m);
   return c;
 }
 

@@ -116,6 +116,7 @@ PlanarWall planar_wall() {
 
 WallMasks planar_masks(const Volume& v) {
   WallMaskParams p;
+  p.metric = WallMetric::kVoxelSteps;  // the planes above the air are layers 1..6
   p.layers = 6;
   p.exclude_border_air = false;
   return layered_wall_masks(v, p);

@@ -31,11 +31,16 @@ TEST(LesionScene, DefaultsAreTheThesisCatalogue) {
   const Scene s = parse("");
   EXPECT_EQ(s.surface.source, SurfaceSource::kOriginal);
   const LesionSpec& l = s.lesions;
-  EXPECT_EQ(l.masks.layers, 6);
+  // The wall by distance: the thesis's six dilations of 0.78 mm, 4.69 mm deep.
+  EXPECT_EQ(l.masks.metric, WallMetric::kDistance);
+  EXPECT_DOUBLE_EQ(l.masks.depth_mm, 6.0 * 0.78125);
+  EXPECT_DOUBLE_EQ(l.masks.layer_mm, 0.78125);
   EXPECT_FLOAT_EQ(l.masks.lumen_threshold_hu, -650.0f);
   EXPECT_TRUE(l.dilation.filter_wall);
   EXPECT_EQ(l.dilation.filter.kind, MaskedFilterKind::kMean);
-  EXPECT_EQ(l.dilation.filter.size_vox, 5);
+  // The thesis's 5 x 5 x 5 mean and σ 2 voxels at its 0.78 mm.
+  EXPECT_DOUBLE_EQ(l.dilation.filter.width_mm, 5.0 * 0.78125);
+  EXPECT_DOUBLE_EQ(l.dilation.filter.sigma_mm, 2.0 * 0.78125);
   EXPECT_FLOAT_EQ(l.dilation.threshold_hu, 100.0f);
   EXPECT_EQ(l.dilation.splat.size_vox, 9);
   EXPECT_DOUBLE_EQ(l.dilation.splat.sigma_vox, 2.3);
@@ -47,6 +52,7 @@ TEST(LesionScene, DefaultsAreTheThesisCatalogue) {
   EXPECT_NEAR(l.clusters.max_volume_mm3, 100.0 * 0.78125 * 0.78125 * 0.9, 1e-12);
   EXPECT_TRUE(l.clusters.keep_large);
   EXPECT_EQ(l.clusters.connectivity, Connectivity::k26);
+  EXPECT_DOUBLE_EQ(l.clusters.floor_bright_sigmas, 2.5);
 }
 
 TEST(LesionScene, EveryKeyIsRead) {
@@ -55,11 +61,12 @@ TEST(LesionScene, EveryKeyIsRead) {
 iso = -600.0
 source = "dilated_clusters"
 [lesions]
-wall_layers = 8
+wall_depth = 6.0
+wall_layer_thickness = 0.5
 exclude_border_air = false
 filter = "gaussian"
-filter_size = 7
-filter_sigma = 1.5
+filter_width_mm = 5.0
+filter_sigma_mm = 1.5
 threshold = 80.0
 dilation = "per_seed"
 gaussian_size = 11
@@ -70,6 +77,7 @@ cluster_depth = 3.0
 cluster_min_volume = 5.0
 cluster_max_volume = 100.0
 cluster_ceiling = 400.0
+cluster_bright_sigmas = 3.0
 keep_large = true
 cluster_connectivity = 6
 contrast_radius = 3.0
@@ -84,11 +92,12 @@ contrast_hu = [150.0, 600.0]
   EXPECT_EQ(s.surface.source, SurfaceSource::kDilatedClusters);
   const LesionSpec& l = s.lesions;
   EXPECT_FLOAT_EQ(l.masks.lumen_threshold_hu, -600.0f) << "the wall masks follow surface.iso";
-  EXPECT_EQ(l.masks.layers, 8);
+  EXPECT_DOUBLE_EQ(l.masks.depth_mm, 6.0);
+  EXPECT_DOUBLE_EQ(l.masks.layer_mm, 0.5);
   EXPECT_FALSE(l.masks.exclude_border_air);
   EXPECT_EQ(l.dilation.filter.kind, MaskedFilterKind::kGaussian);
-  EXPECT_EQ(l.dilation.filter.size_vox, 7);
-  EXPECT_DOUBLE_EQ(l.dilation.filter.sigma_vox, 1.5);
+  EXPECT_DOUBLE_EQ(l.dilation.filter.width_mm, 5.0);
+  EXPECT_DOUBLE_EQ(l.dilation.filter.sigma_mm, 1.5);
   EXPECT_FLOAT_EQ(l.dilation.threshold_hu, 80.0f);
   EXPECT_EQ(l.dilation.splat.size_vox, 11);
   EXPECT_DOUBLE_EQ(l.dilation.splat.sigma_vox, 3.0);
@@ -98,6 +107,7 @@ contrast_hu = [150.0, 600.0]
   EXPECT_DOUBLE_EQ(l.clusters.min_volume_mm3, 5.0);
   EXPECT_DOUBLE_EQ(l.clusters.max_volume_mm3, 100.0);
   EXPECT_DOUBLE_EQ(l.clusters.ceiling_mm3, 400.0);
+  EXPECT_DOUBLE_EQ(l.clusters.floor_bright_sigmas, 3.0);
   EXPECT_TRUE(l.clusters.keep_large);
   EXPECT_EQ(l.clusters.connectivity, Connectivity::k6);
   EXPECT_DOUBLE_EQ(l.contrast_radius_mm, 3.0);
@@ -115,14 +125,22 @@ contrast_hu = [150.0, 600.0]
   EXPECT_EQ(prone.lesions.gravity, glm::dvec3(0.0, -1.0, 0.0)) << "gravity follows the phantom's position";
   const Scene none = parse("[lesions]\nfilter = \"none\"\n");
   EXPECT_FALSE(none.lesions.dilation.filter_wall);
+  const Scene steps = parse("[lesions]\nwall_metric = \"voxel_steps\"\nwall_layers = 8\n");
+  EXPECT_EQ(steps.lesions.masks.metric, WallMetric::kVoxelSteps);
+  EXPECT_EQ(steps.lesions.masks.layers, 8);
 }
 
 TEST(LesionScene, BadValuesNameTheKeyAndLine) {
-  expect_scene_error("[lesions]\nfilter_size = 4\n", "lesion-test.toml:4:15: lesions.filter_size");
+  expect_scene_error("[lesions]\nfilter_size = 5\n", "lesion-test.toml:4:15: lesions.filter_size");
+  expect_scene_error("[lesions]\nfilter_size = 5\n", "use lesions.filter_width_mm");
+  expect_scene_error("[lesions]\nfilter_width_mm = 0.0\n", "lesions.filter_width_mm");
+  expect_scene_error("[lesions]\nwall_layers = 6\n", "lesions.wall_depth and lesions.wall_layer_thickness (mm)");
+  expect_scene_error("[lesions]\nwall_metric = \"voxel_steps\"\nwall_depth = 4.0\n", "lesions.wall_depth");
+  expect_scene_error("[lesions]\nwall_depth = 100.0\nwall_layer_thickness = 0.1\n", "more than 255 layers");
   expect_scene_error("[lesions]\ngaussian_size = 33\n", "lesions.gaussian_size");
   expect_scene_error("[lesions]\ngaussian_sigma = 0.0\n", "lesions.gaussian_sigma");
   expect_scene_error("[lesions]\nfilter = \"median\"\n", "lesions.filter");
-  expect_scene_error("[lesions]\nfilter_sigma = 2.0\n", "applies only to lesions.filter = \"gaussian\"");
+  expect_scene_error("[lesions]\nfilter_sigma_mm = 2.0\n", "applies only to lesions.filter = \"gaussian\"");
   expect_scene_error("[lesions]\ncluster_min_volume = 50\ncluster_max_volume = 40\n", "lesions.cluster_max_volume");
   expect_scene_error("[lesions]\ncluster_max_volume = 500\ncluster_ceiling = 400\n", "lesions.cluster_ceiling");
   expect_scene_error("[lesions]\ncluster_min_voxels = 20\n", "sizes are physical now");

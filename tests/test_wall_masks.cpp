@@ -1,5 +1,6 @@
 #include "features/wall_masks.h"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <string>
@@ -46,8 +47,10 @@ double predicted_layer_area(double R, double a, double b, int n26, int n6) {
          a * b * (4.0 * n26 * n26 + 2.0 * n6 * n6 + 8.0 * n26 * n6);
 }
 
+// Voxel-step layers (the thesis read literally).
 WallMaskParams open_tube_params(int layers) {
   WallMaskParams p;
+  p.metric = WallMetric::kVoxelSteps;
   p.layers = layers;
   p.exclude_border_air = false;  // the test tube runs through the grid's faces
   return p;
@@ -177,7 +180,7 @@ TEST(WallMasks, AirTouchingTheBorderIsNotLumen) {
   for (std::uint8_t b : all_air) count += b;
   EXPECT_EQ(count, sphere + outside);
 
-  const WallMasks m = layered_wall_masks(v, {});
+  const WallMasks m = layered_wall_masks(v, {});  // distance layers
   EXPECT_EQ(m.lumen_voxels, sphere);
   EXPECT_EQ(m.border_air_voxels, outside);
   // The layers grow around the sphere only: nothing next to the outer air is wall.
@@ -230,6 +233,89 @@ TEST(WallMasks, RejectsBadParametersAndVolumesWithoutLumen) {
   VolumeGeometry g;
   g.dims = {8, 8, 8};
   EXPECT_THROW(layered_wall_masks(Volume(g, kTissue), open_tube_params(2)), InvalidInput);
+  // Distance layers: a depth and a thickness, positive, finite, at most 255 layers.
+  WallMaskParams d;
+  d.exclude_border_air = false;
+  for (const auto& [depth, layer] : {std::pair{0.0, 0.78}, std::pair{4.0, 0.0}, std::pair{-1.0, 0.5},
+                                     std::pair{std::nan(""), 0.5}, std::pair{300.0, 1.0}}) {
+    d.depth_mm = depth;
+    d.layer_mm = layer;
+    EXPECT_THROW(layered_wall_masks(v, d), InvalidInput) << "depth " << depth << " mm, layer " << layer << " mm";
+  }
+}
+
+// Distance layers on a grid of 0.6 x 0.9 x 2.5 mm: a lumen half-space below each axis in
+// turn. The wall reaches the same 4.69 mm along every axis (floor(4.69 / s) samples: 7, 5
+// and 1), and the sample j·s mm deep is layer ceil(j·s / 0.78). Voxel-step layers would put
+// 6 samples in the wall along every axis, 15 mm deep along z.
+TEST(WallMasks, TheWallDepthIsADistanceOnEveryAxis) {
+  const glm::dvec3 spacing(0.6, 0.9, 2.5);
+  const WallMaskParams p = [] {
+    WallMaskParams q;
+    q.exclude_border_air = false;  // the half-space lumen fills a face of the grid
+    return q;
+  }();
+  for (int axis = 0; axis < 3; ++axis) {
+    VolumeGeometry g;
+    g.dims = glm::ivec3(12);
+    g.dims[axis] = 24;
+    g.spacing = spacing;
+    Volume v(g, kTissue);
+    const int air = 6;  // samples 0..5 along the axis are lumen
+    for (int k = 0; k < g.dims.z; ++k)
+      for (int j = 0; j < g.dims.y; ++j)
+        for (int i = 0; i < g.dims.x; ++i)
+          if (glm::ivec3(i, j, k)[axis] < air) v.at(i, j, k) = kAir;
+    const WallMasks m = layered_wall_masks(v, p);
+    EXPECT_EQ(m.layer_count, 6);
+    const int expected_depth = static_cast<int>(std::floor(p.depth_mm / spacing[axis] + 1e-9));
+    int depth = 0;
+    for (int n = air; n < g.dims[axis]; ++n) {
+      glm::ivec3 c(6);
+      c[axis] = n;
+      const int layer = m.layer[m.index(c.x, c.y, c.z)];
+      const double mm = (n - air + 1) * spacing[axis];
+      if (layer == 0) break;
+      ++depth;
+      EXPECT_EQ(layer, static_cast<int>(std::ceil(mm / p.layer_mm - 1e-9)))
+          << "axis " << axis << ", " << mm << " mm deep";
+    }
+    EXPECT_EQ(depth, expected_depth) << "axis " << axis << ": samples in the wall along it, spacing "
+                                     << spacing[axis] << " mm";
+    EXPECT_LE(depth * spacing[axis], p.depth_mm + 1e-9);
+    EXPECT_GT((depth + 1) * spacing[axis], p.depth_mm);
+  }
+}
+
+// Distance layers around a tube on an anisotropic grid: every wall voxel lies within the
+// depth of the lumen and every tissue voxel within it is wall, measured exactly (brute force
+// over the lumen voxels), and the layers are the depth bands.
+TEST(WallMasks, DistanceLayersAreTheDepthBandsAroundATube) {
+  const glm::dvec3 spacing(0.8, 0.7, 1.6);
+  const Volume v = cylinder_along_x({6, 41, 25}, spacing, 7.0);
+  WallMaskParams p;
+  p.exclude_border_air = false;
+  p.depth_mm = 3.5;
+  p.layer_mm = 0.7;
+  const WallMasks m = layered_wall_masks(v, p);
+  EXPECT_EQ(m.layer_count, 5);
+  std::vector<glm::dvec3> lumen;
+  const glm::ivec3 d = v.dims();
+  for (int k = 0; k < d.z; ++k)
+    for (int j = 0; j < d.y; ++j)
+      if (m.lumen[m.index(3, j, k)]) lumen.emplace_back(0.0, j * spacing.y, k * spacing.z);
+  ASSERT_FALSE(lumen.empty());
+  std::vector<std::size_t> counted(5, 0);
+  for (int k = 0; k < d.z; ++k)
+    for (int j = 0; j < d.y; ++j) {
+      if (m.lumen[m.index(3, j, k)]) continue;
+      double best = 1e30;
+      for (const glm::dvec3& q : lumen) best = std::min(best, glm::length(glm::dvec3(0.0, j * spacing.y, k * spacing.z) - q));
+      const int layer = m.layer[m.index(3, j, k)];
+      const int expected = best <= p.depth_mm + 1e-9 ? static_cast<int>(std::ceil(best / p.layer_mm - 1e-9)) : 0;
+      ASSERT_EQ(layer, expected) << "voxel (3, " << j << ", " << k << "), " << best << " mm from the lumen";
+    }
+  for (int L = 1; L <= 5; ++L) EXPECT_GT(m.layer_voxels[static_cast<std::size_t>(L - 1)], 0u) << "layer " << L;
 }
 
 }  // namespace

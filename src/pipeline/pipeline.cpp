@@ -110,23 +110,27 @@ std::string Pipeline::surface_key() const {
 
 std::string Pipeline::wall_masks_key() const {
   const WallMaskParams& m = scene_.lesions.masks;
-  return concat(volume_key(), " | wall masks threshold=", key_number(m.lumen_threshold_hu), " layers=", m.layers,
+  const std::string layering =
+      m.metric == WallMetric::kDistance
+          ? concat(" depth_mm=", key_number(m.depth_mm), " layer_mm=", key_number(m.layer_mm))
+          : concat(" voxel_steps layers=", m.layers, " first=", connectivity_name(m.first_connectivity));
+  return concat(volume_key(), " | wall masks threshold=", key_number(m.lumen_threshold_hu), layering,
                 " cluster_depth=", key_number(scene_.lesions.clusters.wall_depth_mm),
-                " border_air=", m.exclude_border_air, " first=", connectivity_name(m.first_connectivity));
+                " border_air=", m.exclude_border_air);
 }
 
 std::string Pipeline::wall_filter_key() const {
   const DilationParams& d = scene_.lesions.dilation;
   if (!d.filter_wall) return concat(wall_masks_key(), " | wall filter none");
   return concat(wall_masks_key(), " | wall filter kind=", d.filter.kind == MaskedFilterKind::kGaussian ? "gaussian" : "mean",
-                " size=", d.filter.size_vox, " sigma=", key_number(d.filter.sigma_vox));
+                " width_mm=", key_number(d.filter.width_mm), " sigma_mm=", key_number(d.filter.sigma_mm));
 }
 
 std::string Pipeline::clusters_key() const {
   const PhysicalClusterParams& c = scene_.lesions.clusters;
   return concat(wall_masks_key(), " | clusters threshold=", key_number(c.threshold_hu),
                 " min=", key_number(c.min_volume_mm3), " max=", key_number(c.max_volume_mm3),
-                " ceiling=", key_number(c.ceiling_mm3), " floor=", c.min_voxels_floor, " keep_large=", c.keep_large,
+                " ceiling=", key_number(c.ceiling_mm3), " floor=", c.min_voxels_floor, " bright=", key_number(c.floor_bright_sigmas), " keep_large=", c.keep_large,
                 " connectivity=", connectivity_name(c.connectivity));
 }
 
@@ -168,8 +172,8 @@ std::shared_ptr<const WallMasks> Pipeline::wall_masks() {
       [this]() -> std::shared_ptr<const WallMasks> {
         const std::shared_ptr<const Volume> v = volume();
         // Deep enough for the contrast clusters' wall depth on this volume's spacing.
-        WallMaskParams params = scene_.lesions.masks;
-        params.layers = std::max(params.layers, resolve_cluster_params(scene_.lesions.clusters, v->geometry()).wall_layers);
+        const WallMaskParams params =
+            deep_enough(scene_.lesions.masks, v->geometry(), scene_.lesions.clusters.wall_depth_mm);
         return std::make_shared<const WallMasks>(layered_wall_masks(*v, params));
       },
       &timings_);
@@ -193,7 +197,7 @@ std::shared_ptr<const ContrastClusters> Pipeline::contrast_clusters() {
       [this]() -> std::shared_ptr<const ContrastClusters> {
         const std::shared_ptr<const WallMasks> masks = wall_masks();
         return std::make_shared<const ContrastClusters>(
-            find_contrast_clusters(*volume(), *masks, resolve_cluster_params(scene_.lesions.clusters, volume()->geometry())));
+            find_contrast_clusters(*volume(), *masks, resolve_cluster_params(scene_.lesions.clusters, volume()->geometry(), scene_.lesions.masks)));
       },
       &timings_);
 }

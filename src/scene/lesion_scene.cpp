@@ -39,17 +39,43 @@ int odd_size(TableReader& t, std::string_view key, int fallback) {
 
 void read_lesions(TableReader& t, float iso, LesionSpec& s) {
   s.masks.lumen_threshold_hu = iso;
-  s.masks.layers = t.integer("wall_layers", s.masks.layers, 1, 255);
+  const std::string metric = t.string("wall_metric", "distance", {"distance", "voxel_steps"});
+  s.masks.metric = metric == "voxel_steps" ? WallMetric::kVoxelSteps : WallMetric::kDistance;
+  if (s.masks.metric == WallMetric::kDistance) {
+    if (t.has("wall_layers")) {
+      t.fail("wall_layers", "applies only to lesions.wall_metric = \"voxel_steps\"; the wall is a distance now: "
+                            "lesions.wall_depth and lesions.wall_layer_thickness (mm)");
+    }
+    s.masks.depth_mm = t.number("wall_depth", s.masks.depth_mm, Range{0.0, 200.0, true, false});
+    s.masks.layer_mm = t.number("wall_layer_thickness", s.masks.layer_mm, Range{0.0, 200.0, true, false});
+    if (s.masks.depth_mm / s.masks.layer_mm > 255.0 + 1e-9) {
+      t.fail(t.has("wall_layer_thickness") ? "wall_layer_thickness" : "wall_depth",
+             concat("lesions.wall_depth / lesions.wall_layer_thickness makes more than 255 layers (",
+                    s.masks.depth_mm, " / ", s.masks.layer_mm, " mm)"));
+    }
+  } else {
+    for (const char* key : {"wall_depth", "wall_layer_thickness"}) {
+      if (t.has(key)) t.fail(key, "applies only to lesions.wall_metric = \"distance\"");
+    }
+    s.masks.layers = t.integer("wall_layers", s.masks.layers, 1, 255);
+  }
   s.masks.exclude_border_air = t.boolean("exclude_border_air", s.masks.exclude_border_air);
 
   DilationParams& d = s.dilation;
   const std::string filter = t.string("filter", "mean", {"mean", "gaussian", "none"});
   d.filter_wall = filter != "none";
   d.filter.kind = filter == "gaussian" ? MaskedFilterKind::kGaussian : MaskedFilterKind::kMean;
-  d.filter.size_vox = odd_size(t, "filter_size", d.filter.size_vox);
-  d.filter.sigma_vox = t.number("filter_sigma", d.filter.sigma_vox, Range{0.0, 100.0, true, false});
-  if (filter != "gaussian" && t.has("filter_sigma")) t.fail("filter_sigma", "applies only to lesions.filter = \"gaussian\"");
-  if (filter == "none" && t.has("filter_size")) t.fail("filter_size", "does not apply to lesions.filter = \"none\"");
+  for (const char* old : {"filter_size", "filter_sigma"}) {
+    if (t.has(old)) {
+      t.fail(old, "the wall filter is physical now: use lesions.filter_width_mm and lesions.filter_sigma_mm (mm)");
+    }
+  }
+  d.filter.width_mm = t.number("filter_width_mm", d.filter.width_mm, Range{0.0, 100.0, true, false});
+  d.filter.sigma_mm = t.number("filter_sigma_mm", d.filter.sigma_mm, Range{0.0, 100.0, true, false});
+  if (filter != "gaussian" && t.has("filter_sigma_mm")) {
+    t.fail("filter_sigma_mm", "applies only to lesions.filter = \"gaussian\"");
+  }
+  if (filter == "none" && t.has("filter_width_mm")) t.fail("filter_width_mm", "does not apply to lesions.filter = \"none\"");
   d.threshold_hu = static_cast<float>(t.number("threshold", d.threshold_hu, Range::closed(-1e5, 1e5)));
   const std::string amplitude = t.string("dilation", "contrast", {"contrast", "per_seed"});
   d.amplitude = amplitude == "per_seed" ? DilationAmplitude::kPerSeed : DilationAmplitude::kContrast;
@@ -89,6 +115,7 @@ void read_lesions(TableReader& t, float iso, LesionSpec& s) {
   }
   c.min_voxels_floor = static_cast<std::size_t>(
       t.integer("cluster_min_voxel_count", static_cast<int>(c.min_voxels_floor), 1, 1000000));
+  c.floor_bright_sigmas = t.number("cluster_bright_sigmas", c.floor_bright_sigmas, Range::closed(0.0, 100.0));
   c.keep_large = t.boolean("keep_large", c.keep_large);
   if (c.keep_large && c.max_volume_mm3 > c.ceiling_mm3) {
     t.fail(t.has("cluster_ceiling") ? "cluster_ceiling" : "cluster_max_volume",
@@ -106,11 +133,12 @@ void read_lesions(TableReader& t, float iso, LesionSpec& s) {
   s.gravity = t.vec3("gravity", s.gravity);
   if (glm::length(s.gravity) == 0.0) t.fail("gravity", "must not be zero");
   s.min_score = t.number("min_score", s.min_score, Range::closed(0.0, 1.0));
-  t.finish({"wall_layers", "exclude_border_air", "filter", "filter_size", "filter_sigma", "threshold",
+  t.finish({"wall_metric", "wall_depth", "wall_layer_thickness", "wall_layers", "exclude_border_air", "filter", "filter_size", "filter_sigma", "filter_width_mm",
+            "filter_sigma_mm", "threshold",
             "dilation", "gaussian_size", "gaussian_sigma", "gaussian_peak", "gaussian_sigma_mm", "gaussian_reach",
             "gaussian_gain", "cluster_threshold", "cluster_layers",
             "cluster_min_voxels", "cluster_max_voxels", "cluster_depth", "cluster_min_volume",
-            "cluster_max_volume", "cluster_ceiling", "cluster_min_voxel_count", "keep_large", "cluster_connectivity",
+            "cluster_max_volume", "cluster_ceiling", "cluster_min_voxel_count", "cluster_bright_sigmas", "keep_large", "cluster_connectivity",
             "contrast_radius", "displacement_max", "gravity", "min_score"});
 }
 
