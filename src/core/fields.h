@@ -4,7 +4,7 @@
 //
 //   constexpr auto describe_fields(std::type_identity<MaskedFilterParams>) {
 //     using P = MaskedFilterParams;
-//     return std::tuple{Field{"kind", &P::kind}, Field{"size_vox", &P::size_vox}, Field{"sigma_vox", &P::sigma_vox}};
+//     return std::tuple{Field{"kind", &P::kind}, Field{"width_mm", &P::width_mm}, Field{"sigma_mm", &P::sigma_mm}};
 //   }
 //
 // Whatever needs every field (the pipeline's stage keys, src/pipeline/stage_key.h) walks

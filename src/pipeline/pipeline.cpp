@@ -158,8 +158,8 @@ std::shared_ptr<const WallMasks> Pipeline::wall_masks() {
       [this]() -> std::shared_ptr<const WallMasks> {
         const std::shared_ptr<const Volume> v = volume();
         // Deep enough for the contrast clusters' wall depth on this volume's spacing.
-        WallMaskParams params = scene_.lesions.masks;
-        params.layers = std::max(params.layers, resolve_cluster_params(scene_.lesions.clusters, v->geometry()).wall_layers);
+        const WallMaskParams params =
+            deep_enough(scene_.lesions.masks, v->geometry(), scene_.lesions.clusters.wall_depth_mm);
         return std::make_shared<const WallMasks>(layered_wall_masks(*v, params));
       },
       &timings_);
@@ -183,7 +183,7 @@ std::shared_ptr<const ContrastClusters> Pipeline::contrast_clusters() {
       [this]() -> std::shared_ptr<const ContrastClusters> {
         const std::shared_ptr<const WallMasks> masks = wall_masks();
         return std::make_shared<const ContrastClusters>(
-            find_contrast_clusters(*volume(), *masks, resolve_cluster_params(scene_.lesions.clusters, volume()->geometry())));
+            find_contrast_clusters(*volume(), *masks, resolve_cluster_params(scene_.lesions.clusters, volume()->geometry(), scene_.lesions.masks)));
       },
       &timings_);
 }

@@ -77,14 +77,17 @@ constexpr auto describe_fields(std::type_identity<WallMaskParams>) {
   using P = WallMaskParams;
   return std::tuple{Field{"lumen_threshold_hu", &P::lumen_threshold_hu},
                     Field{"exclude_border_air", &P::exclude_border_air},
+                    Field{"metric", &P::metric},
+                    Field{"depth_mm", &P::depth_mm},
+                    Field{"layer_mm", &P::layer_mm},
                     Field{"layers", &P::layers},
                     Field{"first_connectivity", &P::first_connectivity}};
 }
 
 constexpr auto describe_fields(std::type_identity<MaskedFilterParams>) {
   using P = MaskedFilterParams;
-  return std::tuple{Field{"kind", &P::kind}, Field{"size_vox", &P::size_vox},
-                    Field{"sigma_vox", &P::sigma_vox}};
+  return std::tuple{Field{"kind", &P::kind}, Field{"width_mm", &P::width_mm},
+                    Field{"sigma_mm", &P::sigma_mm}};
 }
 
 constexpr auto describe_fields(std::type_identity<PhysicalClusterParams>) {
@@ -93,7 +96,8 @@ constexpr auto describe_fields(std::type_identity<PhysicalClusterParams>) {
       Field{"threshold_hu", &P::threshold_hu},     Field{"wall_depth_mm", &P::wall_depth_mm},
       Field{"min_volume_mm3", &P::min_volume_mm3}, Field{"max_volume_mm3", &P::max_volume_mm3},
       Field{"keep_large", &P::keep_large},         Field{"ceiling_mm3", &P::ceiling_mm3},
-      Field{"connectivity", &P::connectivity},     Field{"min_voxels_floor", &P::min_voxels_floor}};
+      Field{"connectivity", &P::connectivity},     Field{"min_voxels_floor", &P::min_voxels_floor},
+      Field{"floor_bright_sigmas", &P::floor_bright_sigmas}};
 }
 
 constexpr auto describe_fields(std::type_identity<GaussianSplatParams>) {
