@@ -12,12 +12,10 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
-#if defined(__linux__)
-#include <sys/mman.h>
-#endif
 
 #include "src/core/check.h"
 #include "src/core/errors.h"
+#include "src/core/first_touch.h"
 #include "src/core/progress.h"
 
 // Hand-written rather than taken from a library: VTK is not a dependency of colonray,
@@ -420,28 +418,6 @@ struct RowRank {
 #define COLONRAY_POPCNT_CLONES
 #endif
 
-// Resizes an emptied vector for buffers that are written right away. New memory is
-// first touched here (vector::resize zero-fills it), and on these machines first-touch
-// page faults cost more than marching cubes itself (LIBS.md: about 1.2 GB/s cold; 170 ms
-// for the output of a 512 x 512 x 450 scan). Asking the kernel for transparent huge
-// pages on a fresh allocation (an advice; it may decline) makes the faults 512 times
-// fewer. Reused capacity is already touched and kept.
-template <typename T>
-void resize_for_first_touch(std::vector<T>& v, std::size_t n) {
-  v.clear();
-  if (v.capacity() < n) {
-    std::vector<T>().swap(v);  // release the old buffer first: no double peak memory
-    v.reserve(n);
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
-    constexpr std::uintptr_t kHugePage = std::uintptr_t{2} << 20;
-    const auto first = reinterpret_cast<std::uintptr_t>(v.data());
-    const std::uintptr_t begin = (first + kHugePage - 1) & ~(kHugePage - 1);
-    const std::uintptr_t end = (first + n * sizeof(T)) & ~(kHugePage - 1);
-    if (end > begin) ::madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
-#endif
-  }
-  v.resize(n);
-}
 
 class Extractor {
  public:

@@ -2,6 +2,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <iomanip>
 #include <iostream>
 #include <optional>
@@ -72,9 +73,21 @@ int run_render(const RenderArgs& args, const CommonArgs& common) {
                               to_string(pipeline.scene().shading.model), "\" colours the wall by no value; there is no legend"));
     }
   }
-  const Film film = pipeline.render();
-  const fs::path image = pipeline.scene().output.image;
   const bool exr = !pipeline.scene().output.aovs.empty();
+  // The EXR and the legend need the OpenImageIO module: load it beside the render (its
+  // 0.4 s of dynamic loading), not after. A failure shows again at the write.
+  std::future<void> image_library;
+  if (exr || legend) {
+    image_library = std::async(std::launch::async, [] {
+      try {
+        preload_image_library();
+      } catch (const std::exception&) {
+      }
+    });
+  }
+  const Film film = pipeline.render();
+  if (image_library.valid()) image_library.get();
+  const fs::path image = pipeline.scene().output.image;
   const fs::path ao_image = pipeline.scene().output.ao_image;  // the AO factor alone
   fs::path legend_path;
   if (legend) {

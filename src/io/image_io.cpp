@@ -132,6 +132,8 @@ void write_aov_exr(const fs::path& path, const ChannelsView& aovs) {
   atomic.commit();
 }
 
+void preload_image_library() { static_cast<void>(oiio::api()); }
+
 Image read_image(const fs::path& path) {
   Image image;
   oiio::rethrow(oiio::api().read(path, image));

@@ -46,4 +46,10 @@ struct Image {
 // Throws IoError naming the file.
 Image read_image(const std::filesystem::path& path);
 
+// Opens the OpenImageIO module now (src/io/oiio_module.h: every format but 8-bit PNG,
+// reading, legends), so that a later write does not wait for it: a command that knows
+// it will write an EXR calls this on another thread while it renders. Thread-safe;
+// throws IoError if the module cannot be opened (the write would throw the same).
+void preload_image_library();
+
 }  // namespace colonray

@@ -12,6 +12,7 @@
 #include "phantom_generator_hash.h"
 #include "src/core/atomic_file.h"
 #include "src/core/errors.h"
+#include "src/core/first_touch.h"
 #include "src/core/hash.h"
 #include "src/core/user_cache.h"
 
@@ -58,7 +59,8 @@ std::optional<std::vector<float>> read_entry(const fs::path& file, const std::st
   if (ec || data_begin < 0 || size != static_cast<std::uintmax_t>(data_begin) + voxel_count * sizeof(float)) {
     return std::nullopt;  // truncated or with trailing bytes
   }
-  std::vector<float> samples(voxel_count);
+  std::vector<float> samples;
+  resize_for_first_touch(samples, voxel_count);  // tens of MB, written right away
   if (!in.read(reinterpret_cast<char*>(samples.data()), static_cast<std::streamsize>(voxel_count * sizeof(float)))) {
     return std::nullopt;
   }
