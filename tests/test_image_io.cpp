@@ -129,7 +129,7 @@ TEST(PngEncoder, ChunksAreWellFormedAndEveryCrcHolds) {
 
 TEST(PngEncoder, DecodesToTheSameBytesWithAndWithoutFiltering) {
   TempDir dir;
-  // A gradient with wrap-around, so the Up filter's modulo-256 differences are exercised.
+  // A gradient with wrap-around, so the Sub filter's modulo-256 differences are exercised.
   const int w = 37, h = 11;
   for (const int channels : {1, 3}) {
     std::vector<std::uint8_t> pixels(static_cast<std::size_t>(w * h * channels));

@@ -43,27 +43,37 @@ std::string encode_png(std::span<const std::uint8_t> pixels, int width, int heig
                               " image"));
   }
   const std::size_t row_bytes = static_cast<std::size_t>(width) * static_cast<std::size_t>(channels);
-  // 1. Filtered scanlines: a filter-type byte, then the row (Up: minus the row above).
+  // 1. Filtered scanlines: a filter-type byte, then the row (Sub: minus the byte one
+  // pixel to the left, modulo 256; the first pixel is kept).
+  const std::size_t bpp = static_cast<std::size_t>(channels);
   std::vector<std::uint8_t> raw((row_bytes + 1) * static_cast<std::size_t>(height));
   for (std::size_t y = 0; y < static_cast<std::size_t>(height); ++y) {
     std::uint8_t* out = raw.data() + y * (row_bytes + 1);
     const std::uint8_t* row = pixels.data() + y * row_bytes;
-    if (options.filter_rows && y > 0) {
-      out[0] = 2;
-      const std::uint8_t* above = row - row_bytes;
-      for (std::size_t i = 0; i < row_bytes; ++i) out[1 + i] = static_cast<std::uint8_t>(row[i] - above[i]);
+    if (options.filter_rows) {
+      out[0] = 1;
+      std::memcpy(out + 1, row, bpp);
+      for (std::size_t i = bpp; i < row_bytes; ++i) out[1 + i] = static_cast<std::uint8_t>(row[i] - row[i - bpp]);
     } else {
       out[0] = 0;
       std::memcpy(out + 1, row, row_bytes);
     }
   }
   // 2. One zlib stream over all scanlines.
-  uLongf compressed_size = compressBound(static_cast<uLong>(raw.size()));
-  std::string compressed(compressed_size, '\0');
-  const int status = compress2(reinterpret_cast<Bytef*>(compressed.data()), &compressed_size, raw.data(),
-                               static_cast<uLong>(raw.size()), options.zlib_level);
-  if (status != Z_OK) throw InternalError(concat("PNG: zlib compress2 failed with status ", status));
-  compressed.resize(compressed_size);
+  z_stream z{};
+  int status = deflateInit2(&z, options.zlib_level, Z_DEFLATED, 15, 8,
+                            options.filter_rows ? Z_RLE : Z_DEFAULT_STRATEGY);
+  if (status != Z_OK) throw InternalError(concat("PNG: zlib deflateInit2 failed with status ", status));
+  std::string compressed(deflateBound(&z, static_cast<uLong>(raw.size())), '\0');
+  z.next_in = raw.data();
+  z.avail_in = static_cast<uInt>(raw.size());
+  z.next_out = reinterpret_cast<Bytef*>(compressed.data());
+  z.avail_out = static_cast<uInt>(compressed.size());
+  status = deflate(&z, Z_FINISH);
+  const uLong produced = z.total_out;
+  deflateEnd(&z);
+  if (status != Z_STREAM_END) throw InternalError(concat("PNG: zlib deflate failed with status ", status));
+  compressed.resize(produced);
 
   // 3. Signature, IHDR, optional sRGB and tEXt, IDAT, IEND.
   std::string png("\x89PNG\r\n\x1a\n", 8);

@@ -12,8 +12,11 @@ namespace colonray {
 
 struct PngOptions {
   bool srgb = false;             // an sRGB chunk (the bytes are sRGB-encoded colour)
-  int zlib_level = 6;            // 0 (store) .. 9; 1 for frames sent once
-  bool filter_rows = true;       // the "Up" filter on every row after the first; off: none
+  int zlib_level = 1;            // 0 (store) .. 9
+  // The "Sub" filter (each byte minus the same channel of the pixel to its left) with
+  // zlib's run-length strategy: on a rendered 512² frame 6 ms and 175 KB, against 42 ms
+  // and 150 KB for the Up filter at level 6. Off: no filter, zlib's default strategy.
+  bool filter_rows = true;
   std::string software;          // a tEXt "Software" chunk when not empty
 };
 

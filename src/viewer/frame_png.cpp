@@ -30,10 +30,7 @@ std::vector<std::uint8_t> srgb_bytes(const std::vector<glm::vec3>& linear_rgb, i
 
 std::string encode_png(const std::vector<glm::vec3>& linear_rgb, int width, int height) {
   const std::vector<std::uint8_t> bytes = srgb_bytes(linear_rgb, width, height);
-  PngOptions options;
-  options.zlib_level = 1;  // frames are sent once: speed over size
-  options.filter_rows = false;
-  return colonray::encode_png(bytes, width, height, 3, options);
+  return colonray::encode_png(bytes, width, height, 3);  // the fast defaults: frames are sent once
 }
 
 std::string encode_jpeg(const std::vector<glm::vec3>& linear_rgb, int width, int height) {
