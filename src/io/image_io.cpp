@@ -133,6 +133,8 @@ void write_aov_exr(const fs::path& path, const ChannelsView& aovs) {
   atomic.commit();
 }
 
+void preload_image_library() { static_cast<void>(oiio::api()); }
+
 namespace {
 
 // OpenImageIO's format names of the extensions read_image accepts.

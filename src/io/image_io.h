@@ -58,4 +58,10 @@ struct ImageReadOptions {
 // the file if it is missing, damaged, a 3-D or deep image, or over options.max_bytes.
 Image read_image(const std::filesystem::path& path, const ImageReadOptions& options = {});
 
+// Opens the OpenImageIO module now (src/io/oiio_module.h: every format but 8-bit PNG,
+// reading, legends), so that a later write does not wait for it: a command that knows
+// it will write an EXR calls this on another thread while it renders. Thread-safe;
+// throws IoError if the module cannot be opened (the write would throw the same).
+void preload_image_library();
+
 }  // namespace colonray
