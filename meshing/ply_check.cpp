@@ -82,6 +82,11 @@ std::vector<std::string_view> split_words(std::string_view line) {
   return words;
 }
 
+// "12 MiB", or "412 bytes" below a MiB.
+std::string size_text(std::uint64_t bytes) {
+  return bytes >= (std::uint64_t{1} << 20) ? concat(bytes >> 20, " MiB") : concat(bytes, " bytes");
+}
+
 bool is_keyword(std::string_view word) {
   return word == "comment" || word == "element" || word == "property" || word == "end_header";
 }
@@ -364,8 +369,8 @@ class Checker {
     const std::uint64_t bytes = ply_mesh_bytes(counts_);
     if (bytes > max_bytes_) {
       throw IoError(concat(path_.string(), ": ", counts_.vertices, " vertices and ", counts_.faces, " faces need about ",
-                           bytes >> 20, " MiB to read, more than the limit of ", max_bytes_ >> 20,
-                           " MiB (raise it with MeshReadOptions::max_bytes)"));
+                           size_text(bytes), " to read, more than the limit of ", size_text(max_bytes_),
+                           " (raise it with MeshReadOptions::max_bytes)"));
     }
   }
 

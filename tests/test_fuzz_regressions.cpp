@@ -26,6 +26,7 @@ constexpr Target kTargets[] = {
     {"scene", fuzz::scene}, {"nifti", fuzz::nifti},           {"nrrd", fuzz::nrrd},
     {"metaimage", fuzz::metaimage}, {"raw", fuzz::raw},       {"dicom", fuzz::dicom},
     {"candidates", fuzz::candidates}, {"truth", fuzz::truth}, {"centerline", fuzz::centerline},
+    {"mesh", fuzz::mesh}, {"png", fuzz::png}, {"exr", fuzz::exr},
 };
 
 const fs::path kRegressions = fs::path(COLONRAY_SOURCE_DIR) / "tests" / "fuzz" / "regressions";
@@ -62,7 +63,12 @@ TEST(FuzzRegressions, EveryTargetRunsOnAValidInput) {
     EXPECT_EQ(run(reinterpret_cast<const std::uint8_t*>(json.data()), json.size()), 0);
   }
   const std::string nothing;
-  for (TargetFunction run : {fuzz::nifti, fuzz::nrrd, fuzz::metaimage, fuzz::dicom}) {
+  const std::string ply =
+      "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+      "property float nx\nproperty float ny\nproperty float nz\nelement face 1\n"
+      "property list uchar int vertex_indices\nend_header\n0 0 0 0 0 1\n1 0 0 0 0 1\n0 1 0 0 0 1\n3 0 1 2\n";
+  EXPECT_EQ(fuzz::mesh(reinterpret_cast<const std::uint8_t*>(ply.data()), ply.size()), 0);
+  for (TargetFunction run : {fuzz::nifti, fuzz::nrrd, fuzz::metaimage, fuzz::dicom, fuzz::png, fuzz::exr}) {
     EXPECT_EQ(run(reinterpret_cast<const std::uint8_t*>(nothing.data()), 0), 0);
   }
 }

@@ -136,7 +136,10 @@ TEST_F(PlyCheck, TheMemoryLimitIsTheEstimateOfTheHeaderCountsAndCanBeRaised) {
     read_mesh(path, MeshReadOptions{411});
     FAIL() << "411 bytes were enough for 412";
   } catch (const IoError& e) {
-    EXPECT_NE(std::string(e.what()).find("MeshReadOptions::max_bytes"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("3 vertices and 1 faces need about 412 bytes to read, more than the limit of "
+                                         "411 bytes (raise it with MeshReadOptions::max_bytes)"),
+              std::string::npos)
+        << e.what();
   }
   expect_triangle(read_mesh(path, MeshReadOptions{412}), "exactly the limit");
 }

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 
 #include <OpenImageIO/imageio.h>
@@ -145,8 +146,10 @@ Image read_image(const fs::path& path, const ImageReadOptions& options) {
   const std::uint64_t samples = saturating_multiply(
       saturating_multiply(static_cast<std::uint64_t>(spec.width), static_cast<std::uint64_t>(spec.height)),
       static_cast<std::uint64_t>(spec.nchannels));
-  const std::uint64_t stored = std::max<std::uint64_t>(spec.format.size(), 1);
-  const std::uint64_t bytes = saturating_multiply(samples, sizeof(float) + stored);
+  // The float pixels and the file's own samples (channels may differ in type).
+  const std::uint64_t float_bytes = saturating_multiply(samples, sizeof(float));
+  const std::uint64_t stored_bytes = spec.image_bytes(true);
+  const std::uint64_t bytes = float_bytes > UINT64_MAX - stored_bytes ? UINT64_MAX : float_bytes + stored_bytes;
   if (bytes > limit) {
     throw IoError(concat(path.string(), ": ", spec.width, " x ", spec.height, " pixels of ", spec.nchannels,
                          " channels need ", bytes / (1 << 20), " MiB to read, more than the limit of ",
@@ -158,7 +161,28 @@ Image read_image(const fs::path& path, const ImageReadOptions& options) {
   image.channels = spec.nchannels;
   image.channel_names.assign(spec.channelnames.begin(), spec.channelnames.end());
   image.pixels.resize(static_cast<std::size_t>(samples));
-  if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, image.pixels.data())) {
+  bool ok = true;
+  if (spec.tile_width == 0) {
+    // Scanlines: the file's own samples into a buffer of the image's size, converted here.
+    // OpenImageIO's read_image converts through a buffer of about 64 MiB whatever the
+    // image's size (a hundred thousand times an 8 x 6 PNG).
+    std::vector<std::byte> file_samples(static_cast<std::size_t>(spec.image_bytes(true)));
+    ok = in->read_native_scanlines(0, 0, spec.y, spec.y + spec.height, spec.z, file_samples.data());
+    const auto pixel_bytes = static_cast<OIIO::stride_t>(spec.pixel_bytes(true));
+    const auto row_bytes = static_cast<OIIO::stride_t>(spec.scanline_bytes(true));
+    const auto float_pixel = static_cast<OIIO::stride_t>(sizeof(float) * static_cast<std::size_t>(spec.nchannels));
+    std::size_t offset = 0;
+    for (int c = 0; ok && c < spec.nchannels; ++c) {
+      const OIIO::TypeDesc channel_format = spec.channelformats.empty() ? spec.format : spec.channelformat(c);
+      ok = OIIO::convert_image(1, spec.width, spec.height, 1, file_samples.data() + offset, channel_format, pixel_bytes, row_bytes,
+                               OIIO::AutoStride, image.pixels.data() + c, OIIO::TypeDesc::FLOAT, float_pixel,
+                               float_pixel * spec.width, OIIO::AutoStride);
+      offset += channel_format.size();
+    }
+  } else {
+    ok = in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, image.pixels.data());
+  }
+  if (!ok) {
     const std::string message = in->geterror();
     throw IoError(concat(path.string(), ": cannot decode image: ", message));
   }

@@ -103,6 +103,15 @@ colonray_add_library(colonray_fuzz_parsers SOURCES
 target_link_libraries(colonray_fuzz_parsers PUBLIC colonray_fuzz_core nlohmann_json::nlohmann_json
   OpenMeshCore OpenMeshTools embree PRIVATE tomlplusplus::tomlplusplus)
 
+# The mesh reader (its PLY checks, then OpenMesh) and the image reader (OpenImageIO).
+colonray_add_library(colonray_fuzz_mesh_image SOURCES
+  ${PROJECT_SOURCE_DIR}/meshing/mesh_export.cpp
+  ${PROJECT_SOURCE_DIR}/meshing/ply_check.cpp
+  ${PROJECT_SOURCE_DIR}/meshing/vtp_writer.cpp
+  ${PROJECT_SOURCE_DIR}/src/io/image_io.cpp
+)
+target_link_libraries(colonray_fuzz_mesh_image PUBLIC colonray_fuzz_parsers OpenImageIO::OpenImageIO)
+
 colonray_add_library(colonray_fuzz_input SOURCES fuzz_input.cpp)
 # The volume targets' functions, compiled once for their five executables.
 colonray_add_library(colonray_fuzz_volume_targets SOURCES volume_targets.cpp)
@@ -127,10 +136,17 @@ foreach(target scene candidates truth centerline)
   colonray_add_fuzz_target(${target} ${target}_target.cpp)
   target_link_libraries(fuzz_${target} PRIVATE colonray_fuzz_parsers)
 endforeach()
+colonray_add_library(colonray_fuzz_mesh_image_targets SOURCES mesh_image_targets.cpp)
+target_link_libraries(colonray_fuzz_mesh_image_targets PUBLIC colonray_fuzz_input colonray_fuzz_mesh_image)
+foreach(target mesh png exr)
+  colonray_add_fuzz_target(${target})
+  target_link_libraries(fuzz_${target} PRIVATE colonray_fuzz_mesh_image_targets)
+endforeach()
 
 # The seed corpora from colonray's own writers.
 add_executable(fuzz_seeds fuzz_seeds.cpp)
-target_link_libraries(fuzz_seeds PRIVATE colonray_fuzz_io colonray_fuzz_parsers colonray_build_flags)
+target_link_libraries(fuzz_seeds PRIVATE colonray_fuzz_io colonray_fuzz_parsers colonray_fuzz_mesh_image
+  colonray_build_flags)
 target_include_directories(fuzz_seeds PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_options(fuzz_seeds PRIVATE -fsanitize=address,undefined)
 add_dependencies(colonray_fuzz fuzz_seeds)

@@ -44,5 +44,8 @@ int dicom(const std::uint8_t* data, std::size_t size);       // DICOM element wa
 int candidates(const std::uint8_t* data, std::size_t size);  // candidates JSON
 int truth(const std::uint8_t* data, std::size_t size);       // ground-truth JSON (evaluate)
 int centerline(const std::uint8_t* data, std::size_t size);  // centerline JSON
+int mesh(const std::uint8_t* data, std::size_t size);        // PLY through read_mesh (checks, then OpenMesh)
+int png(const std::uint8_t* data, std::size_t size);         // PNG through read_image (OpenImageIO)
+int exr(const std::uint8_t* data, std::size_t size);         // OpenEXR through read_image (OpenImageIO)
 
 }  // namespace colonray::fuzz

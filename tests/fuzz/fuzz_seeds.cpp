@@ -12,6 +12,11 @@
 #include <glm/glm.hpp>
 
 #include "features/candidates.h"
+#include "meshing/marching_cubes.h"
+#include "meshing/mesh_export.h"
+#include "meshing/surface_mesh.h"
+#include "src/core/image_view.h"
+#include "src/io/image_io.h"
 #include "features/centerline.h"
 #include "src/core/errors.h"
 #include "src/io/dicom_series.h"
@@ -147,6 +152,51 @@ int main(int argc, char** argv) {
     truth.distractors.push_back(pool);
     fs::create_directories(out / "truth");
     std::ofstream(out / "truth" / "truth.json") << truth_to_json(truth).dump(2) << '\n';
+
+    // Meshes as `colonray mesh` writes them: a small marching-cubes blob, ASCII and
+    // binary, with a float and an int attribute.
+    {
+      VolumeGeometry g;
+      g.dims = {5, 5, 5};
+      g.spacing = {0.7, 0.7, 1.0};
+      g.origin = {-12.0, 40.5, -300.25};
+      Volume blob(g, -1000.0f);
+      blob.at(2, 2, 2) = 0.0f;
+      blob.at(2, 3, 2) = -300.0f;
+      SurfaceMesh m = to_surface_mesh(marching_cubes(blob, MarchingCubesOptions{}));
+      const auto ao = ensure_vertex_property<float>(m, vertex_property::kAmbientOcclusion);
+      const auto contrast = ensure_vertex_property<int>(m, vertex_property::kContrast);
+      for (const auto vh : m.vertices()) {
+        m.property(ao, vh) = 0.25f * static_cast<float>(vh.idx() % 5);
+        m.property(contrast, vh) = vh.idx() % 3;
+      }
+      MeshExportOptions o;
+      o.attributes = {vertex_property::kAmbientOcclusion, vertex_property::kContrast};
+      for (const bool ascii : {false, true}) {
+        o.ascii = ascii;
+        write_mesh(m, out / "mesh" / (ascii ? "blob_ascii.ply" : "blob_binary.ply"), o);
+      }
+      write_mesh(m, out / "mesh" / "blob_plain.ply");
+    }
+
+    // Images as `colonray render` writes them: the 8-bit sRGB PNG, the grey AO image, the
+    // AOV EXR (float channels, zip), and the colour image as EXR.
+    {
+      const int w = 8, h = 6;
+      std::vector<glm::vec3> rgb(static_cast<std::size_t>(w * h));
+      std::vector<float> depth(rgb.size()), nx(rgb.size()), grey(rgb.size());
+      for (std::size_t i = 0; i < rgb.size(); ++i) {
+        const float t = static_cast<float>(i) / static_cast<float>(rgb.size());
+        rgb[i] = {t, 1.0f - t, 0.5f * t};
+        depth[i] = i % 7 == 0 ? INFINITY : 10.0f + 3.0f * t;
+        nx[i] = 2.0f * t - 1.0f;
+        grey[i] = t;
+      }
+      write_color_image(out / "png" / "color.png", w, h, rgb);
+      write_gray_image(out / "png" / "ao.png", w, h, grey);
+      write_color_image(out / "exr" / "color.exr", w, h, rgb);
+      write_aov_exr(out / "exr" / "aovs.exr", ChannelsView{w, h, {{"depth", depth}, {"normal.x", nx}}});
+    }
 
     fs::remove_all(work);
   } catch (const std::exception& e) {
