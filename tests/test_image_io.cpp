@@ -143,6 +143,62 @@ TEST(ImageIo, TheHeaderSizeIsCheckedAgainstALimitThatCanBeRaised) {
   }
 }
 
+// The message of the IoError read_image throws on `bytes` written as `name`.
+std::string exr_refusal(const TempDir& dir, const std::string& name, const std::string& bytes, std::uint64_t limit) {
+  const fs::path path = dir.path() / name;
+  std::ofstream(path, std::ios::binary) << bytes;
+  try {
+    read_image(path, ImageReadOptions{limit});
+  } catch (const IoError& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << name << " was read";
+  return {};
+}
+
+void put_le32(std::string& bytes, std::size_t at, std::uint32_t v) {
+  for (int i = 0; i < 4; ++i) bytes[at + static_cast<std::size_t>(i)] = static_cast<char>((v >> (8 * i)) & 0xFF);
+}
+
+TEST(ImageIo, ExrHeadersAreCheckedAgainstTheFileBeforeOpenExrAllocates) {
+  TempDir dir;
+  Film film(4, 3);
+  film.add_aov("depth");
+  const fs::path exr = dir.path() / "a.exr";
+  write_aov_exr(exr, film.channels_view());
+  const std::string good = read_bytes(exr);
+  ASSERT_EQ(read_image(exr).width, 4);
+
+  // The Software string claims 2 GiB: OpenEXR 3.1 would allocate them.
+  std::string bytes = good;
+  const std::size_t software = bytes.find(std::string("Software\0string\0", 16));
+  ASSERT_NE(software, std::string::npos);
+  put_le32(bytes, software + 16, 0x7FFFFFF0u);
+  std::string message = exr_refusal(dir, "string.exr", bytes, 1u << 30);
+  EXPECT_NE(message.find("string.exr: OpenEXR header: attribute Software claims 2147483632 bytes, more than the"),
+            std::string::npos)
+      << message;
+
+  // A data window of 4 x 2·10^9 pixels: refused by the limit, and with any limit by the
+  // offset table the file cannot hold.
+  bytes = good;
+  const std::size_t window = bytes.find(std::string("dataWindow\0box2i\0", 17));
+  ASSERT_NE(window, std::string::npos);
+  put_le32(bytes, window + 17 + 4 + 12, 2000000000u);  // ymax
+  message = exr_refusal(dir, "window.exr", bytes, 1u << 30);
+  EXPECT_NE(message.find("window.exr: 4 x 2000000001 pixels of 1 channels need 61035 MiB to read, more than the limit of 1024 MiB"),
+            std::string::npos)
+      << message;
+  message = exr_refusal(dir, "window.exr", bytes, std::uint64_t{1} << 62);
+  EXPECT_NE(message.find("OpenEXR header: 4 x 2000000001 pixels need 125000001 blocks of at least 16 bytes"),  // zip: 16 rows a block
+            std::string::npos)
+      << message;
+
+  // A truncated header.
+  message = exr_refusal(dir, "cut.exr", good.substr(0, 40), 1u << 30);
+  EXPECT_NE(message.find("OpenEXR header: "), std::string::npos) << message;
+}
+
 TEST(ImageIo, OnlyTheReaderOfTheExtensionReadsTheFile) {
   TempDir dir;
   const fs::path png = dir.path() / "a.png";
@@ -154,7 +210,7 @@ TEST(ImageIo, OnlyTheReaderOfTheExtensionReadsTheFile) {
     read_image(exr);
     FAIL() << "a PNG was read as .exr";
   } catch (const IoError& e) {
-    EXPECT_NE(std::string(e.what()).find("a.exr: cannot read image"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("a.exr: not an OpenEXR file"), std::string::npos) << e.what();
   }
   const fs::path bmp = dir.path() / "a.bmp";
   fs::copy_file(png, bmp);

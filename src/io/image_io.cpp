@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <fstream>
+#include <string_view>
 
 #include <OpenImageIO/imageio.h>
 
@@ -118,16 +120,185 @@ std::uint64_t saturating_multiply(std::uint64_t a, std::uint64_t b) {
   return a * b;
 }
 
+// The header of an OpenEXR file, checked before OpenEXR reads it. OpenEXR 3.1 allocates
+// what a header claims before reading it: a string attribute of its declared size (up
+// to 2 GiB in a file of a few hundred bytes), each string of a stringvector and a preview
+// image by their own counts, and an offset table of one entry per scanline block of the
+// data window. Every size is checked against the bytes the file holds, and the pixels
+// against the read limit, so that only a header the file can back reaches OpenEXR.
+class ExrHeaderCheck {
+ public:
+  ExrHeaderCheck(const fs::path& path, std::uint64_t limit) : path_(path), limit_(limit) {}
+
+  void run() {
+    in_.open(path_, std::ios::binary);
+    if (!in_) throw IoError(concat(path_.string(), ": cannot open for reading"));
+    std::error_code ec;
+    size_ = fs::file_size(path_, ec);
+    if (ec) throw IoError(concat(path_.string(), ": cannot read its size: ", ec.message()));
+    const std::uint32_t magic = u32();
+    if (magic != 20000630u) throw IoError(concat(path_.string(), ": not an OpenEXR file (no magic number)"));
+    const std::uint32_t version = u32();
+    if ((version & 0xFFu) != 2u) fail(concat("version ", version & 0xFFu, "; expected 2"));
+    if (version & 0x1800u) fail("a multi-part or deep file; expected one flat image");
+    const bool tiled = (version & 0x200u) != 0;
+    const std::size_t max_name = (version & 0x400u) ? 255 : 31;
+
+    bool have_window = false, have_channels = false;
+    std::int64_t width = 0, height = 0;
+    std::uint64_t channels = 0;
+    int compression = -1;
+    std::uint32_t tile_x = 0, tile_y = 0;
+    while (true) {
+      const std::string name = text(max_name, "attribute name");
+      if (name.empty()) break;
+      const std::string type = text(max_name, "attribute type");
+      const std::int32_t size = static_cast<std::int32_t>(u32());
+      const std::uint64_t at = position();
+      if (size < 0 || static_cast<std::uint64_t>(size) > size_ - at) {
+        fail(concat("attribute ", name, " claims ", size, " bytes, more than the ", size_ - at, " left in the file"));
+      }
+      const auto bytes = static_cast<std::uint64_t>(size);
+      if (name == "dataWindow" && type == "box2i" && bytes == 16) {
+        const auto x0 = static_cast<std::int32_t>(u32()), y0 = static_cast<std::int32_t>(u32());
+        const auto x1 = static_cast<std::int32_t>(u32()), y1 = static_cast<std::int32_t>(u32());
+        width = std::int64_t{x1} - x0 + 1;
+        height = std::int64_t{y1} - y0 + 1;
+        have_window = true;
+      } else if (name == "channels" && type == "chlist") {
+        // Each channel: a name, then pixel type, linear flag and reserved bytes, x and y
+        // sampling (16 bytes); an empty name ends the list.
+        std::uint64_t used = 0;
+        while (true) {
+          const std::string channel = text(max_name, "channel name");
+          used += channel.size() + 1;
+          if (channel.empty()) break;
+          skip(16, "channel");
+          used += 16;
+          ++channels;
+          if (used > bytes) fail("the channel list is longer than its attribute");
+        }
+        if (used != bytes) fail("the channel list is shorter than its attribute");
+        have_channels = true;
+      } else if (name == "compression" && type == "compression" && bytes == 1) {
+        compression = static_cast<unsigned char>(byte());
+      } else if (name == "tiles" && type == "tiledesc" && bytes == 9) {
+        tile_x = u32();
+        tile_y = u32();
+        byte();
+      } else if (type == "preview") {
+        const std::uint64_t w = bytes >= 8 ? u32() : 0, h = bytes >= 8 ? u32() : 0;
+        if (bytes < 8 || w * h * 4 != bytes - 8) fail(concat("preview image ", w, " x ", h, " does not fill its ", size, " bytes"));
+        skip(bytes - 8, "preview");
+      } else if (type == "stringvector") {
+        std::uint64_t used = 0;
+        while (used < bytes) {
+          if (bytes - used < 4) fail(concat("attribute ", name, ": a string length cut short"));
+          const std::int32_t length = static_cast<std::int32_t>(u32());
+          used += 4;
+          if (length < 0 || static_cast<std::uint64_t>(length) > bytes - used) {
+            fail(concat("attribute ", name, ": a string of ", length, " bytes in ", bytes - used, " left"));
+          }
+          skip(static_cast<std::uint64_t>(length), name);
+          used += static_cast<std::uint64_t>(length);
+        }
+      } else {
+        skip(bytes, name);
+      }
+      if (position() != at + bytes) fail(concat("attribute ", name, " of type ", type, " is not ", size, " bytes"));
+    }
+    if (!have_window || !have_channels || compression < 0) {
+      fail("no dataWindow, channels or compression attribute");
+    }
+    if (width <= 0 || height <= 0 || channels == 0) {
+      fail(concat("a data window of ", width, " x ", height, " pixels with ", channels, " channels"));
+    }
+    // Float pixels and up to 4 bytes a stored sample.
+    const std::uint64_t samples = saturating_multiply(
+        saturating_multiply(static_cast<std::uint64_t>(width), static_cast<std::uint64_t>(height)), channels);
+    const std::uint64_t need = saturating_multiply(samples, 8);
+    if (need > limit_) {
+      throw IoError(concat(path_.string(), ": ", width, " x ", height, " pixels of ", channels, " channels need ",
+                           need / (1 << 20), " MiB to read, more than the limit of ", limit_ / (1 << 20),
+                           " MiB (raise it with ImageReadOptions::max_bytes)"));
+    }
+    // The offset table: one 8-byte entry per block of scanlines (or per tile of the first
+    // level), each block holding at least its 8-byte header.
+    std::uint64_t blocks = 0;
+    if (tiled) {
+      if (tile_x == 0 || tile_y == 0) fail("a tiled file without a valid tiles attribute");
+      blocks = saturating_multiply((static_cast<std::uint64_t>(width) + tile_x - 1) / tile_x,
+                                   (static_cast<std::uint64_t>(height) + tile_y - 1) / tile_y);
+    } else {
+      static constexpr int kLinesPerBlock[] = {1, 1, 1, 16, 32, 16, 32, 32, 32, 256};
+      const int lines = compression < 10 ? kLinesPerBlock[compression] : 1;
+      blocks = (static_cast<std::uint64_t>(height) + static_cast<std::uint64_t>(lines) - 1) /
+               static_cast<std::uint64_t>(lines);
+    }
+    const std::uint64_t left = size_ - position();
+    if (saturating_multiply(blocks, 16) > left) {
+      fail(concat(width, " x ", height, " pixels need ", blocks, " blocks of at least 16 bytes, more than the ", left,
+                  " bytes after the header"));
+    }
+  }
+
+ private:
+  [[noreturn]] void fail(const std::string& what) const {
+    throw IoError(concat(path_.string(), ": OpenEXR header: ", what));
+  }
+  std::uint64_t position() { return static_cast<std::uint64_t>(in_.tellg()); }
+  char byte() {
+    char c = 0;
+    if (!in_.get(c)) fail("the file ends inside the header");
+    return c;
+  }
+  std::uint32_t u32() {
+    std::uint32_t v = 0;
+    for (int i = 0; i < 4; ++i) v |= static_cast<std::uint32_t>(static_cast<unsigned char>(byte())) << (8 * i);
+    return v;
+  }
+  std::string text(std::size_t max, const char* what) {
+    std::string s;
+    for (char c = byte(); c != '\0'; c = byte()) {
+      if (s.size() == max) fail(concat("a ", what, " longer than ", max, " characters"));
+      s += c;
+    }
+    return s;
+  }
+  void skip(std::uint64_t n, const std::string& what) {
+    if (n > size_ - position()) fail(concat(what, ": the file ends inside the header"));
+    in_.seekg(static_cast<std::streamoff>(n), std::ios::cur);
+  }
+
+  fs::path path_;
+  std::uint64_t limit_;
+  std::ifstream in_;
+  std::uint64_t size_ = 0;
+};
+
+
 }  // namespace
 
 Image read_image(const fs::path& path, const ImageReadOptions& options) {
   const char* format = image_format_of(path);
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) throw IoError(concat(path.string(), ": no such file"));
+  const std::uint64_t limit = options.max_bytes ? options.max_bytes : memory_limit_bytes();
+  if (std::string_view(format) == "openexr") ExrHeaderCheck(path, limit).run();
   // Created by format name, not by file name: OpenImageIO would otherwise try every
   // format it knows on a file its extension's reader refuses.
   auto in = OIIO::ImageInput::create(format);
   if (!in) throw IoError(concat(path.string(), ": OpenImageIO has no ", format, " reader: ", OIIO::geterror()));
+  // OpenImageIO keeps the pending error message of an ImageInput in a per-thread table
+  // after the ImageInput is gone (a few dozen bytes for every damaged file): close and
+  // clear it on every path.
+  struct CloseAndClear {
+    OIIO::ImageInput& in;
+    ~CloseAndClear() {
+      in.close();
+      (void)in.geterror();
+    }
+  } close_and_clear{*in};
   OIIO::ImageSpec header;
   if (!in->open(path.string(), header)) {
     const std::string message = in->geterror();
@@ -142,7 +313,6 @@ Image read_image(const fs::path& path, const ImageReadOptions& options) {
     throw IoError(concat(path.string(), ": a 3-D image (depth ", spec.depth, "); expected a 2-D image"));
   }
   if (spec.deep) throw IoError(concat(path.string(), ": a deep image; expected flat pixels"));
-  const std::uint64_t limit = options.max_bytes ? options.max_bytes : memory_limit_bytes();
   const std::uint64_t samples = saturating_multiply(
       saturating_multiply(static_cast<std::uint64_t>(spec.width), static_cast<std::uint64_t>(spec.height)),
       static_cast<std::uint64_t>(spec.nchannels));
@@ -186,7 +356,6 @@ Image read_image(const fs::path& path, const ImageReadOptions& options) {
     const std::string message = in->geterror();
     throw IoError(concat(path.string(), ": cannot decode image: ", message));
   }
-  in->close();
   return image;
 }
 

@@ -16,6 +16,11 @@ namespace {
 
 // Bounded memory, as for the volume targets: a header may claim any size.
 constexpr std::uint64_t kMaxBytes = 256u << 20;
+// Images: a damaged file of a few hundred bytes that claims a large image within the
+// limit makes read_image allocate and zero its pixels before the decoder fails; 32 MiB
+// (2.8 megapixels of RGB) keeps such inputs at milliseconds, and larger claims still
+// exercise the refusal.
+constexpr std::uint64_t kMaxImageBytes = 32u << 20;
 
 // OpenImageIO's and OpenEXR's worker threads, once for the process: one input is a few
 // hundred bytes, and handing it to a pool (whose threads a loaded machine schedules late)
@@ -30,7 +35,7 @@ const bool kSingleThreaded = [] {
 int read_image_file(InputFile& file, const std::uint8_t* data, std::size_t size) {
   (void)kSingleThreaded;
   try {
-    read_image(file.write(data, size), ImageReadOptions{kMaxBytes});
+    read_image(file.write(data, size), ImageReadOptions{kMaxImageBytes});
   } catch (const Error&) {
     // IoError: damaged, 3-D, deep or over the limit.
   }
