@@ -29,6 +29,8 @@ colonray_add_library(colonray_fuzz_core SOURCES
   ${PROJECT_SOURCE_DIR}/src/core/volume.cpp
 )
 target_link_libraries(colonray_fuzz_core PUBLIC glm::glm TBB::tbb Threads::Threads)
+# Position-independent: the OpenImageIO module below links it into a shared object.
+set_target_properties(colonray_fuzz_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 # Debian's ITK 5.2 generated its compiler detection header for GCC only: under clang it
 # stops with "Unsupported compiler". A copy that declares every C++ feature ITK asks
@@ -108,14 +110,30 @@ colonray_add_library(colonray_fuzz_parsers SOURCES
 target_link_libraries(colonray_fuzz_parsers PUBLIC colonray_fuzz_core nlohmann_json::nlohmann_json
   OpenMeshCore OpenMeshTools embree PRIVATE tomlplusplus::tomlplusplus)
 
-# The mesh reader (its PLY checks, then OpenMesh) and the image reader (OpenImageIO).
+# The mesh reader (its PLY checks, then OpenMesh) and the image reader: its checks here,
+# OpenImageIO in the module it opens (src/io/oiio_module.h), built here instrumented too.
+add_library(colonray_fuzz_oiio MODULE
+  ${PROJECT_SOURCE_DIR}/src/io/oiio_module.cpp
+  ${PROJECT_SOURCE_DIR}/src/io/plot.cpp
+  ${PROJECT_SOURCE_DIR}/src/io/plot_ticks.cpp
+  ${PROJECT_SOURCE_DIR}/src/io/legend_image.cpp
+)
+target_link_libraries(colonray_fuzz_oiio PRIVATE colonray_fuzz_core OpenImageIO::OpenImageIO colonray_build_flags)
+target_include_directories(colonray_fuzz_oiio PRIVATE ${PROJECT_SOURCE_DIR})
+set_target_properties(colonray_fuzz_oiio PROPERTIES OUTPUT_NAME colonray_oiio PREFIX lib
+  LIBRARY_OUTPUT_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/lib")
 colonray_add_library(colonray_fuzz_mesh_image SOURCES
   ${PROJECT_SOURCE_DIR}/meshing/mesh_export.cpp
   ${PROJECT_SOURCE_DIR}/meshing/ply_check.cpp
   ${PROJECT_SOURCE_DIR}/meshing/vtp_writer.cpp
   ${PROJECT_SOURCE_DIR}/src/io/image_io.cpp
+  ${PROJECT_SOURCE_DIR}/src/io/oiio_loader.cpp
+  ${PROJECT_SOURCE_DIR}/src/io/png_encoder.cpp
 )
-target_link_libraries(colonray_fuzz_mesh_image PUBLIC colonray_fuzz_parsers OpenImageIO::OpenImageIO)
+target_compile_definitions(colonray_fuzz_mesh_image PRIVATE
+  COLONRAY_OIIO_MODULE_BUILD_PATH="${CMAKE_CURRENT_BINARY_DIR}/lib/libcolonray_oiio.so")
+target_link_libraries(colonray_fuzz_mesh_image PUBLIC colonray_fuzz_parsers OpenImageIO::OpenImageIO ZLIB::ZLIB ${CMAKE_DL_LIBS})
+add_dependencies(colonray_fuzz_mesh_image colonray_fuzz_oiio)
 
 colonray_add_library(colonray_fuzz_input SOURCES fuzz_input.cpp)
 # The volume targets' functions, compiled once for their five executables.

@@ -29,6 +29,9 @@ constexpr std::uint64_t kMaxImageBytes = 32u << 20;
 const bool kSingleThreaded = [] {
   OIIO::attribute("threads", 1);
   OIIO::attribute("exr_threads", -1);
+  // The OpenImageIO module (src/io/oiio_module.h) opened before the first input, so its
+  // coverage counters are registered from the start.
+  preload_image_library();
   return true;
 }();
 
