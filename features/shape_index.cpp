@@ -49,6 +49,8 @@ struct AxisFilter {
 // G(x) = exp(−x²/2s²), ∂/∂q G(n − q) = x/s²·G and ∂²/∂q² G(n − q) = (x²/s⁴ − 1/s²)·G, then
 // moment-normalised so that constant, linear and quadratic profiles come out exactly
 // (the sampled Gaussian's sums ripple with the sub-voxel position, by 2·exp(−2π²s²)).
+// Not gaussian_weights (src/core/gaussian.h): these taps sit at the sub-voxel offset
+// x = n − q, and the derivative filters are built and normalised with them.
 void make_axis_filter(double q, double s, int r, int n, AxisFilter& f) {
   const double base = std::floor(q);
   const int first = static_cast<int>(base) - r;

@@ -2,8 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
+#include <vector>
 
 #include "render/behind_wall_internal.h"
+#include "src/core/gaussian.h"
 #include "src/core/errors.h"
 
 namespace colonray {
@@ -41,12 +44,15 @@ WallParallelKernel::WallParallelKernel(WallFilter filter, double spacing_mm, dou
   check_positive(sigma_taps, "wall-parallel filter sigma (taps)");
   size_ = filter == WallFilter::kMean3 ? 3 : filter == WallFilter::kGaussian5 ? 5 : 1;
   const int r = size_ / 2;
+  // The 2D Gaussian is separable: w(a, b) = g(a)·g(b) with g the 1D weights; equal
+  // weights otherwise.
+  const std::vector<double> g =
+      filter == WallFilter::kGaussian5 ? gaussian_weights(r, sigma_taps) : std::vector<double>();
+  const auto g_at = [&](int i) { return g.empty() ? 1.0 : g[static_cast<std::size_t>(i + r)]; };
   double total = 0.0;
   for (int b = -r; b <= r; ++b) {
     for (int a = -r; a <= r; ++a) {
-      const double w = filter == WallFilter::kGaussian5
-                           ? std::exp(-(a * a + b * b) / (2.0 * sigma_taps * sigma_taps))
-                           : 1.0;
+      const double w = g_at(a) * g_at(b);
       taps_.push_back({a * spacing_mm, b * spacing_mm, w, a, b});
       total += w;
     }
