@@ -18,6 +18,7 @@
 
 #include "render/image_metrics.h"
 #include "src/core/progress.h"
+#include "src/phantom/phantom_cache.h"
 #include "src/pipeline/pipeline.h"
 #include "src/scene/scene.h"
 
@@ -44,7 +45,7 @@ int run(const std::filesystem::path& scenes) {
   const auto render = [&](const std::vector<std::string>& sets, double step, double& seconds, RenderStats& stats) {
     std::vector<std::string> all = sets;
     all.push_back("transparency.step=" + std::to_string(step));
-    Pipeline pipeline(load_scene(scene_file, all), cache, timings);
+    Pipeline pipeline(load_scene(scene_file, all), cache, timings, default_phantom_cache_dir());
     pipeline.set_progress_lines(false);
     (void)pipeline.tracer(RenderPath::kMesh);  // build outside the timed frame
     const auto t0 = std::chrono::steady_clock::now();

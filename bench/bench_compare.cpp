@@ -28,6 +28,7 @@
 #include "src/core/errors.h"
 #include "src/core/parallel.h"
 #include "src/core/progress.h"
+#include "src/phantom/phantom_cache.h"
 #include "src/pipeline/pipeline.h"
 
 namespace colonray {
@@ -94,7 +95,7 @@ int run(int argc, char** argv) {
                                          "output.aovs=[\"depth\", \"normal\"]"};
   StageCache cache;
   Timings timings;
-  Pipeline exact_pipeline(default_scene(sets), cache, timings);
+  Pipeline exact_pipeline(default_scene(sets), cache, timings, default_phantom_cache_dir());
   exact_pipeline.set_progress_lines(false);
   const VolumeGeometry& g = exact_pipeline.volume()->geometry();
   const double voxel_mm = std::cbrt(g.spacing.x * g.spacing.y * g.spacing.z);
@@ -131,13 +132,13 @@ int run(int argc, char** argv) {
   }
   std::vector<std::string> step2 = sets;
   step2.emplace_back("surface.step=2");
-  Pipeline p2(default_scene(step2), cache, timings);
+  Pipeline p2(default_scene(step2), cache, timings, default_phantom_cache_dir());
   p2.set_progress_lines(false);
   print_errors("mesh step 2", render_repeated(p2, RenderPath::kMesh, repeat), exact, voxel_mm);
 
   std::vector<std::string> dec = sets;
   dec.emplace_back("surface.decimate=0.25");
-  Pipeline p3(default_scene(dec), cache, timings);
+  Pipeline p3(default_scene(dec), cache, timings, default_phantom_cache_dir());
   p3.set_progress_lines(false);
   print_errors("mesh decimate 0.25", render_repeated(p3, RenderPath::kMesh, repeat), exact, voxel_mm);
 

@@ -15,6 +15,7 @@
 #include "bench/process_cpu.h"
 #include "render/flattened_wall_camera.h"
 #include "src/core/errors.h"
+#include "src/phantom/phantom_cache.h"
 #include "src/pipeline/pipeline.h"
 
 namespace colonray {
@@ -38,7 +39,7 @@ int main(int argc, char** argv) {
   for (const char* rays : {"straight", "bent"}) {
     for (const char* scaling : {"false", "true"}) {
       Pipeline pipeline(load_scene(scene, {concat("camera.rays=\"", rays, "\""), concat("camera.area_scaling=", scaling)}),
-                        cache, timings);
+                        cache, timings, default_phantom_cache_dir());
       pipeline.set_progress_lines(false);
       const std::shared_ptr<const SurfaceTracer> tracer = pipeline.tracer(RenderPath::kMesh);
       const double cpu0 = process_cpu_seconds(), t0 = now_s();

@@ -28,6 +28,7 @@
 #include "render/integrator.h"
 #include "render/mesh_tracer.h"
 #include "src/core/progress.h"
+#include "src/phantom/phantom_cache.h"
 #include "src/pipeline/pipeline.h"
 
 namespace colonray {
@@ -104,7 +105,7 @@ int main(int argc, char** argv) {
   const std::vector<std::string> ao128 = {"ao.samples=128", "ao.max_distance=3", "ao.unit=\"voxels\""};
 
   // 1. AO 128 rays / 3 voxels at 512 x 512, mesh path.
-  Pipeline ao_scene(default_scene(ao128), cache, timings);
+  Pipeline ao_scene(default_scene(ao128), cache, timings, default_phantom_cache_dir());
   ao_scene.set_progress_lines(false);
   ao_scene.tracer(RenderPath::kMesh, 0);  // volume, mesh, BVH outside the timing
   std::printf("## Lighting, shadows and AO (default phantom, 2 cores, best of %d)\n\n", runs);
@@ -117,7 +118,7 @@ int main(int argc, char** argv) {
   for (const char* seq : {"random", "sobol"}) {
     std::vector<std::string> o = ao128;
     o.push_back(concat("ao.sequence=\"", seq, "\""));
-    Pipeline p(default_scene(o), cache, timings);
+    Pipeline p(default_scene(o), cache, timings, default_phantom_cache_dir());
     RenderStats stats;
     const double s = frame_seconds(p, RenderPath::kMesh, runs, &stats);
     std::printf("| AO 128 rays/px, 3 voxels, 512², %s, mesh path | %.2f s wall, %.2f CPU-s (%.1f M AO rays per CPU-s) | <= 2 s |\n",
@@ -127,7 +128,7 @@ int main(int argc, char** argv) {
     std::vector<std::string> o = ao128;
     o.push_back("camera.width=128");
     o.push_back("camera.height=128");
-    Pipeline p(default_scene(o), cache, timings);
+    Pipeline p(default_scene(o), cache, timings, default_phantom_cache_dir());
     RenderStats stats;
     const double s = frame_seconds(p, RenderPath::kImplicit, 1, &stats);
     std::printf("| AO 128 rays/px, 3 voxels, 128², implicit path (reference) | %.2f s wall, %.2f CPU-s (%.2f M AO rays per CPU-s) | — |\n",
@@ -136,10 +137,10 @@ int main(int argc, char** argv) {
 
   // 2. Shadowed ViewForum at 1024 x 1024.
   {
-    Pipeline plain(default_scene({"camera.width=1024", "camera.height=1024"}), cache, timings);
+    Pipeline plain(default_scene({"camera.width=1024", "camera.height=1024"}), cache, timings, default_phantom_cache_dir());
     const double s0 = frame_seconds(plain, RenderPath::kMesh, runs);
     const double c0 = g_last_cpu;
-    Pipeline shadowed(default_scene({"camera.width=1024", "camera.height=1024", "shadows.enabled=true"}), cache, timings);
+    Pipeline shadowed(default_scene({"camera.width=1024", "camera.height=1024", "shadows.enabled=true"}), cache, timings, default_phantom_cache_dir());
     const double s1 = frame_seconds(shadowed, RenderPath::kMesh, runs);
     const double c1 = g_last_cpu;
     std::printf("| ViewForum 1024², no shadows | %.1f fps wall (%.3f s), %.3f CPU-s | — |\n", 1.0 / s0, s0, c0);

@@ -40,6 +40,7 @@
 #include "render/mesh_tracer.h"
 #include "render/phong_shader.h"
 #include "src/core/progress.h"
+#include "src/phantom/phantom_cache.h"
 #include "src/pipeline/pipeline.h"
 #include "src/scene/scene.h"
 
@@ -66,7 +67,7 @@ struct BenchMesh {
 BenchMesh make_bench_mesh() {
   StageCache cache;
   Timings timings;
-  Pipeline pipeline(default_scene(), cache, timings);
+  Pipeline pipeline(default_scene(), cache, timings, default_phantom_cache_dir());
   pipeline.set_progress_lines(false);
   BenchMesh out{*pipeline.surface_mesh()};
   const PinholeCameraParams& camera = pipeline.scene().camera.pinhole;

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
 
 #include <gtest/gtest.h>
 
@@ -75,6 +77,41 @@ TEST(Pipeline, AttributesAndDecimationBuildTheOpenMeshSurfaceAndShareTheBvh) {
   EXPECT_EQ(cache.computed(stage::kDecimate), 1);
   EXPECT_EQ(cache.computed(stage::kBvh), 2);
   EXPECT_EQ(cache.computed(stage::kMeshBuild), 1);
+}
+
+TEST(Pipeline, CachesThePhantomOnDiskOnlyInTheFolderItIsGiven) {
+  namespace fs = std::filesystem;
+  const auto entries = [](const fs::path& dir) {
+    std::size_t n = 0;
+    std::error_code ec;
+    for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::recursive_directory_iterator();
+         it.increment(ec)) {
+      n += it->is_regular_file() ? 1 : 0;
+    }
+    return n;
+  };
+  TempDir given;
+  TempDir environment;
+  const char* old = std::getenv("XDG_CACHE_HOME");
+  const std::string saved = old ? old : "";
+  // The environment names a cache folder; the pipeline reads no environment.
+  setenv("XDG_CACHE_HOME", environment.path().c_str(), 1);
+  Timings timings;
+  {
+    StageCache cache;
+    Pipeline(small_scene(), cache, timings, given.path()).volume();
+  }
+  {
+    StageCache cache;
+    Pipeline(small_scene(), cache, timings).volume();
+  }
+  if (old) {
+    setenv("XDG_CACHE_HOME", saved.c_str(), 1);
+  } else {
+    unsetenv("XDG_CACHE_HOME");
+  }
+  EXPECT_EQ(entries(given.path()), 1u) << "one phantom file in the folder the pipeline was given";
+  EXPECT_EQ(entries(environment.path()), 0u) << "nothing where only the environment points";
 }
 
 TEST(Pipeline, EveryCenterlineOptionReachesTheCenterlineKey) {

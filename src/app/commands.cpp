@@ -59,7 +59,7 @@ int run_render(const RenderArgs& args, const CommonArgs& common) {
     scene.locations["render.path"] = SourceLocation{"--path " + args.path};
   }
   StageCache cache;
-  Pipeline pipeline(std::move(scene), cache, timings);
+  Pipeline pipeline(std::move(scene), cache, timings, default_phantom_cache_dir());
   // A shader that colours the wall by a value has a legend, written beside the image.
   // Checked before rendering, so a scene asking for a legend it cannot have writes nothing.
   const std::optional<ShaderLegend> legend = pipeline.legend();
@@ -114,7 +114,7 @@ int run_render(const RenderArgs& args, const CommonArgs& common) {
 int run_mesh(const MeshArgs& args, const CommonArgs& common) {
   Timings timings;
   StageCache cache;
-  Pipeline pipeline(load(args.scene, args.sets, args.series), cache, timings);
+  Pipeline pipeline(load(args.scene, args.sets, args.series), cache, timings, default_phantom_cache_dir());
   std::vector<std::string> wanted = args.attributes;
   if (!args.quality.empty()) wanted.push_back(args.quality);
   const std::shared_ptr<const SurfaceMesh> mesh = pipeline.annotated_mesh(wanted);

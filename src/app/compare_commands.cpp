@@ -8,6 +8,7 @@
 
 #include "src/app/commands.h"
 #include "src/core/errors.h"
+#include "src/phantom/phantom_cache.h"
 #include "src/pipeline/compare.h"
 #include "src/pipeline/experiment.h"
 
@@ -85,7 +86,7 @@ int run_compare(const CompareArgs& args, const CommonArgs& common) {
   const Scene scene = load({});
   options.scene_identity = scene_identity(args, scene);
   Timings timings;
-  CompareSession session(load, timings);
+  CompareSession session(load, timings, default_phantom_cache_dir());
   for (const SweepSpec& spec : options.sweeps) session.validate(spec);
 
   const CompareResult result = session.compare();

@@ -13,6 +13,7 @@
 #include "src/app/commands.h"
 #include "src/core/atomic_file.h"
 #include "src/core/errors.h"
+#include "src/phantom/phantom_cache.h"
 #include "src/pipeline/pipeline.h"
 #include "src/io/candidates_json.h"
 #include "src/io/evaluation_json.h"
@@ -46,7 +47,7 @@ int run_candidates(const CandidatesArgs& args, const CommonArgs& common) {
   const std::optional<CandidateKind> only = kind_filter(args.kind, "--kind");
   Timings timings;
   StageCache cache;
-  Pipeline pipeline(scene_for_input(args.input, args.sets), cache, timings);
+  Pipeline pipeline(scene_for_input(args.input, args.sets), cache, timings, default_phantom_cache_dir());
   std::vector<Candidate> candidates;
   std::size_t cluster_count = 0;
   {

@@ -11,6 +11,7 @@
 #include "src/core/atomic_file.h"
 #include "src/core/errors.h"
 #include "src/io/image_io.h"
+#include "src/phantom/phantom_cache.h"
 #include "src/pipeline/pipeline.h"
 #include "src/io/centerline_json.h"
 
@@ -53,7 +54,7 @@ Film side_by_side(const Film& left, const Film& right) {
 int run_centerline(const CenterlineArgs& args, const CommonArgs& common) {
   Timings timings;
   StageCache cache;
-  Pipeline pipeline(scene_for_input(args.input, args.sets), cache, timings);
+  Pipeline pipeline(scene_for_input(args.input, args.sets), cache, timings, default_phantom_cache_dir());
   const std::shared_ptr<const Centerline> c = pipeline.centerline();
   {
     ScopedTiming t(timings, "write");
@@ -83,7 +84,7 @@ int run_flythrough(const FlythroughArgs& args, const CommonArgs& common) {
   }
   Timings timings;
   StageCache cache;  // shared: both scenes of a side-by-side reuse one volume, mesh and BVH
-  Pipeline main(scene, cache, timings);
+  Pipeline main(scene, cache, timings, default_phantom_cache_dir());
   main.set_progress_lines(false);
   std::optional<Pipeline> second;
   if (!args.side_by_side.empty()) {

@@ -102,7 +102,8 @@ SweepSpec parse_sweep(const std::string& argument) {
 
 // ---- CompareSession ------------------------------------------------------------------
 
-CompareSession::CompareSession(SceneLoader load, Timings& timings) : load_(std::move(load)), timings_(timings) {}
+CompareSession::CompareSession(SceneLoader load, Timings& timings, std::filesystem::path phantom_cache_dir)
+    : load_(std::move(load)), timings_(timings), phantom_cache_dir_(std::move(phantom_cache_dir)) {}
 
 PathRun CompareSession::run(const Scene& base, RenderPath path) {
   Scene scene = base;
@@ -116,7 +117,7 @@ PathRun CompareSession::run(const Scene& base, RenderPath path) {
   out.label = label_for(scene, path);
   Timings local;
   const std::size_t first_run = cache_.runs().size();
-  Pipeline pipeline(std::move(scene), cache_, local);
+  Pipeline pipeline(std::move(scene), cache_, local, phantom_cache_dir_);
   pipeline.set_cancel_flag(cancel_);
   const double cpu0 = process_cpu_seconds();
   out.film = pipeline.render(path, &out.stats);
@@ -157,7 +158,7 @@ PathRun CompareSession::run(const Scene& base, RenderPath path) {
 
 double CompareSession::voxel_mm(const Scene& scene) {
   Timings quiet;
-  Pipeline pipeline(scene, cache_, quiet);
+  Pipeline pipeline(scene, cache_, quiet, phantom_cache_dir_);
   return voxel_mm_of(pipeline.volume()->geometry());
 }
 

@@ -86,9 +86,10 @@ class CompareSession {
  public:
   // `load` returns the scene with extra `--set` overrides applied after the user's (it
   // throws SceneError for an unknown key or a bad value). `timings` receives every
-  // stage and render of the session.
+  // stage and render of the session. Phantoms are cached on disk in `phantom_cache_dir`
+  // (Pipeline's constructor; empty: not at all).
   using SceneLoader = std::function<Scene(const std::vector<std::string>& extra_sets)>;
-  CompareSession(SceneLoader load, Timings& timings);
+  CompareSession(SceneLoader load, Timings& timings, std::filesystem::path phantom_cache_dir = {});
 
   CompareResult compare();
   // Throws SceneError for the first value that does not make a valid scene.
@@ -112,6 +113,7 @@ class CompareSession {
  private:
   SceneLoader load_;
   Timings& timings_;
+  std::filesystem::path phantom_cache_dir_;
   StageCache cache_;
   const CancelFlag* cancel_ = nullptr;
   // Stage key -> the stages (key, cost) it was built from, for renders that reuse it.

@@ -47,8 +47,8 @@ VolumeReadOptions read_options(const VolumeSpec& v) {
 
 }  // namespace
 
-Pipeline::Pipeline(Scene scene, StageCache& cache, Timings& timings)
-    : scene_(std::move(scene)), phantom_cache_dir_(default_phantom_cache_dir()), cache_(cache), timings_(timings) {}
+Pipeline::Pipeline(Scene scene, StageCache& cache, Timings& timings, std::filesystem::path phantom_cache_dir)
+    : scene_(std::move(scene)), phantom_cache_dir_(std::move(phantom_cache_dir)), cache_(cache), timings_(timings) {}
 
 std::string Pipeline::volume_key() const {
   const std::optional<AnisotropicDiffusionParams>& f = scene_.volume.prefilter;

@@ -69,16 +69,16 @@ inline constexpr std::string_view kCenterlineIndex = "centerline index";  // lig
 class Pipeline {
  public:
   // `cache` and `timings` outlive the pipeline; several pipelines (a sweep, a
-  // fly-through) may share one cache.
-  Pipeline(Scene scene, StageCache& cache, Timings& timings);
+  // fly-through) may share one cache. The phantom of [volume.phantom] is cached on disk
+  // in `phantom_cache_dir` (src/phantom/phantom_cache.h); empty, the default, turns the
+  // disk cache off. The front ends that own the environment pass
+  // default_phantom_cache_dir(); the pipeline reads no environment itself.
+  Pipeline(Scene scene, StageCache& cache, Timings& timings, std::filesystem::path phantom_cache_dir = {});
 
   const Scene& scene() const { return scene_; }
   // Whether stages draw progress lines (on by default; a fly-through turns them off and
   // draws its own).
   void set_progress_lines(bool on) { progress_lines_ = on; }
-  // Where the phantom of [volume.phantom] is cached on disk (src/phantom/phantom_cache.h):
-  // default_phantom_cache_dir() unless set here; empty turns the disk cache off.
-  void set_phantom_cache_dir(std::filesystem::path dir) { phantom_cache_dir_ = std::move(dir); }
   // Renders poll `flag` once a tile and stop with Interrupted when it is requested (the
   // Python module's Ctrl-C); null (the default) renders to the end.
   void set_cancel_flag(const CancelFlag* flag) { cancel_ = flag; }

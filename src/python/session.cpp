@@ -23,6 +23,7 @@
 #include "src/phantom/phantom.h"
 #include "src/pipeline/compare.h"
 #include "src/pipeline/experiment.h"
+#include "src/phantom/phantom_cache.h"
 #include "src/pipeline/pipeline.h"
 #include "src/python/bindings.h"
 #include "src/python/native_call.h"
@@ -134,7 +135,8 @@ class Session {
       : scene_(scene),
         threads_(threads),
         progress_(progress),
-        compare_([this](const std::vector<std::string>& extra) { return scene_.with(extra); }, timings_) {
+        compare_([this](const std::vector<std::string>& extra) { return scene_.with(extra); }, timings_,
+                 default_phantom_cache_dir()) {
     if (threads < 0) throw InvalidInput(concat("threads=", threads, ": expected 0 (all) or more"));
     compare_.set_cancel_flag(&cancel_);
   }
@@ -172,7 +174,7 @@ class Session {
     extra.push_back(concat("output.aovs=", toml_value("output.aovs", aov_list)));
     Scene scene = scene_for(extra);
     Film film = native([&]() {
-      Pipeline pipeline(std::move(scene), compare_.cache(), timings_);
+      Pipeline pipeline(std::move(scene), compare_.cache(), timings_, default_phantom_cache_dir());
       pipeline.set_progress_lines(progress_);
       pipeline.set_cancel_flag(&cancel_);
       return pipeline.render();
@@ -183,7 +185,7 @@ class Session {
   py::dict mesh(const std::vector<std::string>& attributes) {
     const Scene scene = scene_.scene();
     std::shared_ptr<const SurfaceMesh> mesh = native([&]() {
-      Pipeline pipeline(scene, compare_.cache(), timings_);
+      Pipeline pipeline(scene, compare_.cache(), timings_, default_phantom_cache_dir());
       pipeline.set_progress_lines(progress_);
       return pipeline.annotated_mesh(attributes);
     });
@@ -193,7 +195,7 @@ class Session {
   py::object volume() {
     const Scene scene = scene_.scene();
     return to_python(native([&]() {
-      Pipeline pipeline(scene, compare_.cache(), timings_);
+      Pipeline pipeline(scene, compare_.cache(), timings_, default_phantom_cache_dir());
       pipeline.set_progress_lines(progress_);
       return pipeline.volume();
     }));
@@ -202,7 +204,7 @@ class Session {
   py::object truth() {
     const Scene scene = scene_.scene();
     std::shared_ptr<const PhantomTruth> truth = native([&]() {
-      Pipeline pipeline(scene, compare_.cache(), timings_);
+      Pipeline pipeline(scene, compare_.cache(), timings_, default_phantom_cache_dir());
       pipeline.set_progress_lines(progress_);
       return pipeline.phantom_truth();
     });
@@ -221,7 +223,7 @@ class Session {
     }
     const Scene scene = scene_.scene();
     const nlohmann::json json = native([&]() {
-      Pipeline pipeline(scene, compare_.cache(), timings_);
+      Pipeline pipeline(scene, compare_.cache(), timings_, default_phantom_cache_dir());
       pipeline.set_progress_lines(progress_);
       // The stages in the order `colonray candidates` asks for them.
       pipeline.volume();
@@ -239,7 +241,7 @@ class Session {
   py::object centerline() {
     const Scene scene = scene_.scene();
     const std::string text = native([&]() {
-      Pipeline pipeline(scene, compare_.cache(), timings_);
+      Pipeline pipeline(scene, compare_.cache(), timings_, default_phantom_cache_dir());
       pipeline.set_progress_lines(progress_);
       const std::shared_ptr<const Centerline> c = pipeline.centerline();
       // The command line's file, byte for byte (features/centerline.h has no in-memory form).

@@ -14,6 +14,7 @@
 #include "render/image_metrics.h"
 #include "src/core/atomic_file.h"
 #include "src/core/errors.h"
+#include "src/phantom/phantom_cache.h"
 #include "src/pipeline/pipeline.h"
 #include "src/scene/scene_text.h"
 
@@ -303,7 +304,7 @@ const CameraPath* ViewSession::camera_path() {
     path_tried_ = true;
     try {
       arena_->arena.execute([&] {
-        Pipeline p(scene_, cache_, timings_);
+        Pipeline p(scene_, cache_, timings_, default_phantom_cache_dir());
         p.set_progress_lines(false);
         path_.emplace(p.camera_path());
       });
@@ -404,7 +405,7 @@ void ViewSession::render(const ViewRequest& request, const std::atomic<bool>& ca
       if (both) paths = {RenderPath::kMesh, RenderPath::kImplicit};
       double voxel_mm = 1.0;
       for (RenderPath path : paths) {
-        Pipeline p(level_scene, cache_, timings_);
+        Pipeline p(level_scene, cache_, timings_, default_phantom_cache_dir());
         p.set_progress_lines(false);
         const std::unique_ptr<Camera> camera = p.make_camera();
         const double cpu0 = process_cpu_seconds();
