@@ -77,7 +77,7 @@ struct Hit {
 // Primary hits of the scene camera at every `step`-th pixel (normals turned to the viewer).
 std::vector<Hit> primary_hits(Pipeline& pipeline, int step) {
   const std::unique_ptr<Camera> camera = pipeline.make_camera();
-  const auto tracer = pipeline.tracer(RenderPath::kMesh, 0);
+  const auto tracer = pipeline.tracer(RenderPath::kMesh);
   std::vector<Hit> hits;
   for (int y = 0; y < camera->height(); y += step) {
     for (int x = 0; x < camera->width(); x += step) {
@@ -107,7 +107,7 @@ int main(int argc, char** argv) {
   // 1. AO 128 rays / 3 voxels at 512 x 512, mesh path.
   Pipeline ao_scene(default_scene(ao128), cache, timings, default_phantom_cache_dir());
   ao_scene.set_progress_lines(false);
-  ao_scene.tracer(RenderPath::kMesh, 0);  // volume, mesh, BVH outside the timing
+  ao_scene.tracer(RenderPath::kMesh);  // volume, mesh, BVH outside the timing
   std::printf("## Lighting, shadows and AO (default phantom, 2 cores, best of %d)\n\n", runs);
   {
     double load[3] = {0, 0, 0};
@@ -154,7 +154,7 @@ int main(int argc, char** argv) {
     AoParams params = ao_scene.scene().ao;
     params.samples = 128;
     const AoSampler sampler(params, ao_scene.ao_max_distance_mm());
-    const auto tracer = std::dynamic_pointer_cast<const MeshTracer>(ao_scene.tracer(RenderPath::kMesh, 0));
+    const auto tracer = std::dynamic_pointer_cast<const MeshTracer>(ao_scene.tracer(RenderPath::kMesh));
     const double offset = tracer->secondary_ray_offset();
     const std::size_t n_rays = hits.size() * 128;
     std::vector<Ray> rays(n_rays);

@@ -32,7 +32,7 @@ class CancellableShader final : public Shader {
     inner_.shade_block(points, services, colors);
   }
   glm::vec3 background() const override { return inner_.background(); }
-  std::uint32_t required_attributes() const override { return inner_.required_attributes(); }
+  AttributeMask required_attributes() const override { return inner_.required_attributes(); }
   std::optional<ShaderLegend> legend() const override { return inner_.legend(); }
 
  private:

@@ -61,7 +61,7 @@ class CandidateShader final : public WallColorShader {
   // The weight w (above) at a world point, [0, 1].
   double weight(const glm::dvec3& position) const;
   WallLook look(const ShadingPoint& point, const ShadingServices& services) const override;
-  std::uint32_t required_attributes() const override { return inner_->required_attributes(); }
+  AttributeMask required_attributes() const override { return inner_->required_attributes(); }
   std::size_t candidate_count() const { return candidates_.size(); }
 
  private:

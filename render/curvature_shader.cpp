@@ -10,10 +10,6 @@
 namespace colonray {
 namespace {
 
-constexpr std::uint32_t bit(Attribute a) {
-  return 1u << static_cast<int>(a);
-}
-
 void check_params(const CurvatureShaderParams& p) {
   if (!std::isfinite(p.curvedness_max) || !(p.curvedness_max > 0.0)) {
     throw InvalidInput(concat("curvature shader: curvedness_max ", p.curvedness_max,
@@ -79,15 +75,15 @@ CurvatureShader::CurvatureShader(const CurvatureShaderParams& params, const Phon
   phong_ = std::make_unique<PhongShader>(phong, std::move(lights), std::move(occlusion));
 }
 
-std::uint32_t CurvatureShader::required_attributes() const {
-  const std::uint32_t ao = phong_->required_attributes();
+AttributeMask CurvatureShader::required_attributes() const {
+  const AttributeMask ao = phong_->required_attributes();
   switch (params_.coloring) {
     case CurvatureColoring::kShapeIndex:
-      return ao | bit(Attribute::kShapeIndex);
+      return ao | AttributeMask{Attribute::kShapeIndex};
     case CurvatureColoring::kCurvedness:
-      return ao | bit(Attribute::kCurvedness);
+      return ao | AttributeMask{Attribute::kCurvedness};
     case CurvatureColoring::kPolypHighlight:
-      return ao | bit(Attribute::kShapeIndex) | bit(Attribute::kCurvedness);
+      return ao | AttributeMask{Attribute::kShapeIndex, Attribute::kCurvedness};
   }
   return ao;
 }
@@ -134,11 +130,11 @@ std::unique_ptr<CurvatureShader> make_viewforum_curvature_shader(
   return std::make_unique<CurvatureShader>(params, base->params(), std::move(lights));
 }
 
-void set_volumetric_curvature_attributes(const VolumetricCurvature& curvature, std::uint32_t mask,
+void set_volumetric_curvature_attributes(const VolumetricCurvature& curvature, AttributeMask mask,
                                          SurfaceHit& hit) {
   if (!hit.hit) return;
-  const bool si = (mask & bit(Attribute::kShapeIndex)) != 0;
-  const bool cv = (mask & bit(Attribute::kCurvedness)) != 0;
+  const bool si = mask.contains(Attribute::kShapeIndex);
+  const bool cv = mask.contains(Attribute::kCurvedness);
   if (!si && !cv) return;
   const CurvatureSample s = curvature.at(hit.position);
   if (si) hit.attributes.set(Attribute::kShapeIndex, static_cast<float>(s.shape_index));

@@ -73,7 +73,7 @@ class CurvatureShader final : public Shader {
   glm::vec3 background() const override { return background_; }
   // kShapeIndex mode: Attribute::kShapeIndex; kCurvedness: Attribute::kCurvedness; the
   // highlight: both; plus Attribute::kAmbientOcclusion for baked AO.
-  std::uint32_t required_attributes() const override;
+  AttributeMask required_attributes() const override;
   // Shape index (cup ... cap) or curvedness (mm⁻¹) ticks under the mode's colour map.
   std::optional<ShaderLegend> legend() const override;
 
@@ -109,7 +109,7 @@ std::unique_ptr<CurvatureShader> make_viewforum_curvature_shader(
 // hit.attributes, as the bits of `mask` ask (other bits are ignored). A hit whose point is
 // undefined for the volume (zero gradient) gets the planar values, SI 0.5 and CV 0. Does
 // nothing for a miss. Thread-safe for distinct hits; allocates nothing.
-void set_volumetric_curvature_attributes(const VolumetricCurvature& curvature, std::uint32_t mask,
+void set_volumetric_curvature_attributes(const VolumetricCurvature& curvature, AttributeMask mask,
                                          SurfaceHit& hit);
 
 }  // namespace colonray

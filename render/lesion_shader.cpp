@@ -11,8 +11,6 @@ namespace colonray {
 namespace {
 
 
-constexpr std::uint32_t bit(Attribute a) { return 1u << static_cast<int>(a); }
-
 glm::vec3 rgb8(int r, int g, int b) { return glm::vec3(r, g, b) / 255.0f; }
 
 std::vector<ColorStop> even_stops(const std::vector<glm::vec3>& colors) {
@@ -79,10 +77,10 @@ LesionShader::LesionShader(const LesionShaderParams& params, const PhongParams& 
   phong_ = std::make_unique<PhongShader>(phong, std::move(lights), std::move(occlusion));
 }
 
-std::uint32_t LesionShader::required_attributes() const {
-  return phong_->required_attributes() |
-         (params_.coloring == LesionColoring::kDilation ? bit(Attribute::kDisplacement)
-                                                        : bit(Attribute::kContrast) | bit(Attribute::kContrastPeak));
+AttributeMask LesionShader::required_attributes() const {
+  return phong_->required_attributes() | (params_.coloring == LesionColoring::kDilation
+                                              ? AttributeMask{Attribute::kDisplacement}
+                                              : AttributeMask{Attribute::kContrast, Attribute::kContrastPeak});
 }
 
 glm::vec3 LesionShader::surface_color(const AttributeSet& attributes) const {

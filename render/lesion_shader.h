@@ -66,7 +66,7 @@ class LesionShader final : public Shader {
   glm::vec3 background() const override { return background_; }
   // kDilation: Attribute::kDisplacement; kContrast: kContrast and kContrastPeak (plus
   // what the Phong look needs: baked AO).
-  std::uint32_t required_attributes() const override;
+  AttributeMask required_attributes() const override;
 
   // The wall colour (linear RGB) for a hit with these attributes. Throws InternalError if
   // a required attribute is missing.

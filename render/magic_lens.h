@@ -27,7 +27,7 @@ class MagicLensShader final : public Shader {
   bool in_lens(const ShadingPoint& point) const;
   glm::vec3 shade(const ShadingPoint& point, const ShadingServices& services) const override;
   glm::vec3 background() const override { return outside_->background(); }
-  std::uint32_t required_attributes() const override {
+  AttributeMask required_attributes() const override {
     return inside_->required_attributes() | outside_->required_attributes();
   }
 

@@ -78,13 +78,11 @@ const char* default_vertex_property(Attribute attribute) {
                             " has no vertex property; expected one of the Attribute values"));
 }
 
-std::vector<AttributeBinding> default_attribute_bindings(std::uint32_t mask) {
+std::vector<AttributeBinding> default_attribute_bindings(AttributeMask mask) {
   std::vector<AttributeBinding> bindings;
   for (int i = 0; i < kAttributeCount; ++i) {
-    if ((mask >> i) & 1u) {
-      const auto a = static_cast<Attribute>(i);
-      bindings.push_back({a, default_vertex_property(a)});
-    }
+    const auto a = static_cast<Attribute>(i);
+    if (mask.contains(a)) bindings.push_back({a, default_vertex_property(a)});
   }
   return bindings;
 }
@@ -210,18 +208,18 @@ MeshTracer::MeshTracer(std::shared_ptr<const MeshBvh> bvh, const SurfaceMesh* at
 void MeshTracer::bind_attributes(const SurfaceMesh& mesh, const std::vector<AttributeBinding>& attributes) {
   const std::size_t nv = mesh.n_vertices();
   // Attributes to carry: copy the property values so the mesh may change afterwards.
-  std::uint32_t bound_mask = 0;
+  AttributeMask bound_mask;
   for (const AttributeBinding& binding : attributes) {
     const int index = static_cast<int>(binding.attribute);
     if (index < 0 || index >= kAttributeCount) {
       throw InvalidInput(concat("attribute binding for property \"", binding.property,
                                 "\": attribute ", index, " is not an Attribute value"));
     }
-    if ((bound_mask >> index) & 1u) {
+    if (bound_mask.contains(binding.attribute)) {
       throw InvalidInput(concat("attribute ", attribute_label(binding.attribute),
                                 " is bound twice; expected one vertex property per attribute"));
     }
-    bound_mask |= 1u << index;
+    bound_mask.insert(binding.attribute);
     BoundAttribute bound;
     bound.attribute = binding.attribute;
     bound.nearest_vertex = binding.attribute == Attribute::kContrast;

@@ -62,9 +62,9 @@ struct AttributeBinding {
 // The property name meshing/surface_mesh.h uses for each attribute
 // (vertex_property::kShapeIndex for Attribute::kShapeIndex, ...).
 const char* default_vertex_property(Attribute attribute);
-// One binding with the default property name for every attribute bit set in `mask`
-// (bit i = 1u << i for Attribute i, as Shader::required_attributes()).
-std::vector<AttributeBinding> default_attribute_bindings(std::uint32_t mask);
+// One binding with the default property name for every attribute in `mask` (as
+// Shader::required_attributes()), in the order of Attribute.
+std::vector<AttributeBinding> default_attribute_bindings(AttributeMask mask);
 
 struct IsoSurface;
 

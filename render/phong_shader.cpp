@@ -88,8 +88,8 @@ PhongShader::PhongShader(const PhongParams& params, std::vector<std::shared_ptr<
   specular_ = glm::dvec3(params_.ks);
 }
 
-std::uint32_t PhongShader::required_attributes() const {
-  return occlusion_.baked_ao ? 1u << static_cast<int>(Attribute::kAmbientOcclusion) : 0u;
+AttributeMask PhongShader::required_attributes() const {
+  return occlusion_.baked_ao ? AttributeMask{Attribute::kAmbientOcclusion} : AttributeMask{};
 }
 
 glm::vec3 PhongShader::shade(const ShadingPoint& point, const ShadingServices& services) const {

@@ -121,7 +121,7 @@ class PhongShader final : public Shader {
     }
   }
   // Attribute::kAmbientOcclusion when the AO is baked.
-  std::uint32_t required_attributes() const override;
+  AttributeMask required_attributes() const override;
   const PhongOcclusion& occlusion() const { return occlusion_; }
   glm::vec3 background() const override { return params_.background; }
 

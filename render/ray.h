@@ -3,6 +3,7 @@
 
 #include <array>
 #include <cstdint>
+#include <initializer_list>
 #include <limits>
 
 #include <glm/glm.hpp>
@@ -31,15 +32,44 @@ enum class Attribute : std::uint8_t {
 };
 inline constexpr int kAttributeCount = static_cast<int>(Attribute::kCount);
 
+// A set of attributes: what a shader reads (Shader::required_attributes()), what a tracer
+// binds, what a hit holds.
+class AttributeMask {
+ public:
+  constexpr AttributeMask() = default;
+  constexpr AttributeMask(std::initializer_list<Attribute> attributes) {
+    for (const Attribute a : attributes) insert(a);
+  }
+  constexpr bool contains(Attribute a) const { return (bits_ >> static_cast<int>(a)) & 1u; }
+  // Whether the two sets share an attribute.
+  constexpr bool intersects(AttributeMask other) const { return (bits_ & other.bits_) != 0; }
+  constexpr bool empty() const { return bits_ == 0; }
+  constexpr void insert(Attribute a) { bits_ |= 1u << static_cast<int>(a); }
+  constexpr AttributeMask operator|(AttributeMask other) const { return AttributeMask(bits_ | other.bits_); }
+  constexpr AttributeMask& operator|=(AttributeMask other) {
+    bits_ |= other.bits_;
+    return *this;
+  }
+  // The attributes of this set that are not in `other`.
+  constexpr AttributeMask without(AttributeMask other) const { return AttributeMask(bits_ & ~other.bits_); }
+  // Bit i for Attribute i: for stage keys.
+  constexpr std::uint32_t bits() const { return bits_; }
+  friend constexpr bool operator==(AttributeMask, AttributeMask) = default;
+
+ private:
+  constexpr explicit AttributeMask(std::uint32_t bits) : bits_(bits) {}
+  std::uint32_t bits_ = 0;
+};
+
 struct AttributeSet {
   std::array<float, kAttributeCount> values{};
-  std::uint32_t valid = 0;  // bit i set: values[i] holds attribute i
+  AttributeMask valid;  // the attributes values[] holds
 
-  bool has(Attribute a) const { return (valid >> static_cast<int>(a)) & 1u; }
+  bool has(Attribute a) const { return valid.contains(a); }
   float get(Attribute a) const { return values[static_cast<int>(a)]; }
   void set(Attribute a, float v) {
     values[static_cast<int>(a)] = v;
-    valid |= 1u << static_cast<int>(a);
+    valid.insert(a);
   }
 };
 

@@ -67,7 +67,7 @@ class Shader {
   virtual glm::vec3 background() const { return glm::vec3(0.0f); }
   // Bit mask of Attribute values (1u << Attribute) the shader reads from hits, so the
   // pipeline computes only those.
-  virtual std::uint32_t required_attributes() const { return 0; }
+  virtual AttributeMask required_attributes() const { return {}; }
   // The colour map of the wall colour, when the shader colours the wall by a value.
   virtual std::optional<ShaderLegend> legend() const { return std::nullopt; }
 };

@@ -283,7 +283,7 @@ TEST(AmbientOcclusionBake, VerticesOfAnOpenPlaneAreOneAndTheCupBottomIsAnalytic)
   EXPECT_NEAR(value, 0.5, 3.0 * std::sqrt(0.25 / n) + kDiscretisation);
   // The baked AO reaches hits through the tracer's attribute binding.
   MeshTracerOptions tracer_options;
-  tracer_options.attributes = default_attribute_bindings(1u << static_cast<int>(Attribute::kAmbientOcclusion));
+  tracer_options.attributes = default_attribute_bindings(AttributeMask{Attribute::kAmbientOcclusion});
   const MeshTracer baked(mesh, tracer_options);
   const SurfaceHit hit = testing::trace_one(baked, glm::dvec3(0.0), glm::dvec3(0, 0, -1));
   ASSERT_TRUE(hit.hit);

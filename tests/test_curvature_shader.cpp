@@ -81,7 +81,7 @@ TEST(CurvatureShader, ShapeIndexModeIsPhongWithTheMappedWallColour) {
   for (const float intensity :
        {1.0f, 3.0f}) {  // 3: D near 3 per channel, past Phong's clamp for C = 1
     const CurvatureShader shader(CurvatureShaderParams{}, test_phong(), lights(intensity));
-    EXPECT_EQ(shader.required_attributes(), 1u << static_cast<int>(Attribute::kShapeIndex));
+    EXPECT_EQ(shader.required_attributes(), AttributeMask{Attribute::kShapeIndex});
     const Colormap map = shape_index_colormap();
     for (const double si : {0.0, 0.25, 0.5, 0.8, 1.0}) {
       for (const auto& [normal, viewer] : kViews) {
@@ -103,7 +103,7 @@ TEST(CurvatureShader, CurvednessMode) {
   params.coloring = CurvatureColoring::kCurvedness;
   params.curvedness_max = 0.2;
   const CurvatureShader shader(params, test_phong(), lights(1.0f));
-  EXPECT_EQ(shader.required_attributes(), 1u << static_cast<int>(Attribute::kCurvedness));
+  EXPECT_EQ(shader.required_attributes(), AttributeMask{Attribute::kCurvedness});
   EXPECT_EQ(shader.colormap().hi(), 0.2);
   const Colormap map = curvedness_colormap(0.2);
   for (const double cv : {0.0, 0.05, 0.125, 0.2, 0.5}) {
@@ -118,8 +118,7 @@ TEST(CurvatureShader, PolypHighlightTintsOnlyTheSeedWindow) {
   CurvatureShaderParams params;
   params.coloring = CurvatureColoring::kPolypHighlight;
   const CurvatureShader shader(params, test_phong(), lights(1.0f));
-  EXPECT_EQ(shader.required_attributes(), (1u << static_cast<int>(Attribute::kShapeIndex)) |
-                                              (1u << static_cast<int>(Attribute::kCurvedness)));
+  EXPECT_EQ(shader.required_attributes(), (AttributeMask{Attribute::kShapeIndex, Attribute::kCurvedness}));
   const PolypHighlightParams& h = params.highlight;
   EXPECT_EQ(h.si_min, 0.9);
   EXPECT_EQ(h.si_max, 1.0);
@@ -208,8 +207,7 @@ TEST(CurvatureShader, VolumetricAttributesPerHit) {
   const Volume v =
       testing::make_ct_volume(testing::grid_around(c, r + 7.0), testing::TissueSphere(c, r));
   const VolumetricCurvature curvature(v);
-  const std::uint32_t both = (1u << static_cast<int>(Attribute::kShapeIndex)) |
-                             (1u << static_cast<int>(Attribute::kCurvedness));
+  const AttributeMask both{Attribute::kShapeIndex, Attribute::kCurvedness};
   SurfaceHit hit;
   hit.hit = true;
   hit.position = c + (r + 0.25) * glm::normalize(glm::dvec3(1.0, 2.0, -2.0));
@@ -222,14 +220,14 @@ TEST(CurvatureShader, VolumetricAttributesPerHit) {
   SurfaceHit only_si;
   only_si.hit = true;
   only_si.position = hit.position;
-  set_volumetric_curvature_attributes(curvature, 1u << static_cast<int>(Attribute::kShapeIndex),
+  set_volumetric_curvature_attributes(curvature, AttributeMask{Attribute::kShapeIndex},
                                       only_si);
   EXPECT_TRUE(only_si.attributes.has(Attribute::kShapeIndex));
   EXPECT_FALSE(only_si.attributes.has(Attribute::kCurvedness));
 
   SurfaceHit miss;
   set_volumetric_curvature_attributes(curvature, both, miss);
-  EXPECT_EQ(miss.attributes.valid, 0u);
+  EXPECT_TRUE(miss.attributes.valid.empty());
 
   const Volume flat(testing::grid_around(c, 5.0), -1000.0f);
   const VolumetricCurvature flat_curvature(flat);

@@ -184,7 +184,7 @@ void expect_near(const glm::vec3& got, const glm::vec3& want, const std::string&
 TEST(LesionShader, DilationColouringIsPhongWithTheMappedWallColour) {
   const LesionShaderParams params;  // dilation, 0..4 mm
   const LesionShader shader(params, test_phong(), test_lights());
-  EXPECT_EQ(shader.required_attributes(), 1u << static_cast<int>(Attribute::kDisplacement));
+  EXPECT_EQ(shader.required_attributes(), AttributeMask{Attribute::kDisplacement});
   const Colormap map = displacement_colormap(4.0);
   const glm::vec3 wall = test_phong().wall_color;
   Ray ray;
@@ -218,7 +218,7 @@ TEST(LesionShader, ContrastColouringTintsOnlyLabelledHits) {
   params.coloring = LesionColoring::kContrast;
   const LesionShader shader(params, test_phong(), test_lights());
   EXPECT_EQ(shader.required_attributes(),
-            (1u << static_cast<int>(Attribute::kContrast)) | (1u << static_cast<int>(Attribute::kContrastPeak)));
+            (AttributeMask{Attribute::kContrast, Attribute::kContrastPeak}));
   AttributeSet a;
   a.set(Attribute::kContrast, 0.0f);
   a.set(Attribute::kContrastPeak, 0.0f);

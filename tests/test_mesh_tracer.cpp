@@ -129,7 +129,7 @@ TEST_F(SphereFromInside, DepthFromTheCentreIsWithinThePolygonBound) {
     EXPECT_GE(h.barycentric.x, 0.0f);
     EXPECT_GE(h.barycentric.y, 0.0f);
     EXPECT_LE(h.barycentric.x + h.barycentric.y, 1.0f + 1e-6f);
-    EXPECT_EQ(h.attributes.valid, 0u);
+    EXPECT_TRUE(h.attributes.valid.empty());
   }
   std::printf("  sphere R %.1f: polygon bound %.3g mm, max |t - R| %.3g mm\n", kRadius, deviation_,
               max_error);
@@ -543,8 +543,7 @@ TEST(MeshTracer, InterpolatesFloatAttributesAndTakesTheNearestLabel) {
     mesh.property(label, vh) = vh.idx() + 1;
   }
   MeshTracerOptions options;
-  options.attributes = default_attribute_bindings((1u << static_cast<int>(Attribute::kShapeIndex)) |
-                                                  (1u << static_cast<int>(Attribute::kContrast)));
+  options.attributes = default_attribute_bindings(AttributeMask{Attribute::kShapeIndex, Attribute::kContrast});
   options.attributes.push_back({Attribute::kWallThickness, "my_thickness"});
   const MeshTracer tracer(mesh, options);
   Rng rng(3);
@@ -644,7 +643,7 @@ TEST(MeshBvh, TracersWithDifferentAttributesShareOneBvh) {
   for (const auto vh : mesh.vertices()) mesh.property(si, vh) = 0.25f;
   const auto bvh = std::make_shared<const MeshBvh>(iso, EmbreeSceneOptions{});
   const MeshTracer plain(bvh, nullptr, {});
-  const MeshTracer with_si(bvh, &mesh, default_attribute_bindings(1u << static_cast<int>(Attribute::kShapeIndex)));
+  const MeshTracer with_si(bvh, &mesh, default_attribute_bindings(AttributeMask{Attribute::kShapeIndex}));
   EXPECT_EQ(plain.bvh(), with_si.bvh());
   const std::vector<Ray> rays = {Ray{bvh->anchor() + glm::dvec3(0, 0, -20), {0, 0, 1}, 0.0, 1e9}};
   const SurfaceHit h = trace(with_si, rays)[0];
@@ -653,7 +652,7 @@ TEST(MeshBvh, TracersWithDifferentAttributesShareOneBvh) {
   EXPECT_FALSE(trace(plain, rays)[0].attributes.has(Attribute::kShapeIndex));
   // A mesh of another surface cannot lend its properties to this BVH.
   const SurfaceMesh other = testing::make_plane({0, 0, 0}, {1, 0, 0}, {0, 1, 0}, 5.0, 2);
-  EXPECT_THROW(MeshTracer(bvh, &other, default_attribute_bindings(1u << static_cast<int>(Attribute::kShapeIndex))),
+  EXPECT_THROW(MeshTracer(bvh, &other, default_attribute_bindings(AttributeMask{Attribute::kShapeIndex})),
                InvalidInput);
   EXPECT_THROW(MeshTracer(nullptr, nullptr, {}), InvalidInput);
 }

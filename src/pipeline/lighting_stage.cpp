@@ -77,7 +77,7 @@ std::shared_ptr<const SurfaceMesh> Pipeline::ao_baked_mesh() {
   return cache_.get<SurfaceMesh>(
       stage::kAoBake, ao_bake_key(),
       [this]() -> std::shared_ptr<const SurfaceMesh> {
-        const std::shared_ptr<const SurfaceTracer> plain = tracer(RenderPath::kMesh, 0);
+        const std::shared_ptr<const SurfaceTracer> plain = tracer(RenderPath::kMesh);
         auto mesh = std::make_shared<SurfaceMesh>(*surface_mesh());
         AoParams params = scene_.ao;
         params.enabled = true;

@@ -441,11 +441,11 @@ std::shared_ptr<const SurfaceMesh> Pipeline::annotated_mesh(std::vector<std::str
       &timings_);
 }
 
-std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint32_t attribute_mask) {
+std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, AttributeMask attribute_mask) {
   switch (path) {
     case RenderPath::kMesh: {
       const std::shared_ptr<const MeshBvh> bvh = mesh_bvh();
-      if (attribute_mask == 0) return std::make_shared<const MeshTracer>(bvh, nullptr, std::vector<AttributeBinding>{});
+      if (attribute_mask.empty()) return std::make_shared<const MeshTracer>(bvh, nullptr, std::vector<AttributeBinding>{});
       std::vector<std::string> properties;
       const std::vector<AttributeBinding> bindings = default_attribute_bindings(attribute_mask);
       for (const AttributeBinding& b : bindings) properties.push_back(b.property);
@@ -454,7 +454,7 @@ std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint
           StageKey("hit attributes")
               .input(bvh_key())
               .input(annotated_mesh_key(sorted_unique(properties)))
-              .value("attributes", attribute_mask)
+              .value("attributes", attribute_mask.bits())
               .str(),
           [this, bvh, properties, bindings]() -> std::shared_ptr<const SurfaceTracer> {
             const std::shared_ptr<const SurfaceMesh> mesh = annotated_mesh(properties);
@@ -469,28 +469,26 @@ std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint
             return std::make_shared<const ImplicitTracer>(surface_volume(), scene_.surface.iso, scene_.implicit);
           },
           &timings_);
-      if (attribute_mask == 0) return caster;
+      if (attribute_mask.empty()) return caster;
       // Attributes are evaluated at each hit: the volumetric shape index and curvedness,
       // the displacement (against the original volume) and the contrast label.
-      const std::uint32_t curvature_bits = (1u << static_cast<int>(Attribute::kShapeIndex)) |
-                                           (1u << static_cast<int>(Attribute::kCurvedness));
-      if (attribute_mask & (1u << static_cast<int>(Attribute::kAmbientOcclusion))) {
+      const AttributeMask curvature_attributes{Attribute::kShapeIndex, Attribute::kCurvedness};
+      if (attribute_mask.contains(Attribute::kAmbientOcclusion)) {
         throw SceneError(concat(scene_.where("ao.mode").str(), ": ao.mode = \"baked\" stores AO on the mesh's ",
                                 "vertices and needs the mesh path; use ao.mode = \"per_pixel\" with --path implicit"));
       }
-      const std::uint32_t displacement_bit = 1u << static_cast<int>(Attribute::kDisplacement);
-      const std::uint32_t contrast_bits = (1u << static_cast<int>(Attribute::kContrast)) |
-                                          (1u << static_cast<int>(Attribute::kContrastPeak));
-      if (attribute_mask & ~(curvature_bits | displacement_bit | contrast_bits)) {
+      const AttributeMask contrast_attributes{Attribute::kContrast, Attribute::kContrastPeak};
+      if (!attribute_mask.without(curvature_attributes | contrast_attributes | AttributeMask{Attribute::kDisplacement})
+               .empty()) {
         throw InvalidInput(concat(scene_.where("render.path").str(),
                                   ": the implicit path cannot provide the attributes this shading needs"));
       }
       std::shared_ptr<const VolumetricCurvature> curvature;
-      if (attribute_mask & curvature_bits) {
+      if (attribute_mask.intersects(curvature_attributes)) {
         curvature = std::make_shared<const VolumetricCurvature>(*surface_volume(), scene_.curvature.volume);
       }
       std::shared_ptr<const ContrastLookup> contrast;
-      if (attribute_mask & contrast_bits) {
+      if (attribute_mask.intersects(contrast_attributes)) {
         contrast = std::make_shared<const ContrastLookup>(*contrast_clusters(), scene_.lesions.contrast_radius_mm);
       }
       std::shared_ptr<const Volume> original = volume();
@@ -499,7 +497,7 @@ std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, std::uint
       return std::make_shared<const AttributeEvaluatingTracer>(
           caster, [curvature, contrast, original, iso, displacement, attribute_mask](SurfaceHit& hit) {
             if (curvature) set_volumetric_curvature_attributes(*curvature, attribute_mask, hit);
-            if (attribute_mask & (1u << static_cast<int>(Attribute::kDisplacement))) {
+            if (attribute_mask.contains(Attribute::kDisplacement)) {
               hit.attributes.set(Attribute::kDisplacement,
                                  static_cast<float>(displacement_at(*original, hit.position, hit.normal, iso, displacement)));
             }

@@ -103,10 +103,10 @@ class Pipeline {
   std::shared_ptr<const SurfaceMesh> annotated_mesh(std::vector<std::string> properties);
 
   // The tracer of a ray path whose hits carry the attributes in `attribute_mask`
-  // (bits of Attribute, as Shader::required_attributes()): an Embree BVH over the
+  // (as Shader::required_attributes()): an Embree BVH over the
   // (annotated) mesh for RenderPath::kMesh; the iso-surface caster with its min/max
   // bricks (no mesh, no BVH) for kImplicit, with attributes evaluated at each hit.
-  std::shared_ptr<const SurfaceTracer> tracer(RenderPath path, std::uint32_t attribute_mask = 0);
+  std::shared_ptr<const SurfaceTracer> tracer(RenderPath path, AttributeMask attribute_mask = {});
   // The Embree BVH of the mesh path at [render] bvh_quality. It depends on the surface
   // alone (never on shading or attributes); without decimation it is built straight
   // from the marching-cubes output, so a plain render builds no OpenMesh surface.
