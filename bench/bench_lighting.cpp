@@ -28,6 +28,7 @@
 #include "render/integrator.h"
 #include "render/mesh_tracer.h"
 #include "src/core/progress.h"
+#include "src/phantom/phantom_cache.h"
 #include "src/pipeline/pipeline.h"
 
 namespace colonray {
@@ -76,7 +77,7 @@ struct Hit {
 // Primary hits of the scene camera at every `step`-th pixel (normals turned to the viewer).
 std::vector<Hit> primary_hits(Pipeline& pipeline, int step) {
   const std::unique_ptr<Camera> camera = pipeline.make_camera();
-  const auto tracer = pipeline.tracer(RenderPath::kMesh, 0);
+  const auto tracer = pipeline.tracer(RenderPath::kMesh);
   std::vector<Hit> hits;
   for (int y = 0; y < camera->height(); y += step) {
     for (int x = 0; x < camera->width(); x += step) {
@@ -104,9 +105,9 @@ int main(int argc, char** argv) {
   const std::vector<std::string> ao128 = {"ao.samples=128", "ao.max_distance=3", "ao.unit=\"voxels\""};
 
   // 1. AO 128 rays / 3 voxels at 512 x 512, mesh path.
-  Pipeline ao_scene(default_scene(ao128), cache, timings);
+  Pipeline ao_scene(default_scene(ao128), cache, timings, default_phantom_cache_dir());
   ao_scene.set_progress_lines(false);
-  ao_scene.tracer(RenderPath::kMesh, 0);  // volume, mesh, BVH outside the timing
+  ao_scene.tracer(RenderPath::kMesh);  // volume, mesh, BVH outside the timing
   std::printf("## Lighting, shadows and AO (default phantom, 2 cores, best of %d)\n\n", runs);
   {
     double load[3] = {0, 0, 0};
@@ -117,7 +118,7 @@ int main(int argc, char** argv) {
   for (const char* seq : {"random", "sobol"}) {
     std::vector<std::string> o = ao128;
     o.push_back(concat("ao.sequence=\"", seq, "\""));
-    Pipeline p(default_scene(o), cache, timings);
+    Pipeline p(default_scene(o), cache, timings, default_phantom_cache_dir());
     RenderStats stats;
     const double s = frame_seconds(p, RenderPath::kMesh, runs, &stats);
     std::printf("| AO 128 rays/px, 3 voxels, 512², %s, mesh path | %.2f s wall, %.2f CPU-s (%.1f M AO rays per CPU-s) | <= 2 s |\n",
@@ -127,7 +128,7 @@ int main(int argc, char** argv) {
     std::vector<std::string> o = ao128;
     o.push_back("camera.width=128");
     o.push_back("camera.height=128");
-    Pipeline p(default_scene(o), cache, timings);
+    Pipeline p(default_scene(o), cache, timings, default_phantom_cache_dir());
     RenderStats stats;
     const double s = frame_seconds(p, RenderPath::kImplicit, 1, &stats);
     std::printf("| AO 128 rays/px, 3 voxels, 128², implicit path (reference) | %.2f s wall, %.2f CPU-s (%.2f M AO rays per CPU-s) | — |\n",
@@ -136,10 +137,10 @@ int main(int argc, char** argv) {
 
   // 2. Shadowed ViewForum at 1024 x 1024.
   {
-    Pipeline plain(default_scene({"camera.width=1024", "camera.height=1024"}), cache, timings);
+    Pipeline plain(default_scene({"camera.width=1024", "camera.height=1024"}), cache, timings, default_phantom_cache_dir());
     const double s0 = frame_seconds(plain, RenderPath::kMesh, runs);
     const double c0 = g_last_cpu;
-    Pipeline shadowed(default_scene({"camera.width=1024", "camera.height=1024", "shadows.enabled=true"}), cache, timings);
+    Pipeline shadowed(default_scene({"camera.width=1024", "camera.height=1024", "shadows.enabled=true"}), cache, timings, default_phantom_cache_dir());
     const double s1 = frame_seconds(shadowed, RenderPath::kMesh, runs);
     const double c1 = g_last_cpu;
     std::printf("| ViewForum 1024², no shadows | %.1f fps wall (%.3f s), %.3f CPU-s | — |\n", 1.0 / s0, s0, c0);
@@ -153,7 +154,7 @@ int main(int argc, char** argv) {
     AoParams params = ao_scene.scene().ao;
     params.samples = 128;
     const AoSampler sampler(params, ao_scene.ao_max_distance_mm());
-    const auto tracer = std::dynamic_pointer_cast<const MeshTracer>(ao_scene.tracer(RenderPath::kMesh, 0));
+    const auto tracer = std::dynamic_pointer_cast<const MeshTracer>(ao_scene.tracer(RenderPath::kMesh));
     const double offset = tracer->secondary_ray_offset();
     const std::size_t n_rays = hits.size() * 128;
     std::vector<Ray> rays(n_rays);

@@ -66,7 +66,7 @@ class LesionShader final : public Shader {
   glm::vec3 background() const override { return background_; }
   // kDilation: Attribute::kDisplacement; kContrast: kContrast and kContrastPeak (plus
   // what the Phong look needs: baked AO).
-  std::uint32_t required_attributes() const override;
+  AttributeMask required_attributes() const override;
   // Phong's rays (the colour comes from attributes, not from rays).
   bool extend_reach(RayReach& reach) const override { return phong_->extend_reach(reach); }
 

@@ -106,8 +106,8 @@ bool PhongShader::extend_reach(RayReach& reach) const {
   return true;
 }
 
-std::uint32_t PhongShader::required_attributes() const {
-  return occlusion_.baked_ao ? 1u << static_cast<int>(Attribute::kAmbientOcclusion) : 0u;
+AttributeMask PhongShader::required_attributes() const {
+  return occlusion_.baked_ao ? AttributeMask{Attribute::kAmbientOcclusion} : AttributeMask{};
 }
 
 glm::vec3 PhongShader::shade(const ShadingPoint& point, const ShadingServices& services) const {

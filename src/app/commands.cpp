@@ -60,7 +60,7 @@ int run_render(const RenderArgs& args, const CommonArgs& common) {
     scene.locations["render.path"] = SourceLocation{"--path " + args.path};
   }
   StageCache cache;
-  Pipeline pipeline(std::move(scene), cache, timings);
+  Pipeline pipeline(std::move(scene), cache, timings, default_phantom_cache_dir());
   // One frame: its BVH holds only what the frame's rays reach, built at low quality
   // unless the scene names one.
   pipeline.set_single_view(true);
@@ -130,7 +130,7 @@ int run_render(const RenderArgs& args, const CommonArgs& common) {
 int run_mesh(const MeshArgs& args, const CommonArgs& common) {
   Timings timings;
   StageCache cache;
-  Pipeline pipeline(load(args.scene, args.sets, args.series), cache, timings);
+  Pipeline pipeline(load(args.scene, args.sets, args.series), cache, timings, default_phantom_cache_dir());
   std::vector<std::string> wanted = args.attributes;
   if (!args.quality.empty()) wanted.push_back(args.quality);
   const std::shared_ptr<const SurfaceMesh> mesh = pipeline.annotated_mesh(wanted);

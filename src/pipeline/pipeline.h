@@ -69,8 +69,11 @@ inline constexpr std::string_view kCenterlineIndex = "centerline index";  // lig
 class Pipeline {
  public:
   // `cache` and `timings` outlive the pipeline; several pipelines (a sweep, a
-  // fly-through) may share one cache.
-  Pipeline(Scene scene, StageCache& cache, Timings& timings);
+  // fly-through) may share one cache. The phantom of [volume.phantom] is cached on disk
+  // in `phantom_cache_dir` (src/phantom/phantom_cache.h); empty, the default, turns the
+  // disk cache off. The front ends that own the environment pass
+  // default_phantom_cache_dir(); the pipeline reads no environment itself.
+  Pipeline(Scene scene, StageCache& cache, Timings& timings, std::filesystem::path phantom_cache_dir = {});
 
   const Scene& scene() const { return scene_; }
   // Whether stages draw progress lines (on by default; a fly-through turns them off and
@@ -84,9 +87,6 @@ class Pipeline {
   void set_single_view(bool on) { single_view_ = on; }
   // [render] bvh_quality, "auto" resolved as set_single_view says.
   BvhQuality bvh_quality() const;
-  // Where the phantom of [volume.phantom] is cached on disk (src/phantom/phantom_cache.h):
-  // default_phantom_cache_dir() unless set here; empty turns the disk cache off.
-  void set_phantom_cache_dir(std::filesystem::path dir) { phantom_cache_dir_ = std::move(dir); }
   // Renders poll `flag` once a tile and stop with Interrupted when it is requested (the
   // Python module's Ctrl-C); null (the default) renders to the end.
   void set_cancel_flag(const CancelFlag* flag) { cancel_ = flag; }
@@ -111,12 +111,12 @@ class Pipeline {
   std::shared_ptr<const SurfaceMesh> annotated_mesh(std::vector<std::string> properties);
 
   // The tracer of a ray path whose hits carry the attributes in `attribute_mask`
-  // (bits of Attribute, as Shader::required_attributes()): an Embree BVH over the
+  // (as Shader::required_attributes()): an Embree BVH over the
   // (annotated) mesh for RenderPath::kMesh; the iso-surface caster with its min/max
   // bricks (no mesh, no BVH) for kImplicit, with attributes evaluated at each hit.
   // With a `reach`, the mesh path's BVH holds only the triangles it does not exclude
   // (mesh_bvh).
-  std::shared_ptr<const SurfaceTracer> tracer(RenderPath path, std::uint32_t attribute_mask = 0,
+  std::shared_ptr<const SurfaceTracer> tracer(RenderPath path, AttributeMask attribute_mask = {},
                                               const RayReach* reach = nullptr);
   // The Embree BVH of the mesh path at [render] bvh_quality. It depends on the surface
   // alone (never on shading or attributes); without decimation it is built straight
