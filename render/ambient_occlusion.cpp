@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <numbers>
+#include <vector>
 
 #include "render/tracer.h"
 #include "src/core/check.h"
@@ -22,6 +23,18 @@ constexpr std::uint64_t kRotationStream = 0x5eed0f0ffULL;
 constexpr std::uint64_t kSampleStream = 0xa05a3b1eULL;
 
 double fract(double x) { return x - std::floor(x); }
+
+// Points with at least this many rays trace them in coherent order (ordered_samples).
+constexpr int kCoherentMin = 32;
+// The grid of [0, 1)² the samples of a point are grouped by: 16 × 16 cells in Z order.
+constexpr int kCells = 16;
+
+// Interleaves the low 4 bits of x and y (x in the even bits).
+unsigned z_order(unsigned x, unsigned y) {
+  unsigned z = 0;
+  for (unsigned bit = 0; bit < 4; ++bit) z |= ((x >> bit) & 1u) << (2 * bit) | ((y >> bit) & 1u) << (2 * bit + 1);
+  return z;
+}
 
 // Orthonormal basis around unit n (Duff et al., "Building an orthonormal basis,
 // revisited", JCGT 2017): continuous, no branch on a threshold.
@@ -155,11 +168,41 @@ glm::dvec3 AoSampler::direction_in(const glm::dvec2& u, const glm::dvec3& t, con
   return sin_theta * std::cos(phi) * t + sin_theta * std::sin(phi) * b + cos_theta * normal;
 }
 
-void AoSampler::write_rays(Rng& rng, const glm::dvec2& rotation_offset, const glm::dvec3& origin, const glm::dvec3& t,
+void AoSampler::ordered_samples(Rng& rng, const glm::dvec2& rotation_offset, std::span<glm::dvec2> out) const {
+  const int n = static_cast<int>(out.size());
+  if (n < kCoherentMin) {
+    for (int i = 0; i < n; ++i) out[static_cast<std::size_t>(i)] = next_sample(rng, rotation_offset, i);
+    return;
+  }
+  // A stable counting sort by cell: a 16-ray packet then holds directions of a few
+  // neighbouring cells of [0, 1)², i.e. one narrow cone, and Embree traverses such a
+  // packet's rays together instead of one by one. The factor counts rays, so the order
+  // changes no result. The scratch grows once a thread.
+  thread_local std::vector<glm::dvec2> raw;
+  thread_local std::vector<std::uint8_t> cell;
+  raw.resize(out.size());
+  cell.resize(out.size());
+  std::array<int, kCells * kCells + 1> start{};
+  for (int i = 0; i < n; ++i) {
+    const glm::dvec2 u = next_sample(rng, rotation_offset, i);
+    const auto cx = static_cast<unsigned>(std::min(kCells - 1, static_cast<int>(u.x * kCells)));
+    const auto cy = static_cast<unsigned>(std::min(kCells - 1, static_cast<int>(u.y * kCells)));
+    const auto c = static_cast<std::uint8_t>(z_order(cx, cy));
+    raw[static_cast<std::size_t>(i)] = u;
+    cell[static_cast<std::size_t>(i)] = c;
+    ++start[c + 1u];
+  }
+  for (std::size_t c = 1; c < start.size(); ++c) start[c] += start[c - 1];
+  for (int i = 0; i < n; ++i) {
+    out[static_cast<std::size_t>(start[cell[static_cast<std::size_t>(i)]]++)] = raw[static_cast<std::size_t>(i)];
+  }
+}
+
+void AoSampler::write_rays(const glm::dvec2* samples, const glm::dvec3& origin, const glm::dvec3& t,
                            const glm::dvec3& b, const glm::dvec3& normal, const glm::dvec3& geometric_normal,
-                           int first, int count, Ray* rays) const {
+                           int count, Ray* rays) const {
   for (int k = 0; k < count; ++k) {
-    glm::dvec3 d = direction_in(next_sample(rng, rotation_offset, first + k), t, b, normal);
+    glm::dvec3 d = direction_in(samples[k], t, b, normal);
     if (params_.compensate) {
       const double below = glm::dot(d, geometric_normal);
       if (below < 0.0) d -= 2.0 * below * geometric_normal;
@@ -186,6 +229,8 @@ void AoSampler::occlusion_factors(const SurfaceTracer& tracer, std::span<const Q
   // its own factor, so the grouping changes no result.
   // Written before read, so left uninitialised (8 KB of rays per call otherwise).
   ScratchArray<Ray, kBatch> rays;
+  thread_local std::vector<glm::dvec2> samples;
+  samples.resize(static_cast<std::size_t>(params_.samples));
   std::array<std::uint8_t, kBatch> hit;
   std::array<std::size_t, kBatch> owner;
   const double offset = tracer.secondary_ray_offset();
@@ -210,9 +255,10 @@ void AoSampler::occlusion_factors(const SurfaceTracer& tracer, std::span<const Q
       const glm::dvec2 rotation_offset = rotation(key, query.b);
       const glm::dvec3 origin = query.position + offset * query.geometric_normal;
       occluded_count[0] = 0;
+      ordered_samples(rng, rotation_offset, std::span<glm::dvec2>(samples));
       for (int first = 0; first < n; first += kBatch) {
         const int count = std::min(kBatch, n - first);
-        write_rays(rng, rotation_offset, origin, t, b, query.normal, query.geometric_normal, first, count, rays.data());
+        write_rays(samples.data() + first, origin, t, b, query.normal, query.geometric_normal, count, rays.data());
         std::fill(owner.begin(), owner.begin() + count, q);
         used = static_cast<std::size_t>(count);
         flush();
@@ -228,7 +274,8 @@ void AoSampler::occlusion_factors(const SurfaceTracer& tracer, std::span<const Q
         Rng rng(key, query.b, kSampleStream);
         const glm::dvec2 rotation_offset = rotation(key, query.b);
         const glm::dvec3 origin = query.position + offset * query.geometric_normal;
-        write_rays(rng, rotation_offset, origin, t, b, query.normal, query.geometric_normal, 0, n, rays.data() + used);
+        ordered_samples(rng, rotation_offset, std::span<glm::dvec2>(samples));
+        write_rays(samples.data(), origin, t, b, query.normal, query.geometric_normal, n, rays.data() + used);
         std::fill(owner.begin() + static_cast<std::ptrdiff_t>(used), owner.begin() + static_cast<std::ptrdiff_t>(used) + n, q);
         occluded_count[points++] = 0;
         used += static_cast<std::size_t>(n);

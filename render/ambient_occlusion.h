@@ -33,7 +33,9 @@
 //
 // Rays start at p + offset·Ng (tracer.secondary_ray_offset()), tnear 0, and reach
 // max_distance_mm; the N rays of a point go to tracer.occluded in one batch (Embree
-// 16-wide packets on the mesh path).
+// 16-wide packets on the mesh path), with 32 rays or more sorted by their cell of a
+// 16 × 16 grid of [0, 1)² in Z order, so each packet holds one narrow cone of directions
+// (coherent packets; the order changes no factor).
 #pragma once
 
 #include <cstdint>
@@ -89,7 +91,7 @@ struct AoSampler {
 
   // The unoccluded fraction in [0, 1] at `position` with unit shading normal `normal`
   // and unit geometric normal `geometric_normal` (both on the side the rays go to),
-  // sampled with key (seed, a, b). Thread-safe; allocates nothing.
+  // sampled with key (seed, a, b). Thread-safe (see occlusion_factors).
   double occlusion_factor(const SurfaceTracer& tracer, const glm::dvec3& position,
                           const glm::dvec3& normal, const glm::dvec3& geometric_normal,
                           std::uint64_t seed, std::uint64_t a, std::uint64_t b) const;
@@ -103,7 +105,8 @@ struct AoSampler {
   };
   // occlusion_factor() of every query, equal to it query by query, with the rays of
   // several points sent to the tracer together so a point with fewer rays than a packet
-  // (4 or 8) does not trace mostly empty packets. Thread-safe; allocates nothing.
+  // (4 or 8) does not trace mostly empty packets. Thread-safe; its sample scratch grows
+  // once a thread.
   void occlusion_factors(const SurfaceTracer& tracer, std::span<const Query> queries, std::uint64_t seed,
                          std::span<double> factors) const;
 
@@ -111,11 +114,12 @@ struct AoSampler {
   double applied(double ao) const { return 1.0 - static_cast<double>(params_.strength) * (1.0 - ao); }
 
  private:
-  // Writes the rays of samples [first, first + count) of one point; `rng` stands at
-  // sample `first`.
-  void write_rays(Rng& rng, const glm::dvec2& rotation_offset, const glm::dvec3& origin, const glm::dvec3& t,
-                  const glm::dvec3& b, const glm::dvec3& normal, const glm::dvec3& geometric_normal, int first,
-                  int count, Ray* rays) const;
+  // All samples of one point (out.size() of them, `rng` at sample 0) in the order they
+  // are traced: with 32 or more, grouped by cells of [0, 1)² so packets are coherent.
+  void ordered_samples(Rng& rng, const glm::dvec2& rotation_offset, std::span<glm::dvec2> out) const;
+  // Writes the rays of `count` samples of one point.
+  void write_rays(const glm::dvec2* samples, const glm::dvec3& origin, const glm::dvec3& t, const glm::dvec3& b,
+                  const glm::dvec3& normal, const glm::dvec3& geometric_normal, int count, Ray* rays) const;
   // The per-point Cranley–Patterson offset (0 for random and stratified).
   glm::dvec2 rotation(std::uint64_t key, std::uint64_t b) const;
   // Sample `index` of a point whose stream `rng` stands at position 2·index.
