@@ -234,6 +234,7 @@ Composite composite_behind(const WorldSampler& sampler, const TransferFunction& 
   const glm::dvec3 index_step = sampler.index_vector(direction);
   double transmittance = 1.0;
   glm::dvec3 color(0.0);
+  double weighted_depth = 0.0;
   const double stop_transmittance = 1.0 - params.termination_opacity;
   for (int k = 0;; ++k) {
     const double d = (k + 0.5) * params.step_mm;
@@ -252,11 +253,13 @@ Composite composite_behind(const WorldSampler& sampler, const TransferFunction& 
     if (!(weight > 0.0)) continue;
     const double alpha = 1.0 - std::pow(1.0 - r->opacity, weight * params.step_mm);
     color += transmittance * alpha * glm::dvec3(r->color);
+    weighted_depth += transmittance * alpha * d;
     transmittance *= 1.0 - alpha;
     if (transmittance <= stop_transmittance) break;
   }
   out.color = glm::vec3(color);
   out.opacity = static_cast<float>(1.0 - transmittance);
+  if (transmittance < 1.0) out.depth_mm = static_cast<float>(weighted_depth / (1.0 - transmittance));
   return out;
 }
 
@@ -334,6 +337,7 @@ WallLook ThresholdProjectionShader::look(const ShadingPoint& point, const Shadin
   const std::optional<double> depth = threshold_depth(sampler, point.hit.position, inward, params_.threshold_hu,
                                                       params_.max_depth_mm, params_.step_mm);
   if (!depth) return {wall, 1.0f};
+  if (point.probe_depth_out) *point.probe_depth_out = static_cast<float>(*depth);
   return {glm::mix(wall, colormap_.linear_rgb(*depth), params_.strength), 1.0f};
 }
 
@@ -352,6 +356,7 @@ WallLook WallThicknessShader::look(const ShadingPoint& point, const ShadingServi
   if (glm::dot(inward, inward) == 0.0) return {wall, 1.0f};
   const std::optional<double> depth = wall_thickness_depth(sampler, point.hit.position, inward, params_.threshold_hu,
                                                            params_.max_depth_mm, params_.step_mm);
+  if (depth && point.probe_depth_out) *point.probe_depth_out = static_cast<float>(*depth);
   // No exit within max_depth: the thickest colour (a fold or solid tissue).
   const double thickness = depth ? *depth : params_.max_depth_mm;
   return {glm::mix(wall, colormap_.linear_rgb(thickness), params_.strength), 1.0f};
@@ -407,12 +412,14 @@ Composite TransparencyShader::composite(const ShadingPoint& point, const Shading
 
 WallLook TransparencyShader::look(const ShadingPoint& point, const ShadingServices& services) const {
   const Composite c = composite(point, services);
+  if (point.probe_depth_out) *point.probe_depth_out = c.depth_mm;
   return {c.color + (1.0f - c.opacity) * probe_.wall_color(), 1.0f};
 }
 
 glm::vec3 TransparencyShader::shade(const ShadingPoint& point, const ShadingServices& services) const {
   if (params_.mode == TransparencyMode::kColorMapping) return WallColorShader::shade(point, services);
   const Composite c = composite(point, services);
+  if (point.probe_depth_out) *point.probe_depth_out = c.depth_mm;
   const WallLighting l = probe_.evaluate(point, services);
   const glm::vec3 color = c.color * l.diffuse + c.opacity * l.specular + (1.0f - c.opacity) * params_.behind_color;
   return glm::clamp(color, glm::vec3(0.0f), glm::vec3(1.0f));

@@ -18,6 +18,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <span>
@@ -215,6 +216,9 @@ struct Composite {
   glm::vec3 color{0.0f};  // premultiplied: Σ_k T_k α_k c_k
   float opacity = 0.0f;   // A = 1 − Π_k (1 − α_k)
   int samples = 0;
+  // The probed depth of the composite: the opacity-weighted mean depth Σ_k T_k α_k d_k / A
+  // (mm), where the light it shows comes from on average; NaN when A = 0.
+  float depth_mm = std::numeric_limits<float>::quiet_NaN();
 };
 
 // Front-to-back compositing from `origin` along the unit `direction`: sample k at depth
@@ -245,6 +249,9 @@ std::optional<double> wall_thickness_depth(const WorldSampler& sampler, const gl
 
 // ---------------------------------------------------------------------------------------
 // Shaders. Each needs ShadingServices::volume at shade time (InternalError without it).
+// Each writes the depth its probe found to ShadingPoint::probe_depth_out when asked: the
+// threshold depth, the wall thickness (only where the wall ends within max_depth), the
+// composite's depth_mm; nothing where the probe finds nothing.
 
 // Colour maps of the depth shaders (render/colormap.h): sequential, 0 mm … max_mm.
 // Threshold depth: shallow dark red → deep light yellow (ColorBrewer YlOrRd reversed):

@@ -33,6 +33,8 @@ int Film::find_channel(std::string_view name) const {
 void Film::add_aov(std::string_view aov) {
   if (aov == "depth") {
     add_channel("depth", std::numeric_limits<float>::infinity());
+  } else if (aov == "probe_depth") {
+    add_channel("probe_depth", std::numeric_limits<float>::quiet_NaN());
   } else if (aov == "normal" || aov == "position") {
     for (const char* axis : {".x", ".y", ".z"}) add_channel(std::string(aov) + axis, 0.0f);
   } else {

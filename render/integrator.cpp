@@ -30,6 +30,7 @@ struct AovTargets {
   std::array<float*, 3> position{};
   float* ao = nullptr;  // written by the shader; 1 where it has no AO, 0 on a miss
   float* shadow = nullptr;  // the same for the lit fraction of the lights
+  float* probe_depth = nullptr;  // written by behind-the-wall shaders; NaN otherwise
 
   explicit AovTargets(Film& film) {
     auto find = [&](const char* name) -> float* {
@@ -41,6 +42,7 @@ struct AovTargets {
     position = {find("position.x"), find("position.y"), find("position.z")};
     ao = find("ao");
     shadow = find("shadow");
+    probe_depth = find("probe_depth");
   }
 
   void write_miss(std::size_t pixel) const {
@@ -51,6 +53,7 @@ struct AovTargets {
     }
     if (ao) ao[pixel] = 0.0f;
     if (shadow) shadow[pixel] = 0.0f;
+    if (probe_depth) probe_depth[pixel] = std::numeric_limits<float>::quiet_NaN();
   }
 
   void write_hit(std::size_t pixel, const SurfaceHit& hit) const {
@@ -88,6 +91,11 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
     throw InvalidInput(concat("render: tile size ", tile, " is not a positive multiple of ",
                               kBlock));
   }
+  const std::vector<std::uint8_t>* mask = settings.pixel_mask;
+  if (mask && mask->size() != film.pixel_count()) {
+    throw InvalidInput(concat("render: the pixel mask has ", mask->size(), " entries for ", film.pixel_count(),
+                              " pixels"));
+  }
   const int tiles_x = (width + tile - 1) / tile;
   const int tiles_y = (height + tile - 1) / tile;
   const AovTargets aov(film);
@@ -114,7 +122,7 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
           for (int x = bx; x < std::min(bx + kBlock, x1); ++x) {
             const std::size_t pixel = film.pixel_index(x, y);
             Ray& ray = scratch.rays[n];
-            if (camera.generate_ray(x + 0.5, y + 0.5, ray)) {
+            if ((!mask || (*mask)[pixel] != 0) && camera.generate_ray(x + 0.5, y + 0.5, ray)) {
               scratch.xy[n] = glm::ivec2(x, y);
               scratch.pixels[n++] = pixel;
             } else {
@@ -155,8 +163,13 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
             aov.shadow[pixel] = 1.0f;
             shadow_out = aov.shadow + pixel;
           }
+          float* probe_depth_out = nullptr;
+          if (aov.probe_depth) {
+            aov.probe_depth[pixel] = std::numeric_limits<float>::quiet_NaN();
+            probe_depth_out = aov.probe_depth + pixel;
+          }
           points[m].emplace(ShadingPoint{ray, hit, camera.view_plane_normal(ray), scratch.xy[k].x, scratch.xy[k].y,
-                                         ao_out, shadow_out});
+                                         ao_out, shadow_out, probe_depth_out});
           shaded[m] = &*points[m];
           shaded_pixel[m++] = pixel;
           aov.write_hit(pixel, hit);

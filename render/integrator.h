@@ -8,6 +8,8 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
+#include <vector>
 
 #include "render/camera.h"
 #include "render/film.h"
@@ -36,6 +38,11 @@ struct RenderSettings {
   // Polled once a tile when set: a requested cancellation stops the frame with
   // Interrupted (src/core/cancel.h); the film is then incomplete and must be dropped.
   const CancelFlag* cancel = nullptr;
+  // When set (width × height entries, row-major like the film): only pixels whose entry
+  // is non-zero are traced and shaded; the others are written as misses (background,
+  // miss AOVs). A pixel renders exactly as in the full frame, so a progressive
+  // reference can refine only the pixels that still need samples.
+  const std::vector<std::uint8_t>* pixel_mask = nullptr;
 };
 
 // Renders `camera` into `film`: colour (the shader's background where the ray misses or
@@ -47,12 +54,15 @@ struct RenderSettings {
 //   "ao"               the shader's unoccluded fraction (ShadingPoint::ao_out), 1 where
 //                      the shader computes no AO, 0 on a miss;
 //   "shadow"           the fraction of the shader's lights whose shadow ray is not
-//                      blocked (ShadingPoint::shadow_out), 1 without shadows, 0 on a miss.
+//                      blocked (ShadingPoint::shadow_out), 1 without shadows, 0 on a miss;
+//   "probe_depth"      the depth (mm behind the hit) a behind-the-wall probe found
+//                      (ShadingPoint::probe_depth_out); NaN where the shader probes
+//                      nothing or its probe finds nothing, and on a miss.
 // Pixel (x, y) uses the ray through its centre (x + 0.5, y + 0.5); row 0 is the top.
 // `progress`, if given, advances by each tile's pixel count (create it with a total of
 // width × height). `stats`, if given, receives the time split (measured per 4 x 4
 // block, a few tens of nanoseconds each). Throws InvalidInput if the film size differs from the camera's or
-// settings.tile_size is not a positive multiple of 4; exceptions from the tracer or the
+// settings.tile_size is not a positive multiple of 4 or a pixel mask has another size; exceptions from the tracer or the
 // shader propagate.
 void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shader& shader,
                   const ShadingServices& services, Film& film, const RenderSettings& settings,

@@ -35,6 +35,11 @@ struct ShadingPoint {
   // Where a shader with shadows writes the fraction of its lights that reach this point
   // ([0, 1], 1 = lit by all), for the "shadow" AOV; null when nobody asked.
   float* shadow_out = nullptr;
+  // Where a behind-the-wall shader writes the depth its probe found (mm along its probe
+  // from the hit: threshold projection, wall thickness, the opacity-weighted mean depth
+  // of a transparency composite), for the "probe_depth" AOV; left NaN when the probe finds
+  // nothing; null when nobody asked.
+  float* probe_depth_out = nullptr;
 };
 
 // What shaders may query besides the hit.

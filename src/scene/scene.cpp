@@ -263,7 +263,7 @@ void read_output(TableReader& t, OutputSpec& o) {
   const std::string image = t.string("image", o.image.string());
   if (image.empty()) t.fail("image", "expected a file name, got an empty string");
   o.image = image;
-  o.aovs = t.string_list("aovs", o.aovs, {"depth", "normal", "position", "ao", "shadow"});
+  o.aovs = t.string_list("aovs", o.aovs, {"depth", "normal", "position", "ao", "shadow", "probe_depth"});
   if (t.has("legend")) {
     const std::string legend = t.string("legend", "");
     if (legend.empty()) t.fail("legend", "expected a file name, got an empty string");
