@@ -91,7 +91,11 @@ TEST(Experiment, ConvergedAoReferenceMeetsItsBoundAndTheAnalyticFactor) {
   EXPECT_LE(r.se_rms, 0.002);
   EXPECT_LE(r.se_rms, r.se_p99);
   EXPECT_GE(r.passes, 2);
-  EXPECT_EQ(r.samples_per_pixel, r.passes * 256);
+  // Every hit pixel has at least two passes, none more than were rendered.
+  EXPECT_GE(r.samples_per_pixel_min, 2 * 256);
+  EXPECT_LE(r.samples_per_pixel_max, r.passes * 256);
+  EXPECT_GE(r.samples_per_pixel, r.samples_per_pixel_min);
+  EXPECT_LE(r.samples_per_pixel, r.samples_per_pixel_max);
   EXPECT_NEAR(r.ao_mean, kAoTruth, 0.01) << "D / (2R) on the inside of a sphere";
   // The candidate's bias against the reference is the candidate's own mean error, and
   // the reference itself sits on D / (2R) (the AO channel of the reference is gone with
@@ -394,6 +398,131 @@ TEST(Experiment, PhantomHitsAgainstTheAnalyticSurface) {
   ASSERT_TRUE(x.references[0].truth.available);
   EXPECT_LT(x.references[0].truth.vox.rms, 0.5);
   EXPECT_EQ(x.rows[1].errors.at("depth").max, 0.0) << "implicit exact against itself";
+}
+
+// The probe fixture: the ball with a wall of known thickness. s = r − R is the depth
+// behind the iso-surface along −N (radial from the camera at the centre):
+//   s < s_fat: −650 + 175·s HU, clamped to [−1000, 300] (air, then the wall);
+//   s ≥ s_fat: 300 − 100·(s − s_fat) HU down to −250 (fat).
+// Every threshold below lies at least 1.9 mm (more than a voxel diagonal) from a kink of
+// that profile, so the trilinear interpolation of the 1 mm grid is linear along the
+// probe there. Threshold projection at −300 HU finds s = 350 / 175 = 2 mm; the
+// wall-thickness probe at −30 HU leaves the wall at s_fat + 3.3 mm; transparency with one
+// range [−400, −100) HU of opacity o per mm (and max_depth short of the fat) sees a slab
+// from s_in = 250 / 175 to s_out = 550 / 175, whose opacity-weighted mean depth is
+// s_in + (1/σ − (L + 1/σ)·e^(−σL)) / (1 − e^(−σL)), σ = −ln(1 − o), L = s_out − s_in.
+constexpr double kFatDepth = 6.0;  // s_fat, mm
+
+std::filesystem::path write_walled_ball(const fs::path& dir) {
+  VolumeGeometry g;
+  g.dims = {57, 57, 57};
+  g.spacing = glm::dvec3(kSpacing);
+  g.origin = glm::dvec3(-28.0 * kSpacing);
+  Volume v(g, 0.0f);
+  for (int k = 0; k < g.dims.z; ++k)
+    for (int j = 0; j < g.dims.y; ++j)
+      for (int i = 0; i < g.dims.x; ++i) {
+        const double s = glm::length(g.world_from_voxel(glm::dvec3(i, j, k)) - kCentre) - kRadius;
+        const double hu = s < kFatDepth ? std::clamp(-650.0 + 175.0 * s, -1000.0, 300.0)
+                                        : std::max(-250.0, 300.0 - 100.0 * (s - kFatDepth));
+        v.at(i, j, k) = static_cast<float>(hu);
+      }
+  const fs::path file = dir / "walled_ball.nrrd";
+  write_volume(v, file);
+  return file;
+}
+
+double slab_mean_depth(double s_in, double s_out, double opacity_per_mm) {
+  const double sigma = -std::log(1.0 - opacity_per_mm), l = s_out - s_in, e = std::exp(-sigma * l);
+  return s_in + (1.0 / sigma - (l + 1.0 / sigma) * e) / (1.0 - e);
+}
+
+struct ProbeCase {
+  std::string name;
+  std::string scene;  // the [shading] and probe sections
+  double depth_mm;    // the analytic probed depth
+};
+
+std::vector<ProbeCase> probe_cases() {
+  return {
+      {"threshold projection", "[shading]\nmodel = \"threshold_projection\"\n[threshold_projection]\nthreshold = -300.0\n"
+                               "max_depth = 8.0\nstep = 0.05\n",
+       350.0 / 175.0},
+      {"wall thickness", "[shading]\nmodel = \"wall_thickness\"\n[wall_thickness]\nthreshold = -30.0\nmax_depth = 12.0\n"
+                         "step = 0.05\n",
+       kFatDepth + 3.3},
+      {"transparency", "[shading]\nmodel = \"transparency\"\n[transparency]\nstep = 0.02\nmax_depth = 8.0\n"
+                       "termination = 1.0\ntransfer = [{ hu = [-400.0, -100.0], color = [1.0, 0.5, 0.5], opacity = 0.5 }]\n",
+       slab_mean_depth(250.0 / 175.0, 550.0 / 175.0, 0.5)},
+  };
+}
+
+TEST(Experiment, ProbedDepthOfBehindTheWallModelsIsTheAnalyticDepthOnBothPaths) {
+  // Tolerance 0.05 mm: the trilinear interpolation of the radial field on a 1 mm grid and
+  // its kinks at the plateau (a few hundredths of a mm), and the hit's own distance from
+  // the analytic iso-surface.
+  TempDir dir;
+  const fs::path volume = write_walled_ball(dir.path());
+  for (const ProbeCase& c : probe_cases()) {
+    const std::string text = ball_scene(volume) + c.scene;
+    Timings timings;
+    CompareSession session(
+        [&](const std::vector<std::string>& sets) { return parse_scene(text, "probe.toml", dir.path(), sets); },
+        timings);
+    for (RenderPath path : {RenderPath::kMesh, RenderPath::kImplicit}) {
+      const PathRun run = session.run(session.load({}), path);
+      const int channel = run.film.find_channel("probe_depth");
+      ASSERT_GE(channel, 0) << c.name;
+      std::size_t found = 0;
+      double worst = 0.0;
+      for (float d : run.film.channel(channel).data) {
+        if (!std::isfinite(d)) continue;
+        ++found;
+        worst = std::max(worst, std::abs(double(d) - c.depth_mm));
+      }
+      EXPECT_EQ(found, run.film.pixel_count()) << c.name << ", " << run.label << ": every pixel sees the wall";
+      EXPECT_LT(worst, 0.05) << c.name << ", " << run.label << ": analytic depth " << c.depth_mm << " mm";
+    }
+    // The experiment's probe_depth channel: a coarse step against the fine-step reference.
+    ExperimentOptions o;
+    o.sweeps = {parse_sweep("render.path=mesh,implicit")};
+    const ExperimentResult x = run_experiment(session, o);
+    ASSERT_EQ(x.rows.size(), 2u);
+    for (const ExperimentRow& row : x.rows) {
+      ASSERT_TRUE(row.errors.count("probe_depth")) << c.name << ", " << row.candidate.label;
+      const ChannelError& e = row.errors.at("probe_depth");
+      EXPECT_EQ(e.count, 40u * 32u) << c.name;
+      EXPECT_EQ(e.only_candidate + e.only_reference, 0u) << c.name;
+      EXPECT_LT(e.max, 0.1) << c.name << ", " << row.candidate.label << ": both near the analytic depth";
+    }
+  }
+}
+
+TEST(Experiment, ProbedDepthErrorFollowsTheProbeStep) {
+  // Threshold projection on the walled ball: the crossing is interpolated between the
+  // two samples that bracket it, exact on a linear profile, so what a 1.3 mm step leaves
+  // is the bend of the trilinear field across its bracket (thousandths of a mm) and a
+  // 0.1 mm step about a hundred times less; the channel measures both.
+  TempDir dir;
+  const fs::path volume = write_walled_ball(dir.path());
+  const std::string text = ball_scene(volume) + probe_cases()[0].scene;
+  Timings timings;
+  CompareSession session(
+      [&](const std::vector<std::string>& sets) { return parse_scene(text, "probe.toml", dir.path(), sets); },
+      timings);
+  ExperimentOptions o;
+  o.sweeps = {parse_sweep("threshold_projection.step=1.3,0.1")};
+  o.reference = RenderPath::kMesh;
+  const ExperimentResult x = run_experiment(session, o);
+  ASSERT_EQ(x.rows.size(), 2u);
+  const ChannelError& coarse = x.rows[0].errors.at("probe_depth");
+  const ChannelError& fine = x.rows[1].errors.at("probe_depth");
+  EXPECT_LT(fine.rmse, 0.001);
+  EXPECT_GT(coarse.rmse, 10.0 * fine.rmse);
+  EXPECT_LT(coarse.max, 0.05) << "the linear interpolation between the bracketing samples";
+  const nlohmann::json j = experiment_json(x);
+  EXPECT_TRUE(j["rows"][0]["errors"].contains("probe_depth"));
+  EXPECT_NE(experiment_csv(x).find("probe_depth_rmse"), std::string::npos);
 }
 
 }  // namespace

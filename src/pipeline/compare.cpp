@@ -104,9 +104,9 @@ SweepSpec parse_sweep(const std::string& argument) {
 
 CompareSession::CompareSession(SceneLoader load, Timings& timings) : load_(std::move(load)), timings_(timings) {}
 
-PathRun CompareSession::run(const Scene& base, RenderPath path) {
+PathRun CompareSession::run(const Scene& base, RenderPath path, const std::vector<std::uint8_t>* pixel_mask) {
   Scene scene = base;
-  for (const char* aov : {"depth", "normal", "position", "ao", "shadow"}) {
+  for (const char* aov : {"depth", "normal", "position", "ao", "shadow", "probe_depth"}) {
     if (std::find(scene.output.aovs.begin(), scene.output.aovs.end(), aov) == scene.output.aovs.end()) {
       scene.output.aovs.emplace_back(aov);
     }
@@ -118,6 +118,7 @@ PathRun CompareSession::run(const Scene& base, RenderPath path) {
   const std::size_t first_run = cache_.runs().size();
   Pipeline pipeline(std::move(scene), cache_, local);
   pipeline.set_cancel_flag(cancel_);
+  pipeline.set_pixel_mask(pixel_mask);
   const double cpu0 = process_cpu_seconds();
   out.film = pipeline.render(path, &out.stats);
   out.render_cpu_seconds = process_cpu_seconds() - cpu0;

@@ -11,6 +11,7 @@
 // one StageCache, so a sweep rebuilds only the stages whose parameters its keys reach.
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
 #include <functional>
 #include <map>
@@ -104,8 +105,9 @@ class CompareSession {
   // The scene with `extra_sets` applied after the user's.
   Scene load(const std::vector<std::string>& extra_sets) const { return load_(extra_sets); }
   // One render of `scene` on `path` through the shared cache, with the depth, normal,
-  // position, ao and shadow AOVs, its stage costs and timings.
-  PathRun run(const Scene& scene, RenderPath path);
+  // position, ao, shadow and probe_depth AOVs, its stage costs and timings. With
+  // `pixel_mask` only its non-zero pixels are rendered (Pipeline::set_pixel_mask).
+  PathRun run(const Scene& scene, RenderPath path, const std::vector<std::uint8_t>* pixel_mask = nullptr);
   // The geometric mean of the spacing of the scene's volume (through the cache).
   double voxel_mm(const Scene& scene);
 

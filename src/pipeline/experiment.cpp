@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
 #include <iomanip>
 #include <iostream>
@@ -29,10 +30,15 @@ using namespace report;
 namespace {
 
 // Bumped whenever what a cached reference holds or how it converges changes.
-constexpr int kReferenceFormat = 1;
+constexpr int kReferenceFormat = 2;
+// The reference's AO pass p is rendered with render.seed = kReferenceSeedBase + p, far
+// from the seeds rows use (the scene's, 1 by default, and the next --seeds − 1): a row
+// with the reference's seed would share its Cranley–Patterson rotation, so its first
+// samples would be the reference's own and its error would read low.
+constexpr std::uint64_t kReferenceSeedBase = std::uint64_t{1} << 62;
 // The channels of an experiment, in the order of tables and sweep.csv columns.
 const std::vector<std::string>& channel_names() {
-  static const std::vector<std::string> names = {"ao", "shadow", "image", "depth", "normal", "behind_wall"};
+  static const std::vector<std::string> names = {"ao", "shadow", "image", "depth", "normal", "behind_wall", "probe_depth"};
   return names;
 }
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
@@ -138,6 +144,31 @@ std::map<std::string, ChannelError> channel_errors(const Film& c, const Film& r,
     out["image"] = image;
     if (behind_wall) out["behind_wall"] = summarize(wall);
   }
+  // The probed depth of behind-the-wall models: over the pixels both hit where both
+  // probes found something; the pixels where only one did are counted apart.
+  if (behind_wall) {
+    const int ic = c.find_channel("probe_depth"), ir = r.find_channel("probe_depth");
+    if (ic >= 0 && ir >= 0) {
+      std::vector<double> e;
+      std::size_t only_c = 0, only_r = 0;
+      for (std::size_t i = 0; i < n; ++i) {
+        if (!(hit(c, dc, i) && hit(r, dr, i))) continue;
+        const float a = c.channel(ic).data[i], b = r.channel(ir).data[i];
+        const bool fa = std::isfinite(a), fb = std::isfinite(b);
+        if (fa && fb) {
+          e.push_back(double(a) - double(b));
+        } else if (fa) {
+          ++only_c;
+        } else if (fb) {
+          ++only_r;
+        }
+      }
+      ChannelError pd = summarize(e);
+      pd.only_candidate = only_c;
+      pd.only_reference = only_r;
+      out["probe_depth"] = pd;
+    }
+  }
   {
     const int nc = c.find_channel("normal.x"), nr = r.find_channel("normal.x");
     if (nc >= 0 && nr >= 0) {
@@ -202,6 +233,10 @@ nlohmann::json truth_json(const TruthError& t) {
 
 nlohmann::json channel_json(const ChannelError& e) {
   nlohmann::json j = {{"rmse", e.rmse}, {"bias", e.bias}, {"p99", e.p99}, {"max", e.max}, {"count", e.count}};
+  if (e.only_candidate || e.only_reference) {
+    j["only_candidate"] = e.only_candidate;
+    j["only_reference"] = e.only_reference;
+  }
   if (!std::isnan(e.ssim)) {
     j["psnr_db"] = finite_or_null(e.psnr_db);
     j["ssim"] = e.ssim;
@@ -302,10 +337,82 @@ nlohmann::json reference_meta(const Reference& r) {
   return {{"label", r.label},          {"technique", r.technique}, {"render_s", r.render_seconds},
           {"cpu_s", r.cpu_seconds},    {"passes", r.passes},       {"samples_per_pixel", r.samples_per_pixel},
           {"se_p99", r.se_p99},        {"se_rms", r.se_rms},       {"se_max", r.se_max},
-          {"bound_met", r.bound_met},  {"ao_mean", finite_or_null(r.ao_mean)}};
+          {"bound_met", r.bound_met},  {"ao_mean", finite_or_null(r.ao_mean)},
+          {"samples_per_pixel_min", r.samples_per_pixel_min}, {"samples_per_pixel_max", r.samples_per_pixel_max}};
+}
+
+// Per-pixel pass spread, smoothed: the mean of the unbiased variance of the passes over
+// the hit pixels of a (2r + 1)² window (each pixel's own estimate has passes − 1 degrees
+// of freedom, one after two passes; its neighbours vary alike, and deciding on a window
+// keeps a pixel's stop nearly independent of its own noise, so the stopped pixels' own
+// standard errors are not biased low).
+std::vector<double> smoothed_variance(const std::vector<double>& variance, const std::vector<std::uint8_t>& is_hit,
+                                      int width, int height, int r) {
+  // Summed-area tables of the variance and of the hit count.
+  const std::size_t w1 = static_cast<std::size_t>(width) + 1;
+  std::vector<double> sum(w1 * (static_cast<std::size_t>(height) + 1), 0.0);
+  std::vector<int> count(sum.size(), 0);
+  for (int y = 0; y < height; ++y) {
+    for (int x = 0; x < width; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(width) + static_cast<std::size_t>(x);
+      const std::size_t a = (static_cast<std::size_t>(y) + 1) * w1 + static_cast<std::size_t>(x) + 1;
+      sum[a] = (is_hit[i] ? variance[i] : 0.0) + sum[a - 1] + sum[a - w1] - sum[a - w1 - 1];
+      count[a] = (is_hit[i] ? 1 : 0) + count[a - 1] + count[a - w1] - count[a - w1 - 1];
+    }
+  }
+  std::vector<double> out(variance.size(), 0.0);
+  for (int y = 0; y < height; ++y) {
+    const std::size_t y0 = static_cast<std::size_t>(std::max(0, y - r)), y1 = static_cast<std::size_t>(std::min(height, y + r + 1));
+    for (int x = 0; x < width; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(width) + static_cast<std::size_t>(x);
+      if (!is_hit[i]) continue;
+      const std::size_t x0 = static_cast<std::size_t>(std::max(0, x - r)), x1 = static_cast<std::size_t>(std::min(width, x + r + 1));
+      const double s = sum[y1 * w1 + x1] - sum[y0 * w1 + x1] - sum[y1 * w1 + x0] + sum[y0 * w1 + x0];
+      const int n = count[y1 * w1 + x1] - count[y0 * w1 + x1] - count[y1 * w1 + x0] + count[y0 * w1 + x0];
+      out[i] = n > 0 ? s / n : 0.0;
+    }
+  }
+  return out;
+}
+
+// Passes a pixel should have so that the RMS standard error meets `bound` at the least
+// total number of passes, from the smoothed pass variances v: minimising Σ k_i subject
+// to mean(v_i / k_i) ≤ bound² gives k_i = λ·√v_i (Neyman allocation), clamped to
+// [have_i, max_passes]; λ by bisection.
+std::vector<int> pass_targets(const std::vector<double>& v, const std::vector<int>& have,
+                              const std::vector<std::size_t>& hits, double bound, int max_passes) {
+  const double budget = bound * bound * static_cast<double>(hits.size());
+  auto target = [&](double lambda, std::size_t i) {
+    const double k = std::ceil(lambda * std::sqrt(v[i]));
+    return std::clamp(static_cast<int>(std::min(k, double(max_passes))), have[i], max_passes);
+  };
+  auto predicted = [&](double lambda) {
+    double e = 0.0;
+    for (std::size_t i : hits) e += v[i] / target(lambda, i);
+    return e;
+  };
+  double lo = 0.0, hi = 1.0;
+  while (predicted(hi) > budget && hi < 1e12) hi *= 2.0;
+  for (int it = 0; it < 60; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (predicted(mid) > budget ? lo : hi) = mid;
+  }
+  std::vector<int> t(have);
+  for (std::size_t i : hits) t[i] = target(hi, i);
+  return t;
 }
 
 // The reference of one plan: one render, or AO passes until the bound holds.
+//
+// AO: every hit pixel gets ao_min_passes passes (full frames), then passes go only to
+// the pixels that need them: each round gives one more pass to every pixel below its
+// Neyman target (pass_targets on the smoothed pass variance) and renders only those
+// pixels (CompareSession::run with a pixel mask), until the RMS over the hit pixels of
+// the per-pixel standard error of the mean — each pixel's own pass spread / √its passes —
+// is at most the bound, or every pixel has the cap. Pass p is rendered with render.seed =
+// kReferenceSeedBase + p, so every pass of a pixel has its own Cranley–Patterson rotation
+// and the passes of a pixel are independent unbiased estimates whatever rounds it took
+// part in.
 Reference compute_reference(CompareSession& session, const ReferencePlan& plan, RenderPath path,
                             const ConvergenceOptions& c) {
   Reference ref;
@@ -323,71 +430,121 @@ Reference compute_reference(CompareSession& session, const ReferencePlan& plan, 
   std::shared_ptr<Film> film;
   std::vector<double> sum, sum2;
   std::vector<glm::dvec3> color;
+  std::vector<int> passes;
+  std::vector<std::uint8_t> is_hit;
   std::vector<std::size_t> hits;
-  for (int pass = 0; pass < max_passes; ++pass) {
+  int seed = 0;
+  auto add_pass = [&](const std::vector<std::uint8_t>* mask) {
     std::vector<std::string> sets = plan.sets;
-    sets.push_back(concat("render.seed=", 1 + pass));
-    PathRun run = session.run(session.load(sets), path);
+    sets.push_back(concat("render.seed=", kReferenceSeedBase + static_cast<std::uint64_t>(++seed)));
+    PathRun run = session.run(session.load(sets), path, mask);
     ref.label = run.label;
     ref.render_seconds += run.render_seconds;
     ref.cpu_seconds += run.render_cpu_seconds;
     const int ao = run.film.find_channel("ao");
     CHECK(ao >= 0, "the reference pass has no ao channel");
-    if (!film) {
+    const bool first = !film;
+    if (first) {
       film = std::make_shared<Film>(std::move(run.film));
-      sum.assign(film->pixel_count(), 0.0);
-      sum2.assign(film->pixel_count(), 0.0);
-      color.assign(film->pixel_count(), glm::dvec3(0.0));
+      const std::size_t n = film->pixel_count();
+      sum.assign(n, 0.0);
+      sum2.assign(n, 0.0);
+      color.assign(n, glm::dvec3(0.0));
+      passes.assign(n, 0);
+      is_hit.assign(n, 0);
       const int depth = film->find_channel("depth");
-      for (std::size_t i = 0; i < film->pixel_count(); ++i) {
-        if (hit(*film, depth, i)) hits.push_back(i);
+      for (std::size_t i = 0; i < n; ++i) {
+        if (hit(*film, depth, i)) {
+          hits.push_back(i);
+          is_hit[i] = 1;
+        }
       }
     }
-    const Film& f = pass == 0 ? *film : run.film;
+    const Film& f = first ? *film : run.film;
     const std::vector<float>& a = f.channel(ao).data;
     for (std::size_t i = 0; i < sum.size(); ++i) {
+      if (mask && !(*mask)[i]) continue;
       sum[i] += a[i];
       sum2[i] += double(a[i]) * double(a[i]);
       color[i] += glm::dvec3(f.color()[i]);
+      ++passes[i];
     }
-    ref.passes = pass + 1;
-    if (ref.passes < 2) continue;
-    // Standard error of the mean of the passes, per hit pixel.
-    const double k = ref.passes;
-    std::vector<double> se;
-    se.reserve(hits.size());
+  };
+  for (int p = 0; p < c.ao_min_passes; ++p) add_pass(nullptr);
+  std::vector<double> variance(sum.size(), 0.0);
+  for (;;) {
     double se2 = 0.0;
+    bool capped = true;
     for (std::size_t i : hits) {
-      const double var = std::max(0.0, (sum2[i] - sum[i] * sum[i] / k) / (k - 1.0));
-      se.push_back(std::sqrt(var / k));
-      se2 += var / k;
+      const double k = passes[i];
+      variance[i] = std::max(0.0, (sum2[i] - sum[i] * sum[i] / k) / (k - 1.0));
+      se2 += variance[i] / k;
+      capped = capped && passes[i] >= max_passes;
     }
-    const ErrorStats s = error_stats(se);
-    ref.se_p99 = s.p99;
-    ref.se_max = s.max;
-    ref.se_rms = se.empty() ? 0.0 : std::sqrt(se2 / static_cast<double>(se.size()));
+    ref.se_rms = hits.empty() ? 0.0 : std::sqrt(se2 / static_cast<double>(hits.size()));
     ref.bound_met = ref.se_rms <= c.ao_standard_error;
-    if (ref.passes >= c.ao_min_passes && ref.bound_met) break;
+    ref.passes = seed;
+    if (ref.bound_met || capped) break;
     if (stderr_is_terminal()) {
-      std::cerr << "reference: " << ref.passes << " passes, " << ref.passes * c.ao_pass_samples
-                << " AO samples a pixel, standard error rms " << fixed(ref.se_rms, 5) << " (bound "
+      std::cerr << "reference: " << seed << " passes, standard error rms " << fixed(ref.se_rms, 5) << " (bound "
                 << c.ao_standard_error << ")\n";
     }
+    const std::vector<double> smooth = smoothed_variance(variance, is_hit, film->width(), film->height(), 2);
+    const std::vector<int> target = pass_targets(smooth, passes, hits, c.ao_standard_error, max_passes);
+    std::vector<std::uint8_t> mask(sum.size(), 0);
+    std::size_t marked = 0;
+    for (std::size_t i : hits) {
+      if (target[i] > passes[i]) {
+        mask[i] = 1;
+        ++marked;
+      }
+    }
+    // The smoothed prediction met the bound but the pixels' own estimates do not: the
+    // pixels under the cap with the largest own standard error get the next pass.
+    if (marked == 0) {
+      std::vector<double> own;
+      for (std::size_t i : hits) {
+        if (passes[i] < max_passes) own.push_back(variance[i] / passes[i]);
+      }
+      if (own.empty()) break;
+      std::nth_element(own.begin(), own.begin() + static_cast<std::ptrdiff_t>(own.size() / 2), own.end());
+      const double median = own[own.size() / 2];
+      for (std::size_t i : hits) {
+        if (passes[i] < max_passes && variance[i] / passes[i] >= median) mask[i] = 1;
+      }
+    }
+    add_pass(&mask);
   }
-  ref.samples_per_pixel = ref.passes * c.ao_pass_samples;
-  // The converged film: the mean AO and colour (the colour is linear in the AO factor),
-  // the geometry of the first pass (identical in all), and the per-pixel standard error.
-  const double k = ref.passes;
+  // The converged film: per pixel the mean AO and colour of its passes (the colour is
+  // linear in the AO factor), the geometry of the first pass (identical in all), the
+  // per-pixel standard error.
+  std::vector<double> se;
+  se.reserve(hits.size());
   std::vector<float>& a = film->channel(film->find_channel("ao")).data;
-  std::vector<float>& se = film->channel(film->add_channel("ao_se", 0.0f)).data;
-  double ao_sum = 0.0;
-  for (std::size_t i : hits) ao_sum += sum[i] / k;
-  ref.ao_mean = hits.empty() ? kNaN : ao_sum / static_cast<double>(hits.size());
+  std::vector<float>& se_channel = film->channel(film->add_channel("ao_se", 0.0f)).data;
+  double ao_sum = 0.0, samples_sum = 0.0;
+  int min_passes = max_passes, most_passes = 0;
+  for (std::size_t i : hits) {
+    const double k = passes[i];
+    ao_sum += sum[i] / k;
+    samples_sum += k * c.ao_pass_samples;
+    min_passes = std::min(min_passes, passes[i]);
+    most_passes = std::max(most_passes, passes[i]);
+    se.push_back(std::sqrt(variance[i] / k));
+  }
   for (std::size_t i = 0; i < a.size(); ++i) {
+    const double k = std::max(1, passes[i]);
     a[i] = static_cast<float>(sum[i] / k);
     film->color()[i] = glm::vec3(color[i] / k);
-    if (k > 1.0) se[i] = static_cast<float>(std::sqrt(std::max(0.0, (sum2[i] - sum[i] * sum[i] / k) / (k - 1.0)) / k));
+    if (is_hit[i]) se_channel[i] = static_cast<float>(std::sqrt(variance[i] / k));
   }
+  const ErrorStats s = error_stats(se);
+  ref.se_p99 = s.p99;
+  ref.se_max = s.max;
+  ref.ao_mean = hits.empty() ? kNaN : ao_sum / static_cast<double>(hits.size());
+  ref.samples_per_pixel = hits.empty() ? 0 : static_cast<int>(std::lround(samples_sum / static_cast<double>(hits.size())));
+  ref.samples_per_pixel_min = hits.empty() ? 0 : min_passes * c.ao_pass_samples;
+  ref.samples_per_pixel_max = most_passes * c.ao_pass_samples;
   ref.film = std::move(film);
   return ref;
 }
@@ -516,6 +673,8 @@ ExperimentResult run_experiment(CompareSession& session, const ExperimentOptions
         ref.cpu_seconds = m.value("cpu_s", 0.0);
         ref.passes = m.value("passes", 1);
         ref.samples_per_pixel = m.value("samples_per_pixel", 0);
+        ref.samples_per_pixel_min = m.value("samples_per_pixel_min", 0);
+        ref.samples_per_pixel_max = m.value("samples_per_pixel_max", 0);
         ref.se_p99 = m.value("se_p99", 0.0);
         ref.se_rms = m.value("se_rms", 0.0);
         ref.se_max = m.value("se_max", 0.0);
@@ -781,7 +940,8 @@ std::string experiment_table(const ExperimentResult& x) {
     const Reference& r = x.references[i];
     out << "  reference " << i << ": " << r.label << ", " << r.technique;
     if (r.samples_per_pixel > 0) {
-      out << ", " << r.passes << " passes, " << r.samples_per_pixel << " AO samples a pixel, standard error rms "
+      out << ", " << r.passes << " passes, " << r.samples_per_pixel << " AO samples a hit pixel on average ("
+          << r.samples_per_pixel_min << " to " << r.samples_per_pixel_max << "), standard error rms "
           << fixed(r.se_rms, 5) << " p99 " << fixed(r.se_p99, 5) << " (bound on the rms "
           << x.convergence.ao_standard_error
           << (r.bound_met ? ", met" : ", NOT met: sample cap") << ")";

@@ -10,12 +10,16 @@
 //     mesh), the implicit caster in `exact` mode, the mesh at surface.step 1 and no
 //     decimation;
 //   - ambient occlusion converges progressively: passes of `ao_pass_samples` Sobol'
-//     samples, each with its own Cranley–Patterson rotation (render.seed), so the passes
-//     are independent unbiased estimates (randomised QMC: one large pass converges faster
-//     than many small ones, N^-0.75 against N^-0.5 on a visibility edge); the per-pixel
-//     standard error of their mean is their spread over √passes, and passes are added
-//     until its RMS over the hit pixels (the noise it adds to a measured RMSE) is at most
-//     `ao_standard_error` or `ao_max_samples` is reached; its p99 and max are reported;
+//     samples, each with its own Cranley–Patterson rotation (render.seed 2^62 + pass, never
+//     a row's seed), so the passes are independent unbiased estimates (randomised QMC: one
+//     large pass converges faster than many small ones, N^-0.75 against N^-0.5 on a
+//     visibility edge); the per-pixel standard error of their mean is their spread over
+//     √passes. Every hit pixel gets `ao_min_passes`, then passes go only to the pixels
+//     that need them most (a Neyman allocation on the pass spread smoothed over 5 × 5
+//     pixels; only those pixels are rendered) until the RMS over the hit pixels of the
+//     per-pixel standard error (the noise it adds to a measured RMSE) is at most
+//     `ao_standard_error` or every pixel has `ao_max_samples`; its p99 and max are
+//     reported;
 //   - behind-the-wall probes (threshold projection, wall thickness, transparency) march
 //     at `fine_step_mm` (transparency.step_vox scenes at `fine_step_vox`);
 //   - hard shadows, depth and normals are deterministic and take the reference path's
@@ -63,6 +67,9 @@ struct ChannelError {
   // image only (render/image_metrics.h); NaN elsewhere, +inf PSNR for identical images.
   double psnr_db = std::numeric_limits<double>::quiet_NaN();
   double ssim = std::numeric_limits<double>::quiet_NaN();
+  // probe_depth only: pixels both hit where only the candidate's (the reference's) probe
+  // found a depth; `count` are those where both did.
+  std::size_t only_candidate = 0, only_reference = 0;
 };
 
 // Per-pixel variance of the primary channel over the seeds of a row (render.seed =
@@ -92,8 +99,9 @@ struct Reference {
   std::shared_ptr<const Film> film;  // colour (mean of the passes) and the AOVs; ao_se for AO
   double render_seconds = 0.0;   // wall time of all its passes when it was computed
   double cpu_seconds = 0.0;
-  int passes = 1;
-  int samples_per_pixel = 0;     // AO samples a pixel (0 without AO)
+  int passes = 1;                // AO: the passes rendered (a pixel has ao_min_passes or more of them)
+  int samples_per_pixel = 0;     // AO samples a hit pixel, mean over the hit pixels (0 without AO)
+  int samples_per_pixel_min = 0, samples_per_pixel_max = 0;
   double se_p99 = 0.0, se_rms = 0.0, se_max = 0.0;  // per-pixel standard error of the AO factor
   double ao_mean = std::numeric_limits<double>::quiet_NaN();  // mean converged AO factor over hit pixels
   bool bound_met = true;
@@ -107,7 +115,7 @@ struct ExperimentRow {
   std::size_t reference = 0;     // index into ExperimentResult::references
   bool reference_reused = false; // an earlier row (or the disk cache) had it
   CompareMetrics metrics;        // hit mismatch, depth, normals, image (compare.h)
-  std::map<std::string, ChannelError> errors;  // "ao", "shadow", "image", "depth", "normal", "behind_wall"
+  std::map<std::string, ChannelError> errors;  // "ao", "shadow", "image", "depth", "normal", "behind_wall", "probe_depth"
   std::optional<NoiseStats> noise;
   TruthError truth;
   bool pareto = false;           // on the front of (render CPU seconds, primary channel RMSE)

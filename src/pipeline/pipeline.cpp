@@ -620,6 +620,7 @@ Film Pipeline::render(const Camera& camera, RenderPath path, RenderStats* stats,
   services.volume = hu_volume.get();
   RenderSettings settings;
   settings.cancel = cancel_;
+  settings.pixel_mask = pixel_mask_;
   ScopedTiming timing(timings_, std::string(stage::kRender));
   timing.note(concat(film.width(), " x ", film.height(), ", ", to_string(path), " path"));
   Progress progress("render", film.pixel_count(), progress_lines_ && stderr_is_terminal());

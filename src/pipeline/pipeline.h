@@ -7,9 +7,11 @@
 #pragma once
 
 #include <atomic>
+#include <cstdint>
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "meshing/marching_cubes.h"
 #include "meshing/surface_mesh.h"
@@ -82,6 +84,10 @@ class Pipeline {
   // Renders poll `flag` once a tile and stop with Interrupted when it is requested (the
   // Python module's Ctrl-C); null (the default) renders to the end.
   void set_cancel_flag(const CancelFlag* flag) { cancel_ = flag; }
+  // Renders trace and shade only the pixels whose entry is non-zero, the others are
+  // misses (RenderSettings::pixel_mask); null: every pixel. The mask must outlive the
+  // renders and have the camera's width × height entries.
+  void set_pixel_mask(const std::vector<std::uint8_t>* mask) { pixel_mask_ = mask; }
 
   // The HU volume: the phantom of [volume.phantom] or the file of [volume.path], after
   // the [volume.prefilter] when the scene has one.
@@ -193,6 +199,7 @@ class Pipeline {
   bool progress_lines_ = true;
   std::filesystem::path phantom_cache_dir_;
   const CancelFlag* cancel_ = nullptr;
+  const std::vector<std::uint8_t>* pixel_mask_ = nullptr;
   StageCache& cache_;
   Timings& timings_;
 };
