@@ -120,6 +120,34 @@ TEST_F(SphereScene, AovsHoldDepthNormalAndPositionOfEveryPixel) {
   }
 }
 
+TEST_F(SphereScene, AMaskedFrameRendersItsPixelsAsTheFullFrameAndMissesTheRest) {
+  // A checkerboard of 3 x 2 pixel cells, so blocks are partly masked.
+  const int w = 37, h = 23;
+  const glm::dvec3 eye = centre_ + glm::dvec3(-5.0, 4.0, 1.0);
+  const PinholeCamera camera(camera_params(eye, centre_ + glm::dvec3(0.0, 0.0, 15.0), w, h));
+  Film full = film_with_aovs(w, h), masked = film_with_aovs(w, h);
+  render_frame(camera, *tracer_, *shader_, services_, full, RenderSettings{});
+  std::vector<std::uint8_t> mask(full.pixel_count());
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) mask[full.pixel_index(x, y)] = static_cast<std::uint8_t>((x / 3 + y / 2) % 2);
+  RenderSettings settings;
+  settings.pixel_mask = &mask;
+  render_frame(camera, *tracer_, *shader_, services_, masked, settings);
+  const Aovs a(full), b(masked);
+  for (std::size_t i = 0; i < mask.size(); ++i) {
+    if (mask[i]) {
+      EXPECT_EQ(masked.color()[i], full.color()[i]) << "pixel " << i;
+      EXPECT_EQ(b.depth[i], a.depth[i]) << "pixel " << i;
+    } else {
+      EXPECT_EQ(masked.color()[i], shader_->background()) << "pixel " << i;
+      EXPECT_TRUE(std::isinf(b.depth[i])) << "pixel " << i << " is a miss";
+    }
+  }
+  std::vector<std::uint8_t> wrong(5, 1);
+  settings.pixel_mask = &wrong;
+  EXPECT_THROW(render_frame(camera, *tracer_, *shader_, services_, masked, settings), InvalidInput);
+}
+
 TEST_F(SphereScene, EveryPixelEqualsItsOwnRayTracedAlone) {
   // An odd size and a small tile: partial blocks and tiles at the right and bottom.
   const int w = 37, h = 23;
