@@ -130,6 +130,7 @@ Composite composite_behind(const WorldSampler& sampler, const TransferFunction& 
   const glm::dvec3 index_step = sampler.index_vector(direction);
   double transmittance = 1.0;
   glm::dvec3 color(0.0);
+  double weighted_depth = 0.0;
   const double stop_transmittance = 1.0 - params.termination_opacity;
   for (int k = 0;; ++k) {
     const double d = (k + 0.5) * params.step_mm;
@@ -148,11 +149,13 @@ Composite composite_behind(const WorldSampler& sampler, const TransferFunction& 
     if (!(weight > 0.0)) continue;
     const double alpha = 1.0 - std::pow(1.0 - r->opacity, weight * params.step_mm);
     color += transmittance * alpha * glm::dvec3(r->color);
+    weighted_depth += transmittance * alpha * d;
     transmittance *= 1.0 - alpha;
     if (transmittance <= stop_transmittance) break;
   }
   out.color = glm::vec3(color);
   out.opacity = static_cast<float>(1.0 - transmittance);
+  if (transmittance < 1.0) out.depth_mm = static_cast<float>(weighted_depth / (1.0 - transmittance));
   return out;
 }
 

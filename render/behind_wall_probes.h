@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <vector>
 
@@ -115,6 +116,9 @@ struct Composite {
   glm::vec3 color{0.0f};  // premultiplied: Σ_k T_k α_k c_k
   float opacity = 0.0f;   // A = 1 − Π_k (1 − α_k)
   int samples = 0;
+  // The probed depth of the composite: the opacity-weighted mean depth Σ_k T_k α_k d_k / A
+  // (mm), where the light it shows comes from on average; NaN when A = 0.
+  float depth_mm = std::numeric_limits<float>::quiet_NaN();
 };
 
 // Front-to-back compositing from `origin` along the unit `direction`: sample k at depth

@@ -58,6 +58,7 @@ WallLook ThresholdProjectionShader::look(const ShadingPoint& point, const Shadin
   const std::optional<double> depth = threshold_depth(sampler, point.hit.position, inward, params_.threshold_hu,
                                                       params_.max_depth_mm, params_.step_mm);
   if (!depth) return {wall, 1.0f};
+  if (point.probe_depth_out) *point.probe_depth_out = static_cast<float>(*depth);
   return {glm::mix(wall, colormap_.linear_rgb(*depth), params_.strength), 1.0f};
 }
 
@@ -77,6 +78,7 @@ WallLook WallThicknessShader::look(const ShadingPoint& point, const ShadingServi
   const std::optional<double> depth = wall_thickness_depth(sampler, point.hit.position, inward, params_.threshold_hu,
                                                            params_.max_depth_mm, params_.step_mm);
   // No exit within max_depth: the thickest colour (a fold or solid tissue).
+  if (depth && point.probe_depth_out) *point.probe_depth_out = static_cast<float>(*depth);
   const double thickness = depth ? *depth : params_.max_depth_mm;
   return {glm::mix(wall, colormap_.linear_rgb(thickness), params_.strength), 1.0f};
 }

@@ -14,6 +14,9 @@
 namespace colonray {
 
 // Shaders. Each needs ShadingServices::volume at shade time (InternalError without it).
+// Each writes the depth its probe found to ShadingPoint::probe_depth_out when asked: the
+// threshold depth, the wall thickness (only where the wall ends within max_depth), the
+// composite's depth_mm; nothing where the probe finds nothing.
 
 // Colour maps of the depth shaders (render/colormap.h): sequential, 0 mm … max_mm.
 // Threshold depth: shallow dark red → deep light yellow (ColorBrewer YlOrRd reversed):

@@ -33,12 +33,14 @@ Composite TransparencyShader::composite(const ShadingPoint& point, const Shading
 
 WallLook TransparencyShader::look(const ShadingPoint& point, const ShadingServices& services) const {
   const Composite c = composite(point, services);
+  if (point.probe_depth_out) *point.probe_depth_out = c.depth_mm;
   return {c.color + (1.0f - c.opacity) * probe_.wall_color(), 1.0f};
 }
 
 glm::vec3 TransparencyShader::shade(const ShadingPoint& point, const ShadingServices& services) const {
   if (params_.mode == TransparencyMode::kColorMapping) return WallColorShader::shade(point, services);
   const Composite c = composite(point, services);
+  if (point.probe_depth_out) *point.probe_depth_out = c.depth_mm;
   const WallLighting l = probe_.evaluate(point, services);
   const glm::vec3 color = c.color * l.diffuse + c.opacity * l.specular + (1.0f - c.opacity) * params_.behind_color;
   return glm::clamp(color, glm::vec3(0.0f), glm::vec3(1.0f));
