@@ -119,7 +119,9 @@ add_dependencies(test_real_world_input colonray)
 colonray_add_test(test_fuzz_regressions SOURCES test_fuzz_regressions.cpp fuzz/fuzz_input.cpp
   fuzz/volume_targets.cpp fuzz/scene_target.cpp fuzz/candidates_target.cpp fuzz/truth_target.cpp
   fuzz/centerline_target.cpp fuzz/mesh_image_targets.cpp LIBS colonray_io colonray_scene colonray_features
-  colonray_meshing)
+  # The image targets set OpenImageIO's thread count themselves (the same library the
+  # module loads).
+  colonray_meshing OpenImageIO::OpenImageIO)
 # experiments: converged references, grids, Pareto, the reference cache
 colonray_add_test(test_experiment SOURCES test_experiment.cpp LIBS colonray_pipeline)
 
