@@ -170,24 +170,28 @@ void MeshBvh::build(const EmbreeSceneOptions& options, std::shared_ptr<const Emb
     lo = glm::min(lo, r.position);
     hi = glm::max(hi, r.position);
   }
-  // Local frame: anchor at the bounding-box centre.
-  std::vector<glm::vec3> local(nv);
+  // Local frame: anchor at the bounding-box centre. The largest local coordinate is
+  // that of a vertex on the box, and rounding to float is monotonic, so the box gives
+  // the same value as every vertex would.
   double max_abs_local = 0.0;
   if (nv > 0) {
     anchor_ = 0.5 * (lo + hi);
     extent_ = glm::length(hi - lo);
-    for (std::size_t i = 0; i < nv; ++i) {
-      local[i] = glm::vec3(vertices_[i].position - anchor_);
-      max_abs_local = std::max({max_abs_local, std::abs(static_cast<double>(local[i].x)),
-                                std::abs(static_cast<double>(local[i].y)),
-                                std::abs(static_cast<double>(local[i].z))});
+    const glm::vec3 low(lo - anchor_), high(hi - anchor_);
+    for (int a = 0; a < 3; ++a) {
+      max_abs_local = std::max({max_abs_local, std::abs(static_cast<double>(low[a])),
+                                std::abs(static_cast<double>(high[a]))});
     }
   }
   secondary_ray_offset_ = secondary_ray_offset_for(extent_, max_abs_local);
   if (!device) device = std::make_shared<const EmbreeDevice>();
   scene_ = std::make_unique<EmbreeScene>(std::move(device), options);
   if (reach && !reach->planes.empty()) {
-    // Only the triangles the reach does not exclude (the box test is exact in double).
+    // Only the triangles the reach does not exclude (the box test is exact in double),
+    // over only the vertices they use: a view inside the colon sees a few per cent.
+    constexpr std::uint32_t kUnused = std::numeric_limits<std::uint32_t>::max();
+    std::vector<std::uint32_t> compact(nv, kUnused);
+    std::vector<glm::vec3> local;
     std::vector<std::array<std::uint32_t, 3>> kept;
     for (std::size_t f = 0; f < triangles_.size(); ++f) {
       const std::array<std::uint32_t, 3>& t = triangles_[f];
@@ -196,10 +200,21 @@ void MeshBvh::build(const EmbreeSceneOptions& options, std::shared_ptr<const Emb
       const glm::dvec3& c = vertices_[t[2]].position;
       if (reach->excludes_box(glm::min(a, glm::min(b, c)), glm::max(a, glm::max(b, c)))) continue;
       primitive_of_.push_back(static_cast<std::uint32_t>(f));
-      kept.push_back(t);
+      std::array<std::uint32_t, 3> k{};
+      for (int corner = 0; corner < 3; ++corner) {
+        std::uint32_t& id = compact[t[static_cast<std::size_t>(corner)]];
+        if (id == kUnused) {
+          id = static_cast<std::uint32_t>(local.size());
+          local.emplace_back(vertices_[t[static_cast<std::size_t>(corner)]].position - anchor_);
+        }
+        k[static_cast<std::size_t>(corner)] = id;
+      }
+      kept.push_back(k);
     }
     scene_->add_triangle_mesh(local, kept);
   } else {
+    std::vector<glm::vec3> local(nv);
+    for (std::size_t i = 0; i < nv; ++i) local[i] = glm::vec3(vertices_[i].position - anchor_);
     scene_->add_triangle_mesh(local, triangles_);
   }
   scene_->commit();
