@@ -131,7 +131,15 @@ MeshBvh::MeshBvh(const SurfaceMesh& mesh, const EmbreeSceneOptions& options,
                                          static_cast<std::uint32_t>(mesh.to_vertex_handle(h2).idx())};
     triangles_.push_back(t);
   }
-  build(options, std::move(device));
+  surface_vertex_count_ = nv;
+  surface_triangle_count_ = triangles_.size();
+  glm::dvec3 lo(std::numeric_limits<double>::infinity());
+  glm::dvec3 hi(-std::numeric_limits<double>::infinity());
+  for (const VertexRecord& r : vertices_) {
+    lo = glm::min(lo, r.position);
+    hi = glm::max(hi, r.position);
+  }
+  build(options, std::move(device), lo, hi);
 }
 
 MeshBvh::MeshBvh(const IsoSurface& surface, const EmbreeSceneOptions& options,
@@ -140,15 +148,18 @@ MeshBvh::MeshBvh(const IsoSurface& surface, const EmbreeSceneOptions& options,
   CHECK(nv < std::numeric_limits<std::uint32_t>::max() &&
             surface.triangles.size() < std::numeric_limits<std::uint32_t>::max(),
         "surface too large for 32-bit indices: ", nv, " vertices, ", surface.triangles.size(), " triangles");
-  vertices_.resize(nv);
+  // Checked and bounded in place: with a reach, only the vertices of traced triangles
+  // are copied.
+  glm::dvec3 lo(std::numeric_limits<double>::infinity());
+  glm::dvec3 hi(-std::numeric_limits<double>::infinity());
   for (std::size_t i = 0; i < nv; ++i) {
-    vertices_[i].position = surface.positions[i];
-    if (!finite3(vertices_[i].position)) {
-      throw InvalidInput(concat("iso-surface: vertex ", i, " is not finite (", surface.positions[i].x, ", ",
-                                surface.positions[i].y, ", ", surface.positions[i].z,
+    const glm::dvec3& p = surface.positions[i];
+    if (!finite3(p)) {
+      throw InvalidInput(concat("iso-surface: vertex ", i, " is not finite (", p.x, ", ", p.y, ", ", p.z,
                                 "); expected world coordinates in mm"));
     }
-    if (i < surface.normals.size()) vertices_[i].normal = surface.normals[i];
+    lo = glm::min(lo, p);
+    hi = glm::max(hi, p);
   }
   for (std::size_t f = 0; f < surface.triangles.size(); ++f) {
     const std::array<std::uint32_t, 3>& t = surface.triangles[f];
@@ -157,24 +168,50 @@ MeshBvh::MeshBvh(const IsoSurface& surface, const EmbreeSceneOptions& options,
                                 nv));
     }
   }
-  triangles_ = surface.triangles;
-  build(options, std::move(device), reach);
+  surface_vertex_count_ = nv;
+  surface_triangle_count_ = surface.triangles.size();
+  auto record = [&](std::uint32_t v) {
+    return VertexRecord{surface.positions[v], v < surface.normals.size() ? surface.normals[v] : glm::vec3(0.0f)};
+  };
+  if (reach && !reach->planes.empty()) {
+    // Only the triangles the reach does not exclude (the box test is exact in double):
+    // a view inside the colon sees a few per cent of them.
+    constexpr std::uint32_t kUnused = std::numeric_limits<std::uint32_t>::max();
+    std::vector<std::uint32_t> compact(nv, kUnused);
+    for (std::size_t f = 0; f < surface.triangles.size(); ++f) {
+      const std::array<std::uint32_t, 3>& t = surface.triangles[f];
+      const glm::dvec3& a = surface.positions[t[0]];
+      const glm::dvec3& b = surface.positions[t[1]];
+      const glm::dvec3& c = surface.positions[t[2]];
+      if (reach->excludes_box(glm::min(a, glm::min(b, c)), glm::max(a, glm::max(b, c)))) continue;
+      std::array<std::uint32_t, 3> k{};
+      for (std::size_t corner = 0; corner < 3; ++corner) {
+        std::uint32_t& id = compact[t[corner]];
+        if (id == kUnused) {
+          id = static_cast<std::uint32_t>(vertices_.size());
+          vertices_.push_back(record(t[corner]));
+          vertex_of_.push_back(t[corner]);
+        }
+        k[corner] = id;
+      }
+      triangles_.push_back(k);
+      primitive_of_.push_back(static_cast<std::uint32_t>(f));
+    }
+  } else {
+    vertices_.resize(nv);
+    for (std::size_t i = 0; i < nv; ++i) vertices_[i] = record(static_cast<std::uint32_t>(i));
+    triangles_ = surface.triangles;
+  }
+  build(options, std::move(device), lo, hi);
 }
 
 void MeshBvh::build(const EmbreeSceneOptions& options, std::shared_ptr<const EmbreeDevice> device,
-                    const RayReach* reach) {
-  const std::size_t nv = vertices_.size();
-  glm::dvec3 lo(std::numeric_limits<double>::infinity());
-  glm::dvec3 hi(-std::numeric_limits<double>::infinity());
-  for (const VertexRecord& r : vertices_) {
-    lo = glm::min(lo, r.position);
-    hi = glm::max(hi, r.position);
-  }
+                    const glm::dvec3& lo, const glm::dvec3& hi) {
   // Local frame: anchor at the bounding-box centre. The largest local coordinate is
   // that of a vertex on the box, and rounding to float is monotonic, so the box gives
   // the same value as every vertex would.
   double max_abs_local = 0.0;
-  if (nv > 0) {
+  if (surface_vertex_count_ > 0) {
     anchor_ = 0.5 * (lo + hi);
     extent_ = glm::length(hi - lo);
     const glm::vec3 low(lo - anchor_), high(hi - anchor_);
@@ -186,37 +223,9 @@ void MeshBvh::build(const EmbreeSceneOptions& options, std::shared_ptr<const Emb
   secondary_ray_offset_ = secondary_ray_offset_for(extent_, max_abs_local);
   if (!device) device = std::make_shared<const EmbreeDevice>();
   scene_ = std::make_unique<EmbreeScene>(std::move(device), options);
-  if (reach && !reach->planes.empty()) {
-    // Only the triangles the reach does not exclude (the box test is exact in double),
-    // over only the vertices they use: a view inside the colon sees a few per cent.
-    constexpr std::uint32_t kUnused = std::numeric_limits<std::uint32_t>::max();
-    std::vector<std::uint32_t> compact(nv, kUnused);
-    std::vector<glm::vec3> local;
-    std::vector<std::array<std::uint32_t, 3>> kept;
-    for (std::size_t f = 0; f < triangles_.size(); ++f) {
-      const std::array<std::uint32_t, 3>& t = triangles_[f];
-      const glm::dvec3& a = vertices_[t[0]].position;
-      const glm::dvec3& b = vertices_[t[1]].position;
-      const glm::dvec3& c = vertices_[t[2]].position;
-      if (reach->excludes_box(glm::min(a, glm::min(b, c)), glm::max(a, glm::max(b, c)))) continue;
-      primitive_of_.push_back(static_cast<std::uint32_t>(f));
-      std::array<std::uint32_t, 3> k{};
-      for (int corner = 0; corner < 3; ++corner) {
-        std::uint32_t& id = compact[t[static_cast<std::size_t>(corner)]];
-        if (id == kUnused) {
-          id = static_cast<std::uint32_t>(local.size());
-          local.emplace_back(vertices_[t[static_cast<std::size_t>(corner)]].position - anchor_);
-        }
-        k[static_cast<std::size_t>(corner)] = id;
-      }
-      kept.push_back(k);
-    }
-    scene_->add_triangle_mesh(local, kept);
-  } else {
-    std::vector<glm::vec3> local(nv);
-    for (std::size_t i = 0; i < nv; ++i) local[i] = glm::vec3(vertices_[i].position - anchor_);
-    scene_->add_triangle_mesh(local, triangles_);
-  }
+  std::vector<glm::vec3> local(vertices_.size());
+  for (std::size_t i = 0; i < vertices_.size(); ++i) local[i] = glm::vec3(vertices_[i].position - anchor_);
+  scene_->add_triangle_mesh(local, triangles_);
   scene_->commit();
 }
 
@@ -285,11 +294,11 @@ void MeshTracer::bind_attributes(const SurfaceMesh& mesh, const std::vector<Attr
 void MeshTracer::fill_hit(const Ray& ray, std::uint32_t embree_primitive, float u, float v,
                           const glm::vec3& ng, SurfaceHit& hit) const {
   const MeshBvh& bvh = *bvh_;
-  CHECK(embree_primitive < bvh.traced_triangle_count(), "Embree returned primitive ", embree_primitive, " of ",
-        bvh.traced_triangle_count());
+  CHECK(embree_primitive < bvh.triangles_.size(), "Embree returned primitive ", embree_primitive, " of ",
+        bvh.triangles_.size());
   const std::uint32_t primitive =
       bvh.primitive_of_.empty() ? embree_primitive : bvh.primitive_of_[embree_primitive];
-  const std::array<std::uint32_t, 3>& tri = bvh.triangles_[primitive];
+  const std::array<std::uint32_t, 3>& tri = bvh.triangles_[embree_primitive];  // records
   const MeshBvh::VertexRecord& r0 = bvh.vertices_[tri[0]];
   const MeshBvh::VertexRecord& r1 = bvh.vertices_[tri[1]];
   const MeshBvh::VertexRecord& r2 = bvh.vertices_[tri[2]];
@@ -327,12 +336,17 @@ void MeshTracer::fill_hit(const Ray& ray, std::uint32_t embree_primitive, float 
   const double d0 = glm::dot(hit.position - p0, hit.position - p0);
   const double d1 = glm::dot(hit.position - p1, hit.position - p1);
   const double d2 = glm::dot(hit.position - p2, hit.position - p2);
-  const std::uint32_t nearest = d0 <= d1 && d0 <= d2 ? tri[0] : (d1 <= d2 ? tri[1] : tri[2]);
+  // Attribute values are per surface vertex.
+  const auto surface_vertex = [&bvh](std::uint32_t record) {
+    return bvh.vertex_of_.empty() ? record : bvh.vertex_of_[record];
+  };
+  const std::array<std::uint32_t, 3> corner{surface_vertex(tri[0]), surface_vertex(tri[1]), surface_vertex(tri[2])};
+  const std::uint32_t nearest = d0 <= d1 && d0 <= d2 ? corner[0] : (d1 <= d2 ? corner[1] : corner[2]);
   for (const BoundAttribute& a : attributes_) {
     if (a.nearest_vertex) {
       hit.attributes.set(a.attribute, a.values[nearest]);
     } else {
-      const double value = bw * a.values[tri[0]] + bu * a.values[tri[1]] + bv * a.values[tri[2]];
+      const double value = bw * a.values[corner[0]] + bu * a.values[corner[1]] + bv * a.values[corner[2]];
       hit.attributes.set(a.attribute, static_cast<float>(value));
     }
   }

@@ -94,20 +94,20 @@ class MeshBvh {
   const glm::dvec3& anchor() const { return anchor_; }
   double extent() const { return extent_; }
   double secondary_ray_offset() const { return secondary_ray_offset_; }
-  std::size_t triangle_count() const { return triangles_.size(); }
+  std::size_t triangle_count() const { return surface_triangle_count_; }
   // The triangles Embree holds: triangle_count() unless a reach left some out.
-  std::size_t traced_triangle_count() const {
-    return primitive_of_.empty() ? triangles_.size() : primitive_of_.size();
-  }
-  std::size_t vertex_count() const { return vertices_.size(); }
+  std::size_t traced_triangle_count() const { return triangles_.size(); }
+  std::size_t vertex_count() const { return surface_vertex_count_; }
   const EmbreeScene& scene() const { return *scene_; }
   glm::vec3 local_from_world(const glm::dvec3& world) const { return glm::vec3(world - anchor_); }
 
  private:
   friend class MeshTracer;
-  // Anchor, offset and the Embree scene, once vertices_ and triangles_ are filled.
+  // Anchor, offset and the Embree scene, once vertices_ and triangles_ are filled;
+  // [lo, hi] bounds every vertex of the surface (traced or not), so the local frame and
+  // the secondary-ray offset do not depend on a reach.
   void build(const EmbreeSceneOptions& options, std::shared_ptr<const EmbreeDevice> device,
-             const RayReach* reach = nullptr);
+             const glm::dvec3& lo, const glm::dvec3& hi);
 
   glm::dvec3 anchor_{0.0};
   double extent_ = 0.0;
@@ -119,11 +119,16 @@ class MeshBvh {
     glm::dvec3 position{0.0};  // world mm
     glm::vec3 normal{0.0f};    // unit, into the lumen (as given)
   };
+  // What Embree holds: triangles_[Embree's primitive id] names three records of
+  // vertices_. Over the whole surface these are its vertices and triangles in order;
+  // with a reach, only the traced triangles and the vertices they use, and the maps
+  // below lead back to the surface's ids (empty over the whole surface).
   std::vector<VertexRecord> vertices_;
   std::vector<std::array<std::uint32_t, 3>> triangles_;
-  // Embree's primitive id -> index into triangles_, when a reach left triangles out;
-  // empty when Embree holds them all in order.
-  std::vector<std::uint32_t> primitive_of_;
+  std::vector<std::uint32_t> primitive_of_;  // Embree's primitive id -> surface triangle
+  std::vector<std::uint32_t> vertex_of_;     // record -> surface vertex (attribute values)
+  std::size_t surface_vertex_count_ = 0;
+  std::size_t surface_triangle_count_ = 0;
   std::unique_ptr<EmbreeScene> scene_;
 };
 

@@ -118,6 +118,7 @@ TEST(Pipeline, SingleViewBvhHoldsOnlyTheReachableTrianglesAndRendersTheSameFrame
       {"ao.enabled=true", "ao.samples=8", "ao.max_distance=4.0", "ao.unit=\"mm\""},
       {"lighting.model=\"point\"", "shadows.enabled=true"},                            // the light ahead
       {"lighting.model=\"point\"", "shadows.enabled=true", "shadows.light=\"model\""},  // at the camera
+      {"shading.model=\"curvature\""},  // vertex attributes, read by surface vertex id
   };
   for (const std::vector<std::string>& extra : cases) {
     std::vector<std::string> overrides = {"render.bvh_quality=\"medium\"", "output.aovs=[\"depth\", \"normal\"]"};
