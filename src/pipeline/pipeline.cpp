@@ -641,10 +641,15 @@ Film Pipeline::render(const Camera& camera, RenderPath path, RenderStats* stats,
   RenderStats local;
   render_frame(camera, *surface_tracer, *shader, services, film, settings, &progress, &local);
   const double cpu = local.trace_seconds + local.shade_seconds;
+  // How much of the surface a one-frame BVH holds (ray_reach.h).
+  std::string traced;
+  if (const auto* mesh = reach ? dynamic_cast<const MeshTracer*>(surface_tracer.get()) : nullptr) {
+    traced = concat(", BVH over ", mesh->bvh()->traced_triangle_count(), " of ", mesh->triangle_count(), " triangles");
+  }
   if (cpu > 0.0) {
     timing.note(concat(film.width(), " x ", film.height(), ", ", to_string(path), " path, trace ",
                        static_cast<int>(std::lround(100.0 * local.trace_seconds / cpu)), " % / shade ",
-                       static_cast<int>(std::lround(100.0 * local.shade_seconds / cpu)), " %"));
+                       static_cast<int>(std::lround(100.0 * local.shade_seconds / cpu)), " %", traced));
   }
   if (stats) *stats = local;
   return film;

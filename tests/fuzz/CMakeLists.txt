@@ -80,6 +80,7 @@ colonray_add_library(colonray_fuzz_parsers SOURCES
   ${PROJECT_SOURCE_DIR}/render/lights.cpp
   ${PROJECT_SOURCE_DIR}/render/phong_shader.cpp
   ${PROJECT_SOURCE_DIR}/render/polyline_nearest.cpp
+  ${PROJECT_SOURCE_DIR}/render/ray_reach.cpp
   ${PROJECT_SOURCE_DIR}/features/candidates.cpp
   ${PROJECT_SOURCE_DIR}/features/centerline.cpp
   ${PROJECT_SOURCE_DIR}/features/lumen_graph.cpp
