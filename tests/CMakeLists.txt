@@ -1,5 +1,6 @@
-# One test executable per unit under test, one ctest entry per executable (start-up
-# of executables that link OpenImageIO dominates per-case entries; see shared/LIBS.md).
+# One test executable per unit under test, one ctest entry per executable (start-up of
+# executables that load OpenImageIO, through src/io/oiio_module.h, dominates per-case
+# entries; see shared/LIBS.md).
 #
 find_package(ZLIB REQUIRED)  # test_image_io checks the CRCs of the PNG encoder's chunks
 
