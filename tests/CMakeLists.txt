@@ -27,7 +27,8 @@ colonray_add_test(test_ply_check SOURCES test_ply_check.cpp LIBS colonray_meshin
 
 # --- lead: io, scene, pipeline, cli ---
 colonray_add_test(test_volume_io SOURCES test_volume_io.cpp LIBS colonray_io)
-colonray_add_test(test_image_io SOURCES test_image_io.cpp LIBS colonray_io colonray_render)
+find_package(ZLIB REQUIRED)
+colonray_add_test(test_image_io SOURCES test_image_io.cpp LIBS colonray_io colonray_render ZLIB::ZLIB)
 colonray_add_test(test_scene SOURCES test_scene.cpp LIBS colonray_scene)
 colonray_add_test(test_pipeline SOURCES test_pipeline.cpp LIBS colonray_pipeline)
 colonray_add_test(test_cli SOURCES test_cli.cpp LIBS colonray_io nlohmann_json::nlohmann_json)

@@ -8,6 +8,7 @@
 #include <limits>
 
 #include <gtest/gtest.h>
+#include <zlib.h>
 
 #include "render/film.h"
 #include "src/core/errors.h"
@@ -197,6 +198,58 @@ TEST(ImageIo, ExrHeadersAreCheckedAgainstTheFileBeforeOpenExrAllocates) {
   // A truncated header.
   message = exr_refusal(dir, "cut.exr", good.substr(0, 40), 1u << 30);
   EXPECT_NE(message.find("OpenEXR header: "), std::string::npos) << message;
+}
+
+// `png` with a chunk of `type` holding `data` inserted after IHDR (CRC computed).
+std::string with_chunk(const std::string& png, const std::string& type, const std::string& data) {
+  std::string chunk(4, '\0');
+  put_be32(chunk, 0, static_cast<std::uint32_t>(data.size()));
+  chunk += type + data + std::string(4, '\0');
+  put_be32(chunk, chunk.size() - 4, png_crc(type + data));
+  return png.substr(0, 33) + chunk + png.substr(33);
+}
+
+TEST(ImageIo, PngChunksAreCheckedAgainstTheFileBeforeLibpngAllocates) {
+  TempDir dir;
+  const fs::path png = dir.path() / "a.png";
+  write_color_image(png, Film(8, 6).color_view());
+  const std::string good = read_bytes(png);
+
+  // Found by the png fuzz target: a tEXt chunk whose length says 2 GB.
+  const fs::path found = fs::path(COLONRAY_SOURCE_DIR) / "tests/fuzz/regressions/png/text-chunk-claims-2-gb.png";
+  try {
+    read_image(found);
+    FAIL() << "read " << found;
+  } catch (const IoError& e) {
+    EXPECT_NE(std::string(e.what()).find("PNG chunk tEXt at byte 159 claims 2052348020 bytes, more than the 162 left in the file"),
+              std::string::npos)
+        << e.what();
+  }
+
+  // A zTXt chunk of 9 MB of zeros compressed to a few kB: refused; a small one is read.
+  auto compressed_text = [](std::size_t n) {
+    const std::string zeros(n, '\0');
+    uLongf size = compressBound(static_cast<uLong>(n));
+    std::string z(size, '\0');
+    EXPECT_EQ(compress(reinterpret_cast<Bytef*>(z.data()), &size, reinterpret_cast<const Bytef*>(zeros.data()),
+                       static_cast<uLong>(n)),
+              Z_OK);
+    z.resize(size);
+    return std::string("Comment\0\0", 9) + z;
+  };
+  const fs::path bomb = dir.path() / "bomb.png";
+  std::ofstream(bomb, std::ios::binary) << with_chunk(good, "zTXt", compressed_text(9000000));
+  try {
+    read_image(bomb);
+    FAIL() << "read " << bomb;
+  } catch (const IoError& e) {
+    EXPECT_NE(std::string(e.what()).find("bomb.png: PNG chunk zTXt at byte 33 inflates to more than 8000000 bytes"),
+              std::string::npos)
+        << e.what();
+  }
+  const fs::path note = dir.path() / "note.png";
+  std::ofstream(note, std::ios::binary) << with_chunk(good, "zTXt", compressed_text(1000));
+  EXPECT_EQ(read_image(note).width, 8);
 }
 
 TEST(ImageIo, OnlyTheReaderOfTheExtensionReadsTheFile) {

@@ -6,9 +6,12 @@
 #include <cstddef>
 #include <cstdint>
 #include <fstream>
+#include <iterator>
+#include <optional>
 #include <string_view>
 
 #include <OpenImageIO/imageio.h>
+#include <zlib.h>
 
 #include "src/core/atomic_file.h"
 #include "src/core/colormap.h"
@@ -112,6 +115,75 @@ const char* image_format_of(const fs::path& path) {
   if (ext == ".tif" || ext == ".tiff") return "tiff";
   throw InvalidInput(concat(path.string(), ": cannot read an image with extension \"", ext,
                             "\"; expected .png, .exr, .jpg, .jpeg, .tif or .tiff"));
+}
+
+// The chunks of a PNG file, checked before libpng reads them. libpng (as Debian builds
+// it, without a chunk size limit) allocates a chunk's claimed length before reading it
+// (a tEXt chunk claiming 2 GB in a 333-byte file) and inflates compressed text and ICC
+// profiles to whatever size they expand to. Every chunk must fit in the file, and
+// compressed ancillary chunks must inflate to at most kMaxPngInflatedBytes (libpng's own
+// default limit for them when it is built with one).
+constexpr std::uint64_t kMaxPngInflatedBytes = 8000000;
+
+void check_png_chunks(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw IoError(concat(path.string(), ": cannot open for reading"));
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  auto fail = [&](const std::string& what) { throw IoError(concat(path.string(), ": PNG ", what)); };
+  if (bytes.size() < 8 || bytes.compare(0, 8, "\x89PNG\r\n\x1a\n", 8) != 0) {
+    throw IoError(concat(path.string(), ": not a PNG file (no signature)"));
+  }
+  auto be32 = [&](std::size_t at) {
+    std::uint32_t v = 0;
+    for (int i = 0; i < 4; ++i) v = (v << 8) | static_cast<unsigned char>(bytes[at + static_cast<std::size_t>(i)]);
+    return v;
+  };
+  std::size_t at = 8;
+  while (true) {
+    if (bytes.size() - at < 12) fail(concat("chunk at byte ", at, ": the file ends before its header and CRC"));
+    const std::uint64_t length = be32(at);
+    const std::string type = bytes.substr(at + 4, 4);
+    if (length > bytes.size() - at - 12) {
+      fail(concat("chunk ", type, " at byte ", at, " claims ", length, " bytes, more than the ", bytes.size() - at - 12,
+                  " left in the file"));
+    }
+    const std::string_view data(bytes.data() + at + 8, static_cast<std::size_t>(length));
+    // Where the zlib stream of a compressed chunk starts (after its keyword and flags).
+    std::optional<std::size_t> stream;
+    if (type == "zTXt" || type == "iCCP") {
+      const std::size_t nul = data.find('\0');
+      if (nul != std::string_view::npos) stream = nul + 2;
+    } else if (type == "iTXt") {
+      const std::size_t nul = data.find('\0');
+      if (nul != std::string_view::npos && nul + 1 < data.size() && data[nul + 1] == 1) {
+        const std::size_t language = data.find('\0', nul + 3);
+        const std::size_t translated = language == std::string_view::npos ? language : data.find('\0', language + 1);
+        if (translated != std::string_view::npos) stream = translated + 1;
+      }
+    }
+    if (stream && *stream < data.size()) {
+      z_stream z{};
+      if (inflateInit(&z) != Z_OK) fail("cannot start zlib");
+      z.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(data.data() + *stream));
+      z.avail_in = static_cast<uInt>(data.size() - *stream);
+      unsigned char sink[1 << 14];
+      std::uint64_t inflated = 0;
+      int ret = Z_OK;
+      while (ret == Z_OK && inflated <= kMaxPngInflatedBytes) {
+        z.next_out = sink;
+        z.avail_out = sizeof sink;
+        ret = inflate(&z, Z_NO_FLUSH);
+        inflated += sizeof sink - z.avail_out;
+        if (ret == Z_BUF_ERROR && z.avail_in == 0) break;  // truncated: libpng reports it
+      }
+      inflateEnd(&z);
+      if (inflated > kMaxPngInflatedBytes) {
+        fail(concat("chunk ", type, " at byte ", at, " inflates to more than ", kMaxPngInflatedBytes, " bytes"));
+      }
+    }
+    at += 12 + static_cast<std::size_t>(length);
+    if (type == "IEND") return;
+  }
 }
 
 // a · b, or UINT64_MAX if that overflows (the limit check then refuses it).
@@ -285,6 +357,7 @@ Image read_image(const fs::path& path, const ImageReadOptions& options) {
   if (!fs::is_regular_file(path, ec)) throw IoError(concat(path.string(), ": no such file"));
   const std::uint64_t limit = options.max_bytes ? options.max_bytes : memory_limit_bytes();
   if (std::string_view(format) == "openexr") ExrHeaderCheck(path, limit).run();
+  if (std::string_view(format) == "png") check_png_chunks(path);
   // Created by format name, not by file name: OpenImageIO would otherwise try every
   // format it knows on a file its extension's reader refuses.
   auto in = OIIO::ImageInput::create(format);

@@ -110,7 +110,7 @@ colonray_add_library(colonray_fuzz_mesh_image SOURCES
   ${PROJECT_SOURCE_DIR}/meshing/vtp_writer.cpp
   ${PROJECT_SOURCE_DIR}/src/io/image_io.cpp
 )
-target_link_libraries(colonray_fuzz_mesh_image PUBLIC colonray_fuzz_parsers OpenImageIO::OpenImageIO)
+target_link_libraries(colonray_fuzz_mesh_image PUBLIC colonray_fuzz_parsers OpenImageIO::OpenImageIO ZLIB::ZLIB)
 
 colonray_add_library(colonray_fuzz_input SOURCES fuzz_input.cpp)
 # The volume targets' functions, compiled once for their five executables.
