@@ -81,7 +81,7 @@ enum class DilationAmplitude {
 
 struct DilationParams {
   // The wall is filtered inside its layers before thresholding (§6.4.2, best with the
-  // masked 5 x 5 x 5 mean). filter_wall = false thresholds the raw values.
+  // masked mean over the thesis's 5 x 5 x 5 in mm). filter_wall = false thresholds the raw values.
   bool filter_wall = true;
   MaskedFilterParams filter{};
   // Seeds: wall voxels whose (filtered) value is strictly above this, HU. The thesis

@@ -31,7 +31,7 @@ class LayerFilter {
  public:
   LayerFilter(const Volume& volume, const WallMasks& masks, const MaskedFilterParams& params)
       : in_(volume.samples().data()),
-        layer_(masks.layer.data()),
+        layer_(masks.filter_groups().data()),
         d_(volume.dims()),
         nx_(static_cast<std::size_t>(d_.x)),
         nxy_(nx_ * static_cast<std::size_t>(d_.y)) {
@@ -91,7 +91,7 @@ void filter_wall_rows(const Volume& volume, const WallMasks& masks, const Masked
   const glm::ivec3 d = volume.dims();
   const std::size_t nx = static_cast<std::size_t>(d.x);
   const std::size_t rows = static_cast<std::size_t>(d.y) * static_cast<std::size_t>(d.z);
-  const std::uint8_t* layer = masks.layer.data();
+  const std::uint8_t* layer = masks.filter_groups().data();  // 0 exactly outside the wall
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rows, 16),
                     [&](const tbb::blocked_range<std::size_t>& range) {
                       for (std::size_t row = range.begin(); row != range.end(); ++row) {

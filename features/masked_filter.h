@@ -21,7 +21,7 @@
 namespace colonray {
 
 enum class MaskedFilterKind {
-  kMean,      // equal weights (the thesis's 5 x 5 x 5, 0.008 each before masking)
+  kMean,      // the box's weights alone (the thesis's 5 x 5 x 5, 0.008 each at its spacing)
   kGaussian,  // exp(-|d|² / 2σ²), d in mm
 };
 

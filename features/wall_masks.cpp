@@ -217,6 +217,115 @@ void distance_layers(const WallMaskParams& params, int count, WallMasks& masks) 
 
 }  // namespace
 
+namespace {
+
+// Alternating 26/6 dilations of the lumen: layer[i] = the step that first reached voxel i
+// (1..max_steps), over voxels that are not lumen and, when `allowed` is given, have
+// allowed[i] != 0. Returns the voxels added per step; `log` (may be null) receives the
+// connectivity of each. With stop_when_empty the steps end when one adds nothing.
+std::vector<std::size_t> dilation_steps(const glm::ivec3& dims, const std::uint8_t* lumen, const std::uint8_t* allowed,
+                                        std::uint8_t* layer, Connectivity first, int max_steps, bool stop_when_empty,
+                                        std::vector<Connectivity>* log) {
+  const Grid grid(dims);
+  auto offsets_in_grid = [&](Connectivity c) {
+    Offsets o = offsets_for(c);
+    for (const glm::ivec3& step : o.steps) o.linear.push_back(grid.offset(step));
+    return o;
+  };
+  const Offsets all = offsets_in_grid(Connectivity::k26);
+
+  // Frontier: voxels of the grown set S (lumen and the layers so far) with a 26-neighbour
+  // outside S. Every voxel a dilation can add is a neighbour of the frontier, so each layer
+  // costs O(frontier), not O(grid). The frontier's order is irrelevant to the result.
+  // Voxels a step may not claim count as in S, so they never keep a voxel on the frontier.
+  auto in_set = [&](std::size_t i) {
+    return lumen[i] != 0 || layer[i] != 0 || (allowed != nullptr && allowed[i] == 0);
+  };
+  // Neighbour loops take the linear offsets away from the grid's border (almost every
+  // voxel) and check coordinates only on it.
+  auto on_frontier = [&](std::size_t i) {
+    const glm::ivec3 c = grid.coord(i);
+    if (grid.interior(c)) {
+      for (const std::ptrdiff_t o : all.linear) {
+        if (!in_set(static_cast<std::size_t>(static_cast<std::ptrdiff_t>(i) + o))) return true;
+      }
+      return false;
+    }
+    for (const glm::ivec3& s : all.steps) {
+      const glm::ivec3 q = c + s;
+      if (grid.inside(q) && !in_set(grid.index(q))) return true;
+    }
+    return false;
+  };
+  const std::size_t rows = static_cast<std::size_t>(grid.dims.y) * static_cast<std::size_t>(grid.dims.z);
+  std::vector<std::size_t> frontier =
+      parallel_collect(rows, 16, [&](std::size_t b, std::size_t e, std::vector<std::size_t>& out) {
+        for (std::size_t row = b; row < e; ++row) {
+          const std::size_t base = row * grid.nx;
+          // Skip rows without lumen quickly: most of the grid is not near the colon.
+          if (std::find(lumen + base, lumen + base + grid.nx, std::uint8_t{1}) == lumen + base + grid.nx) {
+            continue;
+          }
+          for (std::size_t x = 0; x < grid.nx; ++x) {
+            if (lumen[base + x] && on_frontier(base + x)) out.push_back(base + x);
+          }
+        }
+      });
+
+  Connectivity connectivity = first;
+  std::vector<std::size_t> counts;
+  for (int L = 1; L <= max_steps; ++L) {
+    const Offsets steps = offsets_in_grid(connectivity);
+    const auto label = static_cast<std::uint8_t>(L);
+    // Pass 1: claim every unlabelled neighbour of the frontier for layer L. Several
+    // frontier voxels may reach the same voxel; the compare-exchange lets exactly one of
+    // them list it, and all of them would write the same label, so the mask does not
+    // depend on the schedule.
+    std::vector<std::size_t> added = parallel_collect(
+        frontier.size(), 4096, [&](std::size_t b, std::size_t e, std::vector<std::size_t>& out) {
+          auto claim = [&](std::size_t qi) {
+            if (lumen[qi] || (allowed != nullptr && allowed[qi] == 0)) return;
+            std::atomic_ref<std::uint8_t> slot(layer[qi]);
+            std::uint8_t expected = 0;
+            if (slot.load(std::memory_order_relaxed) != 0) return;
+            if (slot.compare_exchange_strong(expected, label, std::memory_order_relaxed)) {
+              out.push_back(qi);
+            }
+          };
+          for (std::size_t f = b; f < e; ++f) {
+            const std::size_t i = frontier[f];
+            const glm::ivec3 c = grid.coord(i);
+            if (grid.interior(c)) {
+              for (const std::ptrdiff_t o : steps.linear) {
+                claim(static_cast<std::size_t>(static_cast<std::ptrdiff_t>(i) + o));
+              }
+              continue;
+            }
+            for (const glm::ivec3& s : steps.steps) {
+              const glm::ivec3 q = c + s;
+              if (grid.inside(q)) claim(grid.index(q));
+            }
+          }
+        });
+    if (added.empty() && stop_when_empty) break;
+    counts.push_back(added.size());
+    if (log) log->push_back(connectivity);
+    if (L == max_steps) break;
+    // Pass 2: the new frontier, from the old one and the new layer.
+    frontier.insert(frontier.end(), added.begin(), added.end());
+    frontier = parallel_collect(
+        frontier.size(), 4096, [&](std::size_t b, std::size_t e, std::vector<std::size_t>& out) {
+          for (std::size_t f = b; f < e; ++f) {
+            if (on_frontier(frontier[f])) out.push_back(frontier[f]);
+          }
+        });
+    connectivity = connectivity == Connectivity::k26 ? Connectivity::k6 : Connectivity::k26;
+  }
+  return counts;
+}
+
+}  // namespace
+
 int wall_layers_for_depth(const WallMaskParams& params, const VolumeGeometry& geometry, double depth_mm) {
   if (!std::isfinite(depth_mm) || !(depth_mm > 0.0)) {
     throw InvalidInput(concat("wall masks: depth of ", depth_mm, " mm; expected a positive, finite value"));
@@ -266,100 +375,18 @@ WallMasks layered_wall_masks(const Volume& volume, const WallMaskParams& params)
   masks.layer.assign(n, 0);
   if (params.metric == WallMetric::kDistance) {
     distance_layers(params, distance_layers_count, masks);
+    // The filter's groups: voxel-step shells inside the wall. Every wall voxel is reached
+    // (a voxel's straight path to its nearest lumen voxel stays within its depth); one that
+    // was not would keep a group of its own (255).
+    masks.shell.assign(n, 0);
+    dilation_steps(volume.dims(), masks.lumen.data(), masks.layer.data(), masks.shell.data(), Connectivity::k26, 254,
+                   true, nullptr);
+    for (std::size_t i = 0; i < n; ++i)
+      if (masks.layer[i] != 0 && masks.shell[i] == 0) masks.shell[i] = 255;
     return masks;
   }
-  const Grid grid(volume.dims());
-  auto offsets_in_grid = [&](Connectivity c) {
-    Offsets o = offsets_for(c);
-    for (const glm::ivec3& step : o.steps) o.linear.push_back(grid.offset(step));
-    return o;
-  };
-  const Offsets all = offsets_in_grid(Connectivity::k26);
-  const std::uint8_t* lumen = masks.lumen.data();
-  std::uint8_t* layer = masks.layer.data();
-
-  // Frontier: voxels of the grown set S (lumen and the layers so far) with a 26-neighbour
-  // outside S. Every voxel a dilation can add is a neighbour of the frontier, so each layer
-  // costs O(frontier), not O(grid). The frontier's order is irrelevant to the result.
-  auto in_set = [&](std::size_t i) { return lumen[i] != 0 || layer[i] != 0; };
-  // Neighbour loops take the linear offsets away from the grid's border (almost every
-  // voxel) and check coordinates only on it.
-  auto on_frontier = [&](std::size_t i) {
-    const glm::ivec3 c = grid.coord(i);
-    if (grid.interior(c)) {
-      for (const std::ptrdiff_t o : all.linear) {
-        if (!in_set(static_cast<std::size_t>(static_cast<std::ptrdiff_t>(i) + o))) return true;
-      }
-      return false;
-    }
-    for (const glm::ivec3& s : all.steps) {
-      const glm::ivec3 q = c + s;
-      if (grid.inside(q) && !in_set(grid.index(q))) return true;
-    }
-    return false;
-  };
-  const std::size_t rows = static_cast<std::size_t>(grid.dims.y) * static_cast<std::size_t>(grid.dims.z);
-  std::vector<std::size_t> frontier =
-      parallel_collect(rows, 16, [&](std::size_t b, std::size_t e, std::vector<std::size_t>& out) {
-        for (std::size_t row = b; row < e; ++row) {
-          const std::size_t base = row * grid.nx;
-          // Skip rows without lumen quickly: most of the grid is not near the colon.
-          if (std::find(lumen + base, lumen + base + grid.nx, std::uint8_t{1}) == lumen + base + grid.nx) {
-            continue;
-          }
-          for (std::size_t x = 0; x < grid.nx; ++x) {
-            if (lumen[base + x] && on_frontier(base + x)) out.push_back(base + x);
-          }
-        }
-      });
-
-  Connectivity connectivity = params.first_connectivity;
-  for (int L = 1; L <= params.layers; ++L) {
-    const Offsets steps = offsets_in_grid(connectivity);
-    const auto label = static_cast<std::uint8_t>(L);
-    // Pass 1: claim every unlabelled neighbour of the frontier for layer L. Several
-    // frontier voxels may reach the same voxel; the compare-exchange lets exactly one of
-    // them list it, and all of them would write the same label, so the mask does not
-    // depend on the schedule.
-    std::vector<std::size_t> added = parallel_collect(
-        frontier.size(), 4096, [&](std::size_t b, std::size_t e, std::vector<std::size_t>& out) {
-          auto claim = [&](std::size_t qi) {
-            if (lumen[qi]) return;
-            std::atomic_ref<std::uint8_t> slot(layer[qi]);
-            std::uint8_t expected = 0;
-            if (slot.load(std::memory_order_relaxed) != 0) return;
-            if (slot.compare_exchange_strong(expected, label, std::memory_order_relaxed)) {
-              out.push_back(qi);
-            }
-          };
-          for (std::size_t f = b; f < e; ++f) {
-            const std::size_t i = frontier[f];
-            const glm::ivec3 c = grid.coord(i);
-            if (grid.interior(c)) {
-              for (const std::ptrdiff_t o : steps.linear) {
-                claim(static_cast<std::size_t>(static_cast<std::ptrdiff_t>(i) + o));
-              }
-              continue;
-            }
-            for (const glm::ivec3& s : steps.steps) {
-              const glm::ivec3 q = c + s;
-              if (grid.inside(q)) claim(grid.index(q));
-            }
-          }
-        });
-    masks.layer_voxels.push_back(added.size());
-    masks.layer_connectivity.push_back(connectivity);
-    if (L == params.layers) break;
-    // Pass 2: the new frontier, from the old one and the new layer.
-    frontier.insert(frontier.end(), added.begin(), added.end());
-    frontier = parallel_collect(
-        frontier.size(), 4096, [&](std::size_t b, std::size_t e, std::vector<std::size_t>& out) {
-          for (std::size_t f = b; f < e; ++f) {
-            if (on_frontier(frontier[f])) out.push_back(frontier[f]);
-          }
-        });
-    connectivity = connectivity == Connectivity::k26 ? Connectivity::k6 : Connectivity::k26;
-  }
+  masks.layer_voxels = dilation_steps(volume.dims(), masks.lumen.data(), nullptr, masks.layer.data(),
+                                      params.first_connectivity, params.layers, false, &masks.layer_connectivity);
   masks.layer_count = params.layers;
   CHECK(static_cast<int>(masks.layer_voxels.size()) == masks.layer_count);
   return masks;
