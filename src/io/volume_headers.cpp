@@ -10,7 +10,9 @@
 #include <algorithm>
 #include <array>
 #include <bit>
+#include <cctype>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <functional>
@@ -38,6 +40,21 @@ std::string trim(std::string_view s) {
   while (b < e && (s[b] == ' ' || s[b] == '\t' || s[b] == '\r' || s[b] == '\n' || s[b] == '\0')) ++b;
   while (e > b && (s[e - 1] == ' ' || s[e - 1] == '\t' || s[e - 1] == '\r' || s[e - 1] == '\n' || s[e - 1] == '\0')) --e;
   return std::string(s.substr(b, e - b));
+}
+
+// `s` with every byte outside printable ASCII as \xNN, for messages quoting a header.
+std::string printable(std::string_view s) {
+  std::string out;
+  for (const unsigned char c : s) {
+    if (c >= 0x20 && c < 0x7f) {
+      out += static_cast<char>(c);
+    } else {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "\\x%02x", c);
+      out += hex;
+    }
+  }
+  return out;
 }
 
 std::string lower(std::string s) {
@@ -763,6 +780,14 @@ DataLayout inspect_metaimage_header(const fs::path& path) {
     any_field = true;
     const std::string key = trim(std::string_view(line).substr(0, eq));
     const std::string value = trim(std::string_view(line).substr(eq + 1));
+    // A key is a MetaIO field name. Carriage returns inside a line (other than the one of
+    // a CRLF ending, which trim drops) or a key with spaces or control characters are
+    // read differently by MetaIO than here: it took "NDims \r\r\r\rX = 26027209412102947"
+    // as a huge NDims and hung reading that many numbers (found by fuzzing).
+    if (line.find('\r') != std::string::npos ||
+        key.empty() || !std::all_of(key.begin(), key.end(), [](unsigned char c) { return std::isalnum(c) || c == '_'; })) {
+      header_error(path, concat("malformed MetaImage header line \"", printable(line.substr(0, 80)), "\""));
+    }
     if (key == "ElementDataFile") {
       data_file = value;
       data_start = end + 1;  // LOCAL samples start on the next byte
