@@ -10,6 +10,7 @@
 #include <tbb/parallel_for.h>
 
 #include "src/core/errors.h"
+#include "src/core/gaussian.h"
 
 namespace colonray {
 
@@ -130,14 +131,13 @@ std::vector<double> masked_filter_axis_weights(const MaskedFilterParams& params,
   }
   const int r = std::max(0, static_cast<int>(reach));
   std::vector<double> w(static_cast<std::size_t>(2 * r + 1));
+  const std::vector<double> gauss = params.kind == MaskedFilterKind::kGaussian
+                                        ? gaussian_weights(r, params.sigma_mm, spacing_mm)
+                                        : std::vector<double>(w.size(), 1.0);
   for (int j = -r; j <= r; ++j) {
     const double lo = std::max(-half, j - 0.5), hi = std::min(half, j + 0.5);
-    double wj = std::max(0.0, hi - lo);
-    if (params.kind == MaskedFilterKind::kGaussian) {
-      const double d = j * spacing_mm;
-      wj *= std::exp(-d * d / (2.0 * params.sigma_mm * params.sigma_mm));
-    }
-    w[static_cast<std::size_t>(j + r)] = wj;
+    const auto k = static_cast<std::size_t>(j + r);
+    w[k] = std::max(0.0, hi - lo) * gauss[k];
   }
   return w;
 }
