@@ -42,6 +42,18 @@ void write_file(const fs::path& path, const std::string& bytes) {
   atomic.commit();
 }
 
+// Writes `request` to `path` through the OpenImageIO module, atomically; an error names
+// the path.
+void write_with_module(const fs::path& path, oiio::WriteRequest& request) {
+  const oiio::Api& module = oiio::api();
+  AtomicOutput atomic(path);
+  request.path = atomic.temp_path();
+  oiio::Outcome outcome = module.write(request);
+  if (outcome.kind != oiio::Outcome::Kind::kOk) outcome.message = concat(path.string(), ": ", outcome.message);
+  oiio::rethrow(outcome);
+  atomic.commit();
+}
+
 // 8-bit images: PNG with zlib here (no OpenImageIO in the process), other formats
 // through the OpenImageIO module.
 void write_bytes(const fs::path& path, int width, int height, int channels, const std::vector<std::uint8_t>& bytes,
@@ -60,13 +72,7 @@ void write_bytes(const fs::path& path, int width, int height, int channels, cons
   request.pixels = bytes.data();
   if (srgb) request.string_attributes.emplace_back("oiio:ColorSpace", "sRGB");
   request.string_attributes.emplace_back("Software", "colonray");
-  const oiio::Api& module = oiio::api();
-  AtomicOutput atomic(path);
-  request.path = atomic.temp_path();
-  oiio::Outcome outcome = module.write(request);
-  if (outcome.kind != oiio::Outcome::Kind::kOk) outcome.message = concat(path.string(), ": ", outcome.message);
-  oiio::rethrow(outcome);
-  atomic.commit();
+  write_with_module(path, request);
 }
 
 }  // namespace
@@ -130,13 +136,7 @@ void write_aov_exr(const fs::path& path, const ChannelsView& aovs) {
   for (const ChannelView& c : channels) request.channel_names.emplace_back(c.name);
   request.string_attributes.emplace_back("compression", "zip");
   request.string_attributes.emplace_back("Software", "colonray");
-  const oiio::Api& module = oiio::api();
-  AtomicOutput atomic(path);
-  request.path = atomic.temp_path();
-  oiio::Outcome outcome = module.write(request);
-  if (outcome.kind != oiio::Outcome::Kind::kOk) outcome.message = concat(path.string(), ": ", outcome.message);
-  oiio::rethrow(outcome);
-  atomic.commit();
+  write_with_module(path, request);
 }
 
 void preload_image_library() { static_cast<void>(oiio::api()); }
