@@ -9,6 +9,7 @@
 #include <iterator>
 #include <optional>
 #include <string_view>
+#include <utility>
 
 #include <zlib.h>
 
@@ -236,6 +237,22 @@ std::uint64_t saturating_multiply(std::uint64_t a, std::uint64_t b) {
 // image by their own counts, and an offset table of one entry per scanline block of the
 // data window. Every size is checked against the bytes the file holds, and the pixels
 // against the read limit, so that only a header the file can back reaches OpenEXR.
+// The size of an OpenEXR attribute value of a fixed-size type, bytes; empty for the
+// types whose size the attribute gives (string, stringvector, preview, opaque) or that
+// end themselves (chlist).
+std::optional<std::uint64_t> exr_fixed_size(std::string_view type) {
+  static constexpr std::pair<std::string_view, std::uint64_t> kSizes[] = {
+      {"box2i", 16}, {"box2f", 16},  {"compression", 1}, {"lineOrder", 1}, {"envmap", 1},
+      {"deepImageState", 1}, {"float", 4}, {"double", 8}, {"int", 4}, {"v2i", 8},
+      {"v2f", 8},    {"v2d", 16},    {"v3i", 12},        {"v3f", 12},      {"v3d", 24},
+      {"m33f", 36},  {"m33d", 72},   {"m44f", 64},       {"m44d", 128},    {"chromaticities", 32},
+      {"keycode", 28}, {"timecode", 8}, {"rational", 8},  {"tiledesc", 9}};
+  for (const auto& [name, bytes] : kSizes) {
+    if (name == type) return bytes;
+  }
+  return std::nullopt;
+}
+
 class ExrHeaderCheck {
  public:
   ExrHeaderCheck(const fs::path& path, std::uint64_t limit) : path_(path), limit_(limit) {}
@@ -269,15 +286,21 @@ class ExrHeaderCheck {
         fail(concat("attribute ", name, " claims ", size, " bytes, more than the ", size_ - at, " left in the file"));
       }
       const auto bytes = static_cast<std::uint64_t>(size);
+      // OpenEXR reads a value of these types by its own size, not the declared one: a
+      // mismatch would leave it reading the rest of the header from another offset.
+      if (const std::optional<std::uint64_t> expected = exr_fixed_size(type); expected && *expected != bytes) {
+        fail(concat("attribute ", name, " of type ", type, " is ", size, " bytes; expected ", *expected));
+      }
       if (name == "dataWindow" && type == "box2i" && bytes == 16) {
         const auto x0 = static_cast<std::int32_t>(u32()), y0 = static_cast<std::int32_t>(u32());
         const auto x1 = static_cast<std::int32_t>(u32()), y1 = static_cast<std::int32_t>(u32());
         width = std::int64_t{x1} - x0 + 1;
         height = std::int64_t{y1} - y0 + 1;
         have_window = true;
-      } else if (name == "channels" && type == "chlist") {
+      } else if (type == "chlist") {
         // Each channel: a name, then pixel type, linear flag and reserved bytes, x and y
         // sampling (16 bytes); an empty name ends the list.
+        const std::uint64_t channels_before = channels;
         std::uint64_t used = 0;
         while (true) {
           const std::string channel = text(max_name, "channel name");
@@ -289,7 +312,13 @@ class ExrHeaderCheck {
           if (used > bytes) fail("the channel list is longer than its attribute");
         }
         if (used != bytes) fail("the channel list is shorter than its attribute");
-        have_channels = true;
+        // OpenEXR reads every channel list up to its empty name, whatever the attribute's
+        // size says, so each one is walked; only "channels" describes the pixels.
+        if (name == "channels") {
+          have_channels = true;
+        } else {
+          channels = channels_before;
+        }
       } else if (name == "compression" && type == "compression" && bytes == 1) {
         compression = static_cast<unsigned char>(byte());
       } else if (name == "tiles" && type == "tiledesc" && bytes == 9) {
