@@ -1,5 +1,7 @@
 #include "render/ambient_occlusion.h"
 
+#include "src/core/geometry.h"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -36,15 +38,6 @@ unsigned z_order(unsigned x, unsigned y) {
   return z;
 }
 
-// Orthonormal basis around unit n (Duff et al., "Building an orthonormal basis,
-// revisited", JCGT 2017): continuous, no branch on a threshold.
-void basis(const glm::dvec3& n, glm::dvec3& t, glm::dvec3& b) {
-  const double sign = std::copysign(1.0, n.z);
-  const double a = -1.0 / (sign + n.z);
-  const double c = n.x * n.y * a;
-  t = glm::dvec3(1.0 + sign * n.x * n.x * a, sign * c, -sign * n.x);
-  b = glm::dvec3(c, sign + n.y * n.y * a, -n.y);
-}
 
 }  // namespace
 
@@ -151,7 +144,7 @@ glm::dvec2 AoSampler::sample_2d(std::uint64_t seed, std::uint64_t a, std::uint64
 
 glm::dvec3 AoSampler::direction(const glm::dvec2& u, const glm::dvec3& normal) const {
   glm::dvec3 t, b;
-  basis(normal, t, b);
+  orthonormal_basis(normal, t, b);
   return direction_in(u, t, b, normal);
 }
 
@@ -249,7 +242,7 @@ void AoSampler::occlusion_factors(const SurfaceTracer& tracer, std::span<const Q
     if (n > kBatch) {
       const Query& query = queries[q];
       glm::dvec3 t, b;
-      basis(query.normal, t, b);
+      orthonormal_basis(query.normal, t, b);
       const std::uint64_t key = hash_combine(seed, query.a);
       Rng rng(key, query.b, kSampleStream);
       const glm::dvec2 rotation_offset = rotation(key, query.b);
@@ -269,7 +262,7 @@ void AoSampler::occlusion_factors(const SurfaceTracer& tracer, std::span<const Q
       while (q < queries.size() && used + static_cast<std::size_t>(n) <= rays.size()) {
         const Query& query = queries[q];
         glm::dvec3 t, b;
-        basis(query.normal, t, b);
+        orthonormal_basis(query.normal, t, b);
         const std::uint64_t key = hash_combine(seed, query.a);
         Rng rng(key, query.b, kSampleStream);
         const glm::dvec2 rotation_offset = rotation(key, query.b);

@@ -7,6 +7,7 @@
 
 #include "render/behind_wall_internal.h"
 #include "src/core/gaussian.h"
+#include "src/core/geometry.h"
 #include "src/core/errors.h"
 
 namespace colonray {
@@ -29,13 +30,7 @@ WorldSampler::WorldSampler(const Volume& volume)
       voxel_from_world_(glm::inverse(volume.geometry().linear_world_from_voxel())),
       origin_(volume.geometry().origin) {}
 
-void plane_basis(const glm::dvec3& n, glm::dvec3& u, glm::dvec3& v) {
-  const double sign = std::copysign(1.0, n.z);
-  const double a = -1.0 / (sign + n.z);
-  const double b = n.x * n.y * a;
-  u = glm::dvec3(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x);
-  v = glm::dvec3(b, sign + n.y * n.y * a, -n.y);
-}
+void plane_basis(const glm::dvec3& n, glm::dvec3& u, glm::dvec3& v) { orthonormal_basis(n, u, v); }
 
 // ---------------------------------------------------------------------------------------
 
