@@ -3,7 +3,9 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <chrono>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -183,6 +185,89 @@ TEST(PhantomCache, InvalidParamsThrowBeforeTouchingTheCache) {
   p.spacing.x = -1.0;
   EXPECT_THROW(make_phantom_cached(p, dir.path() / "phantoms"), InvalidInput);
   EXPECT_FALSE(fs::exists(dir.path() / "phantoms"));
+}
+
+// Sets an environment variable for one scope, restoring it after.
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const char* value) : name_(name) {
+    const char* old = std::getenv(name);
+    if (old) saved_ = old;
+    if (value) ::setenv(name, value, 1); else ::unsetenv(name);
+  }
+  ~ScopedEnv() {
+    if (saved_) ::setenv(name_, saved_->c_str(), 1); else ::unsetenv(name_);
+  }
+
+ private:
+  const char* name_;
+  std::optional<std::string> saved_;
+};
+
+// Writes a fake cache entry of `bytes` bytes last used `age_s` seconds ago.
+fs::path fake_entry(const fs::path& dir, const std::string& name, std::size_t bytes, int age_s) {
+  const fs::path file = dir / name;
+  write_bytes(file, std::vector<char>(bytes, 'x'));
+  fs::last_write_time(file, fs::file_time_type::clock::now() - std::chrono::seconds(age_s));
+  return file;
+}
+
+// The folder is trimmed least recently used first, down to the limit, never the entry
+// just written, and only *.phantom files. A plausible bug: removing by name order, or
+// counting the temporary files another writer is filling.
+TEST(PhantomCache, TrimRemovesTheLeastRecentlyUsedEntriesDownToTheLimit) {
+  TempDir dir;
+  const fs::path oldest = fake_entry(dir.path(), "a.phantom", 1000, 400);
+  const fs::path old = fake_entry(dir.path(), "c.phantom", 1000, 300);
+  const fs::path recent = fake_entry(dir.path(), "b.phantom", 1000, 200);
+  const fs::path kept = fake_entry(dir.path(), "d.phantom", 1000, 500);  // the oldest, but kept
+  const fs::path other = fake_entry(dir.path(), "notes.txt", 5000, 900);
+  EXPECT_EQ(trim_phantom_cache(dir.path(), 4000, kept), 0u) << "4000 bytes fit 4000";
+  EXPECT_EQ(trim_phantom_cache(dir.path(), 2500, kept), 2u);
+  EXPECT_FALSE(fs::exists(oldest));
+  EXPECT_FALSE(fs::exists(old));
+  EXPECT_TRUE(fs::exists(recent));
+  EXPECT_TRUE(fs::exists(kept));
+  EXPECT_TRUE(fs::exists(other));
+  EXPECT_EQ(trim_phantom_cache(dir.path(), 0, kept), 1u);
+  EXPECT_TRUE(fs::exists(kept)) << "the entry just written stays even above the limit";
+  EXPECT_EQ(trim_phantom_cache(dir.path() / "missing", 0), 0u) << "no folder: nothing to do";
+}
+
+// make_phantom_cached keeps the folder within COLONRAY_PHANTOM_CACHE_MB, a hit makes an
+// entry the most recent, and a bad setting is refused naming the variable.
+TEST(PhantomCache, WritesKeepTheFolderWithinItsLimitAndHitsRefreshAnEntry) {
+  TempDir dir;
+  const fs::path a = fake_entry(dir.path(), "a.phantom", 6u << 20, 200);
+  const fs::path b = fake_entry(dir.path(), "b.phantom", 6u << 20, 100);
+  {
+    ScopedEnv limit("COLONRAY_PHANTOM_CACHE_MB", "20");  // a small phantom is about 7 MB
+    PhantomCacheOutcome outcome{};
+    (void)make_phantom_cached(small_params(), dir.path(), nullptr, nullptr, &outcome);
+    ASSERT_EQ(outcome, PhantomCacheOutcome::kMiss);
+    EXPECT_TRUE(fs::exists(a) && fs::exists(b)) << "19 MB fit the 20 MB limit";
+    fs::last_write_time(phantom_cache_file(dir.path(), small_params()),
+                        fs::file_time_type::clock::now() - std::chrono::seconds(300));
+    (void)make_phantom_cached(small_params(), dir.path(), nullptr, nullptr, &outcome);
+    ASSERT_EQ(outcome, PhantomCacheOutcome::kHit);
+    (void)make_phantom_cached(small_params(5), dir.path(), nullptr, nullptr, &outcome);
+    ASSERT_EQ(outcome, PhantomCacheOutcome::kMiss);
+    // 12 MB of fakes and two 7 MB phantoms: removing the least recent, `a`, is enough.
+    EXPECT_FALSE(fs::exists(a)) << "the least recently used entry goes first";
+    EXPECT_TRUE(fs::exists(b)) << "no more than needed is removed";
+    EXPECT_TRUE(fs::exists(phantom_cache_file(dir.path(), small_params())))
+        << "the hit made it the most recent (without it, it was the oldest)";
+    EXPECT_TRUE(fs::exists(phantom_cache_file(dir.path(), small_params(5))));
+  }
+  for (const char* bad : {"", "0", "-5", "12x", "huge"}) {
+    ScopedEnv limit("COLONRAY_PHANTOM_CACHE_MB", bad);
+    try {
+      (void)make_phantom_cached(small_params(6), dir.path());
+      ADD_FAILURE() << "COLONRAY_PHANTOM_CACHE_MB=" << bad << " was accepted";
+    } catch (const InvalidInput& e) {
+      EXPECT_NE(std::string(e.what()).find("COLONRAY_PHANTOM_CACHE_MB"), std::string::npos) << e.what();
+    }
+  }
 }
 
 TEST(UserCache, FollowsXdgCacheHomeThenHome) {

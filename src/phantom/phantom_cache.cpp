@@ -1,8 +1,12 @@
 #include "src/phantom/phantom_cache.h"
 
+#include <algorithm>
 #include <bit>
+#include <charconv>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
+#include <string_view>
 #include <fstream>
 #include <iostream>
 #include <optional>
@@ -84,6 +88,52 @@ void write_entry(const fs::path& file, const std::string& key, std::span<const f
 
 }  // namespace
 
+std::uintmax_t phantom_cache_limit_bytes() {
+  constexpr std::uintmax_t kMiB = 1024 * 1024;
+  const char* text = std::getenv("COLONRAY_PHANTOM_CACHE_MB");
+  if (!text) return 4096 * kMiB;
+  const std::string_view v(text);
+  std::uintmax_t mib = 0;
+  const auto [end, error] = std::from_chars(v.data(), v.data() + v.size(), mib);
+  // Up to 2^40 MiB, so the byte count cannot overflow.
+  if (v.empty() || error != std::errc() || end != v.data() + v.size() || mib == 0 || mib > (std::uintmax_t{1} << 40)) {
+    throw InvalidInput(concat("COLONRAY_PHANTOM_CACHE_MB=", v, ": expected a positive whole number of MiB"));
+  }
+  return mib * kMiB;
+}
+
+std::size_t trim_phantom_cache(const fs::path& dir, std::uintmax_t max_bytes, const fs::path& keep) {
+  struct Entry {
+    fs::path path;
+    std::uintmax_t bytes;
+    fs::file_time_type used;
+  };
+  std::vector<Entry> entries;
+  std::uintmax_t total = 0;
+  std::error_code ec;
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    if (it->path().extension() != ".phantom") continue;
+    std::error_code e1, e2;
+    const std::uintmax_t bytes = fs::file_size(it->path(), e1);
+    const fs::file_time_type used = fs::last_write_time(it->path(), e2);
+    if (e1 || e2) continue;  // removed meanwhile, or not a regular file
+    entries.push_back({it->path(), bytes, used});
+    total += bytes;
+  }
+  std::sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) {
+    return a.used != b.used ? a.used < b.used : a.path < b.path;
+  });
+  std::size_t removed = 0;
+  for (const Entry& e : entries) {
+    if (total <= max_bytes) break;
+    if (!keep.empty() && e.path == keep) continue;
+    std::error_code e1;
+    if (fs::remove(e.path, e1)) ++removed;
+    if (!e1) total -= e.bytes;  // removed here or by another process
+  }
+  return removed;
+}
+
 fs::path default_phantom_cache_dir() {
   const fs::path root = user_cache_dir();
   return root.empty() ? fs::path() : root / "phantoms";
@@ -122,15 +172,20 @@ Phantom make_phantom_cached(const PhantomParams& params, const fs::path& dir, Pr
     Phantom phantom{Volume(geometry, std::move(*samples)), make_phantom_truth(params)};
     if (progress) progress->advance(static_cast<std::size_t>(geometry.dims.z));
     if (timings) timings->add("phantom cache read", watch.seconds(), file.string());
+    // The modification time is the entry's last use: trimming removes the least recent.
+    std::error_code touched;
+    fs::last_write_time(file, fs::file_time_type::clock::now(), touched);
     report(PhantomCacheOutcome::kHit);
     return phantom;
   }
   std::error_code ec;
   const bool existed = fs::exists(file, ec);
+  const std::uintmax_t limit = phantom_cache_limit_bytes();  // a bad setting fails before the work
   Phantom phantom = make_phantom(params, progress, timings);
   watch.restart();
   try {
     write_entry(file, key, phantom.volume.samples());
+    trim_phantom_cache(dir, limit, file);
     if (timings) timings->add("phantom cache write", watch.seconds(), file.string());
   } catch (const IoError& e) {
     std::cerr << "warning: the phantom was not cached: " << e.what() << '\n';

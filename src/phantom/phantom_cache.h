@@ -12,6 +12,8 @@
 // not stored: make_phantom_truth recomputes it in milliseconds.
 #pragma once
 
+#include <cstddef>
+#include <cstdint>
 #include <filesystem>
 #include <string>
 
@@ -28,6 +30,18 @@ std::filesystem::path default_phantom_cache_dir();
 std::string phantom_cache_key(const PhantomParams& params);
 std::filesystem::path phantom_cache_file(const std::filesystem::path& dir, const PhantomParams& params);
 
+// The most bytes of phantom files a cache folder keeps: the environment variable
+// COLONRAY_PHANTOM_CACHE_MB (a positive whole number of MiB), else 4096 MiB. Throws
+// InvalidInput naming the variable when it is set to anything else.
+std::uintmax_t phantom_cache_limit_bytes();
+
+// Removes the least recently used `*.phantom` files of `dir` (oldest modification time
+// first; a cache hit refreshes it) until the rest hold at most `max_bytes`, never removing
+// `keep`. Other files are left alone; a file another process removed first is skipped.
+// Returns how many files it removed.
+std::size_t trim_phantom_cache(const std::filesystem::path& dir, std::uintmax_t max_bytes,
+                               const std::filesystem::path& keep = {});
+
 enum class PhantomCacheOutcome {
   kDisabled,     // no cache folder: generated, nothing stored
   kHit,          // read from the cache
@@ -35,7 +49,8 @@ enum class PhantomCacheOutcome {
   kInvalid,      // a file that did not verify: generated and stored over it
 };
 
-// make_phantom through the cache in `dir` (an empty `dir` disables it). `timings` gets
+// make_phantom through the cache in `dir` (an empty `dir` disables it). After storing a
+// new entry it trims the folder to phantom_cache_limit_bytes(). `timings` gets
 // "phantom cache read" on a hit, the stages of make_phantom and "phantom cache write"
 // otherwise. A cache folder that cannot be written is not an error (the phantom is
 // returned, a warning goes to stderr). Throws InvalidInput for invalid params.
