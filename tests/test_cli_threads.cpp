@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <regex>
 #include <string>
 #include <vector>
 
@@ -97,6 +98,35 @@ TEST(CliThreads, CandidatesAreByteIdentical) {
 
 TEST(CliThreads, MeshWithBakedAoAndCurvatureIsByteIdentical) {
   expect_same_at_one_and_two_threads("mesh s.toml -o m.ply --attributes ao,shape_index,curvedness", {"m.ply"});
+}
+
+// The worker threads a command ran with, from its timing summary's total line
+// ("total  0.412 s  (2 threads, 0.23 CPU-s)"); -1 when the line is missing.
+int threads_in_summary(const std::string& output) {
+  std::smatch m;
+  if (!std::regex_search(output, m, std::regex(R"(\n  total +[0-9.]+ s  \((\d+) threads?, [0-9.]+ CPU-s\)\n)"))) return -1;
+  return std::stoi(m[1]);
+}
+
+// The scene's render.threads sets the worker count of the commands that run a scene, and
+// --threads wins over it. A plausible bug: the key parsed and documented but never
+// applied (the command runs on every hardware thread whatever the scene says).
+TEST(CliThreads, SceneRenderThreadsBoundsTheCommandAndTheOptionWins) {
+  TempDir dir;
+  std::ofstream(dir.path() / "s.toml") << kScene;
+  for (const std::string command : {"render s.toml -o one.png", "candidates s.toml -o c.json",
+                                    "centerline s.toml -o line.json"}) {
+    const CliResult scene_one = run_colonray(command + " --set render.threads=1", dir.path());
+    ASSERT_EQ(scene_one.exit_code, 0) << command << "\n" << scene_one.output;
+    EXPECT_EQ(threads_in_summary(scene_one.output), 1) << command << "\n" << scene_one.output;
+    const CliResult scene_three = run_colonray(command + " --set render.threads=3", dir.path());
+    ASSERT_EQ(scene_three.exit_code, 0) << command << "\n" << scene_three.output;
+    EXPECT_EQ(threads_in_summary(scene_three.output), 3) << "an arena of exactly 3 slots, even on 2 cores\n"
+                                                          << scene_three.output;
+    const CliResult option = run_colonray("--threads 2 " + command + " --set render.threads=1", dir.path());
+    ASSERT_EQ(option.exit_code, 0) << command << "\n" << option.output;
+    EXPECT_EQ(threads_in_summary(option.output), 2) << "--threads wins\n" << option.output;
+  }
 }
 
 }  // namespace

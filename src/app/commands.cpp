@@ -6,6 +6,9 @@
 #include <iomanip>
 #include <iostream>
 #include <optional>
+#include <sstream>
+
+#include <tbb/task_arena.h>
 
 #include "meshing/mesh_export.h"
 #include "src/core/atomic_file.h"
@@ -35,10 +38,6 @@ Scene load(const std::string& scene_file, const std::vector<std::string>& sets, 
   return scene;
 }
 
-void print_timings(const Timings& timings, const CommonArgs& common) {
-  if (!common.quiet) timings.print(std::cerr, "timing summary", /*merge=*/true);
-}
-
 // `<stem>.exr` beside the image.
 fs::path aov_path_for(const fs::path& image) {
   fs::path p = image;
@@ -46,6 +45,21 @@ fs::path aov_path_for(const fs::path& image) {
 }
 
 }  // namespace
+
+void apply_threads_option(Scene& scene, const CommonArgs& common) {
+  if (common.threads <= 0) return;
+  scene.render.threads = common.threads;
+  scene.locations["render.threads"] = SourceLocation{concat("--threads ", common.threads)};
+}
+
+void print_timing_summary(const Timings& timings, const CommonArgs& common, bool merge) {
+  if (common.quiet) return;
+  const int threads = tbb::this_task_arena::max_concurrency();
+  std::ostringstream note;
+  note << threads << (threads == 1 ? " thread, " : " threads, ") << std::fixed << std::setprecision(2)
+       << process_cpu_seconds() << " CPU-s";
+  timings.print(std::cerr, "timing summary", merge, note.str());
+}
 
 int run_render(const RenderArgs& args, const CommonArgs& common) {
   Timings timings;
@@ -59,93 +73,100 @@ int run_render(const RenderArgs& args, const CommonArgs& common) {
     scene.render.path = args.path == "implicit" ? RenderPath::kImplicit : RenderPath::kMesh;
     scene.locations["render.path"] = SourceLocation{"--path " + args.path};
   }
-  StageCache cache;
-  Pipeline pipeline(std::move(scene), cache, timings, default_phantom_cache_dir());
-  // One frame: its BVH holds only what the frame's rays reach, built at low quality
-  // unless the scene names one.
-  pipeline.set_single_view(true);
-  // A shader that colours the wall by a value has a legend, written beside the image.
-  // Checked before rendering, so a scene asking for a legend it cannot have writes nothing.
-  const std::optional<ShaderLegend> legend = pipeline.legend();
-  if (!pipeline.scene().output.legend.empty()) {
-    if (!legend) {
-      throw SceneError(concat(pipeline.scene().where("output.legend").str(), ": output.legend: shading.model = \"",
-                              to_string(pipeline.scene().shading.model), "\" colours the wall by no value; there is no legend"));
-    }
-  }
-  const bool exr = !pipeline.scene().output.aovs.empty();
-  // The EXR and the legend need the OpenImageIO module: load it beside the render (its
-  // 0.4 s of dynamic loading), not after. A failure shows again at the write.
-  std::future<void> image_library;
-  if (exr || legend) {
-    image_library = std::async(std::launch::async, [] {
-      try {
-        preload_image_library();
-      } catch (const std::exception&) {
+  apply_threads_option(scene, common);
+  return run_with_threads(scene.render.threads, [&]() -> int {
+    StageCache cache;
+    Pipeline pipeline(std::move(scene), cache, timings, default_phantom_cache_dir());
+    // One frame: its BVH holds only what the frame's rays reach, built at low quality
+    // unless the scene names one.
+    pipeline.set_single_view(true);
+    // A shader that colours the wall by a value has a legend, written beside the image.
+    // Checked before rendering, so a scene asking for a legend it cannot have writes nothing.
+    const std::optional<ShaderLegend> legend = pipeline.legend();
+    if (!pipeline.scene().output.legend.empty()) {
+      if (!legend) {
+        throw SceneError(concat(pipeline.scene().where("output.legend").str(), ": output.legend: shading.model = \"",
+                                to_string(pipeline.scene().shading.model), "\" colours the wall by no value; there is no legend"));
       }
-    });
-  }
-  const Film film = pipeline.render();
-  if (image_library.valid()) image_library.get();
-  const fs::path image = pipeline.scene().output.image;
-  const fs::path ao_image = pipeline.scene().output.ao_image;  // the AO factor alone
-  fs::path legend_path;
-  if (legend) {
-    legend_path = pipeline.scene().output.legend;
-    if (legend_path.empty()) legend_path = fs::path(image).replace_extension().concat(".legend.png");
-  }
-  std::vector<LegendTick> ticks;
-  {
-    ScopedTiming t(timings, "write");
-    // Image, AOVs, AO image and legend appear together or not at all.
-    OutputTransaction out;
-    const fs::path image_temp = out.add(image);
-    const fs::path exr_temp = exr ? out.add(aov_path_for(image)) : fs::path();
-    const fs::path ao_temp = ao_image.empty() ? fs::path() : out.add(ao_image);
-    const fs::path legend_temp = legend ? out.add(legend_path) : fs::path();
-    write_color_image(image_temp, film.color_view());
-    if (exr) write_aov_exr(exr_temp, film.channels_view());
-    if (!ao_image.empty()) write_gray_image(ao_temp, film.width(), film.height(), film.channel(film.find_channel("ao")).data);
-    if (legend) {
-      const LegendImage legend_image = make_legend(legend->map, legend->ticks);
-      write_legend_png(legend_temp, legend_image, legend->title);
-      ticks = legend_image.ticks;
     }
-    out.commit();
-  }
-  std::cout << "wrote " << image.string();
-  if (exr) std::cout << " and " << aov_path_for(image).string();
-  if (!ao_image.empty()) std::cout << " and " << ao_image.string();
-  std::cout << " (" << film.width() << " x " << film.height() << ", "
-            << to_string(pipeline.scene().render.path) << " path)\n";
-  if (legend) {
-    std::cout << "legend " << legend_path.string() << ": " << legend->title << ", ticks";
-    for (const LegendTick& t : ticks) std::cout << ' ' << t.label;
-    std::cout << '\n';
-  }
-  print_timings(timings, common);
-  return 0;
+    const bool exr = !pipeline.scene().output.aovs.empty();
+    // The EXR and the legend need the OpenImageIO module: load it beside the render (its
+    // 0.4 s of dynamic loading), not after. A failure shows again at the write.
+    std::future<void> image_library;
+    if (exr || legend) {
+      image_library = std::async(std::launch::async, [] {
+        try {
+          preload_image_library();
+        } catch (const std::exception&) {
+        }
+      });
+    }
+    const Film film = pipeline.render();
+    if (image_library.valid()) image_library.get();
+    const fs::path image = pipeline.scene().output.image;
+    const fs::path ao_image = pipeline.scene().output.ao_image;  // the AO factor alone
+    fs::path legend_path;
+    if (legend) {
+      legend_path = pipeline.scene().output.legend;
+      if (legend_path.empty()) legend_path = fs::path(image).replace_extension().concat(".legend.png");
+    }
+    std::vector<LegendTick> ticks;
+    {
+      ScopedTiming t(timings, "write");
+      // Image, AOVs, AO image and legend appear together or not at all.
+      OutputTransaction out;
+      const fs::path image_temp = out.add(image);
+      const fs::path exr_temp = exr ? out.add(aov_path_for(image)) : fs::path();
+      const fs::path ao_temp = ao_image.empty() ? fs::path() : out.add(ao_image);
+      const fs::path legend_temp = legend ? out.add(legend_path) : fs::path();
+      write_color_image(image_temp, film.color_view());
+      if (exr) write_aov_exr(exr_temp, film.channels_view());
+      if (!ao_image.empty()) write_gray_image(ao_temp, film.width(), film.height(), film.channel(film.find_channel("ao")).data);
+      if (legend) {
+        const LegendImage legend_image = make_legend(legend->map, legend->ticks);
+        write_legend_png(legend_temp, legend_image, legend->title);
+        ticks = legend_image.ticks;
+      }
+      out.commit();
+    }
+    std::cout << "wrote " << image.string();
+    if (exr) std::cout << " and " << aov_path_for(image).string();
+    if (!ao_image.empty()) std::cout << " and " << ao_image.string();
+    std::cout << " (" << film.width() << " x " << film.height() << ", "
+              << to_string(pipeline.scene().render.path) << " path)\n";
+    if (legend) {
+      std::cout << "legend " << legend_path.string() << ": " << legend->title << ", ticks";
+      for (const LegendTick& t : ticks) std::cout << ' ' << t.label;
+      std::cout << '\n';
+    }
+    print_timing_summary(timings, common);
+    return 0;
+  });
 }
 
 int run_mesh(const MeshArgs& args, const CommonArgs& common) {
+  Scene scene = load(args.scene, args.sets, args.series);
+  apply_threads_option(scene, common);
   Timings timings;
   StageCache cache;
-  Pipeline pipeline(load(args.scene, args.sets, args.series), cache, timings, default_phantom_cache_dir());
-  std::vector<std::string> wanted = args.attributes;
-  if (!args.quality.empty()) wanted.push_back(args.quality);
-  const std::shared_ptr<const SurfaceMesh> mesh = pipeline.annotated_mesh(wanted);
-  MeshExportOptions options;
-  options.ascii = args.ascii;
-  options.attributes = args.attributes;
-  options.quality_attribute = args.quality;
-  {
-    ScopedTiming t(timings, "write");
-    write_mesh(*mesh, args.output, options);
-  }
-  std::cout << "wrote " << args.output << " (" << mesh->n_vertices() << " vertices, " << mesh->n_faces()
-            << " triangles)\n";
-  print_timings(timings, common);
-  return 0;
+  Pipeline pipeline(std::move(scene), cache, timings, default_phantom_cache_dir());
+  return run_with_threads(pipeline.scene().render.threads, [&]() -> int {
+    std::vector<std::string> wanted = args.attributes;
+    if (!args.quality.empty()) wanted.push_back(args.quality);
+    const std::shared_ptr<const SurfaceMesh> mesh = pipeline.annotated_mesh(wanted);
+    MeshExportOptions options;
+    options.ascii = args.ascii;
+    options.attributes = args.attributes;
+    options.quality_attribute = args.quality;
+    {
+      ScopedTiming t(timings, "write");
+      write_mesh(*mesh, args.output, options);
+    }
+    std::cout << "wrote " << args.output << " (" << mesh->n_vertices() << " vertices, " << mesh->n_faces()
+              << " triangles)\n";
+    print_timing_summary(timings, common);
+    return 0;
+  });
 }
 
 int run_phantom(const PhantomArgs& args, const CommonArgs& common) {
@@ -193,7 +214,7 @@ int run_phantom(const PhantomArgs& args, const CommonArgs& common) {
             << args.type << ")";
   if (!args.truth.empty()) std::cout << " and " << args.truth;
   std::cout << '\n';
-  print_timings(timings, common);
+  print_timing_summary(timings, common);
   return 0;
 }
 

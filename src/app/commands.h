@@ -8,10 +8,14 @@
 #include <limits>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
+
+#include "src/core/parallel.h"
 
 namespace colonray {
 struct Scene;
+class Timings;
 }  // namespace colonray
 
 namespace colonray::app {
@@ -20,6 +24,21 @@ struct CommonArgs {
   int threads = 0;      // 0: all hardware threads
   bool quiet = false;   // no timing summary
 };
+
+// --threads wins over the scene's render.threads (and is named as itself in messages).
+void apply_threads_option(Scene& scene, const CommonArgs& common);
+
+// Runs `work` with `threads` worker threads (a scene's render.threads once
+// apply_threads_option has run; 0: all hardware threads).
+template <typename F>
+auto run_with_threads(int threads, F&& work) {
+  ThreadLimit limit(threads);
+  return limit.run(std::forward<F>(work));
+}
+
+// The timing summary a command ends with, on stderr unless -q; its total line names the
+// worker threads the command ran with and the process's CPU seconds (all threads).
+void print_timing_summary(const Timings& timings, const CommonArgs& common, bool merge = true);
 
 // The scene of a command input that is a scene file (.toml), or else a volume file or
 // DICOM folder (a scene holding just that volume, with the defaults), with --set overrides.

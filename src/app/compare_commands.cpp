@@ -78,10 +78,14 @@ int run_compare(const CompareArgs& args, const CommonArgs& common) {
 
   if (!options.sweeps.empty()) validate_experiment_options(options);
 
-  const CompareSession::SceneLoader load = [&args](const std::vector<std::string>& extra) {
+  // Every render of the session runs with its scene's render.threads (a sweep can vary
+  // it) unless --threads names the count for all of them.
+  const CompareSession::SceneLoader load = [&args, &common](const std::vector<std::string>& extra) {
     std::vector<std::string> sets = args.sets;
     sets.insert(sets.end(), extra.begin(), extra.end());
-    return args.scene.empty() ? default_scene(sets) : load_scene(args.scene, sets);
+    Scene scene = args.scene.empty() ? default_scene(sets) : load_scene(args.scene, sets);
+    apply_threads_option(scene, common);
+    return scene;
   };
   const Scene scene = load({});
   options.scene_identity = scene_identity(args, scene);
@@ -102,7 +106,7 @@ int run_compare(const CompareArgs& args, const CommonArgs& common) {
     std::cout << "wrote " << (std::filesystem::path(args.report) / "report.html").string() << ", metrics.json"
               << (experiment ? ", sweep.csv, sweep.png" : "") << '\n';
   }
-  if (!common.quiet) timings.print(std::cerr, "timing summary", true);
+  print_timing_summary(timings, common);
   return 0;
 }
 

@@ -45,37 +45,41 @@ std::string percent(const Sensitivity& s) {
 
 int run_candidates(const CandidatesArgs& args, const CommonArgs& common) {
   const std::optional<CandidateKind> only = kind_filter(args.kind, "--kind");
+  Scene scene = scene_for_input(args.input, args.sets);
+  apply_threads_option(scene, common);
   Timings timings;
   StageCache cache;
-  Pipeline pipeline(scene_for_input(args.input, args.sets), cache, timings, default_phantom_cache_dir());
-  std::vector<Candidate> candidates;
-  std::size_t cluster_count = 0;
-  {
-    // Volume, wall masks, contrast clusters, shape features: one line per step.
-    Progress progress("candidates", 4);
-    pipeline.volume();
-    progress.advance();
-    pipeline.wall_masks();
-    progress.advance();
-    cluster_count = pipeline.contrast_clusters()->clusters.size();
-    progress.advance();
-    const std::shared_ptr<const std::vector<Candidate>> all = pipeline.candidates();
-    progress.advance();
-    for (const Candidate& c : *all) {
-      if (!only || c.kind == *only) candidates.push_back(c);
+  Pipeline pipeline(std::move(scene), cache, timings, default_phantom_cache_dir());
+  return run_with_threads(pipeline.scene().render.threads, [&]() -> int {
+    std::vector<Candidate> candidates;
+    std::size_t cluster_count = 0;
+    {
+      // Volume, wall masks, contrast clusters, shape features: one line per step.
+      Progress progress("candidates", 4);
+      pipeline.volume();
+      progress.advance();
+      pipeline.wall_masks();
+      progress.advance();
+      cluster_count = pipeline.contrast_clusters()->clusters.size();
+      progress.advance();
+      const std::shared_ptr<const std::vector<Candidate>> all = pipeline.candidates();
+      progress.advance();
+      for (const Candidate& c : *all) {
+        if (!only || c.kind == *only) candidates.push_back(c);
+      }
     }
-  }
-  {
-    ScopedTiming t(timings, "write");
-    write_candidates_json(candidates, args.output);
-  }
-  std::size_t by_kind[2] = {0, 0};
-  for (const Candidate& c : candidates) ++by_kind[c.kind == CandidateKind::kContrastElevated ? 1 : 0];
-  std::cout << "wrote " << args.output << " (" << candidates.size() << " candidates: " << by_kind[0]
-            << " contrast-cluster, " << by_kind[1] << " contrast-elevated; "
-            << cluster_count << " contrast clusters)\n";
-  if (!common.quiet) timings.print(std::cerr, "timing summary", true);
-  return 0;
+    {
+      ScopedTiming t(timings, "write");
+      write_candidates_json(candidates, args.output);
+    }
+    std::size_t by_kind[2] = {0, 0};
+    for (const Candidate& c : candidates) ++by_kind[c.kind == CandidateKind::kContrastElevated ? 1 : 0];
+    std::cout << "wrote " << args.output << " (" << candidates.size() << " candidates: " << by_kind[0]
+              << " contrast-cluster, " << by_kind[1] << " contrast-elevated; "
+              << cluster_count << " contrast clusters)\n";
+    print_timing_summary(timings, common);
+    return 0;
+  });
 }
 
 int run_evaluate(const EvaluateArgs& args, const CommonArgs& common) {
@@ -151,7 +155,7 @@ int run_evaluate(const EvaluateArgs& args, const CommonArgs& common) {
     out.commit();
     std::cout << "wrote " << args.json << '\n';
   }
-  if (!common.quiet) timings.print(std::cerr, "timing summary");
+  print_timing_summary(timings, common, false);
   return 0;
 }
 

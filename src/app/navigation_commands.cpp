@@ -52,18 +52,22 @@ Film side_by_side(const Film& left, const Film& right) {
 }  // namespace
 
 int run_centerline(const CenterlineArgs& args, const CommonArgs& common) {
+  Scene scene = scene_for_input(args.input, args.sets);
+  apply_threads_option(scene, common);
   Timings timings;
   StageCache cache;
-  Pipeline pipeline(scene_for_input(args.input, args.sets), cache, timings, default_phantom_cache_dir());
-  const std::shared_ptr<const Centerline> c = pipeline.centerline();
-  {
-    ScopedTiming t(timings, "write");
-    write_centerline_json(*c, args.output);
-  }
-  std::cout << "wrote " << args.output << " (" << c->points.size() << " points, " << std::fixed
-            << std::setprecision(1) << c->length_mm() << " mm)\n";
-  if (!common.quiet) timings.print(std::cerr, "timing summary");
-  return 0;
+  Pipeline pipeline(std::move(scene), cache, timings, default_phantom_cache_dir());
+  return run_with_threads(pipeline.scene().render.threads, [&]() -> int {
+    const std::shared_ptr<const Centerline> c = pipeline.centerline();
+    {
+      ScopedTiming t(timings, "write");
+      write_centerline_json(*c, args.output);
+    }
+    std::cout << "wrote " << args.output << " (" << c->points.size() << " points, " << std::fixed
+              << std::setprecision(1) << c->length_mm() << " mm)\n";
+    print_timing_summary(timings, common, false);
+    return 0;
+  });
 }
 
 int run_flythrough(const FlythroughArgs& args, const CommonArgs& common) {
@@ -82,64 +86,67 @@ int run_flythrough(const FlythroughArgs& args, const CommonArgs& common) {
                             ": camera.type: a fly-through needs a pinhole or unfolded_cube camera; render the "
                             "flattened wall with `colonray render`"));
   }
-  Timings timings;
-  StageCache cache;  // shared: both scenes of a side-by-side reuse one volume, mesh and BVH
-  Pipeline main(scene, cache, timings, default_phantom_cache_dir());
-  main.set_progress_lines(false);
-  std::optional<Pipeline> second;
-  if (!args.side_by_side.empty()) {
-    second.emplace(load_scene(args.side_by_side, args.sets), cache, timings);
-    second->set_progress_lines(false);
-  }
-  const CameraPath path = main.camera_path();
-  const FlythroughSpec& fly = main.scene().flythrough;
-  const std::vector<double> stations = fly.frames ? flythrough_stations_by_count(path.length_mm(), *fly.frames)
-                                                  : flythrough_stations_by_step(path.length_mm(), fly.step_mm);
-  const fs::path dir = args.output;
-  std::error_code ec;
-  fs::create_directories(dir, ec);
-  if (ec) throw IoError(concat(dir.string(), ": cannot create the output folder: ", ec.message()));
+  apply_threads_option(scene, common);
+  return run_with_threads(scene.render.threads, [&]() -> int {
+    Timings timings;
+    StageCache cache;  // shared: both scenes of a side-by-side reuse one volume, mesh and BVH
+    Pipeline main(scene, cache, timings, default_phantom_cache_dir());
+    main.set_progress_lines(false);
+    std::optional<Pipeline> second;
+    if (!args.side_by_side.empty()) {
+      second.emplace(load_scene(args.side_by_side, args.sets), cache, timings, default_phantom_cache_dir());
+      second->set_progress_lines(false);
+    }
+    const CameraPath path = main.camera_path();
+    const FlythroughSpec& fly = main.scene().flythrough;
+    const std::vector<double> stations = fly.frames ? flythrough_stations_by_count(path.length_mm(), *fly.frames)
+                                                    : flythrough_stations_by_step(path.length_mm(), fly.step_mm);
+    const fs::path dir = args.output;
+    std::error_code ec;
+    fs::create_directories(dir, ec);
+    if (ec) throw IoError(concat(dir.string(), ": cannot create the output folder: ", ec.message()));
 
-  const CameraSpec& cam = main.scene().camera;
-  Progress progress(concat("flythrough (", stations.size(), " frames)"), stations.size());
-  for (std::size_t i = 0; i < stations.size(); ++i) {
-    std::unique_ptr<Camera> camera;
-    if (cam.type == CameraType::kUnfoldedCube) {
-      const CameraFrame f = path.frame_at(stations[i]);
-      camera = std::make_unique<UnfoldedCubeCamera>(
-          UnfoldedCubeCameraParams{f.position, f.position + f.forward, f.up, cam.face_size});
-    } else {
-      camera = std::make_unique<PinholeCamera>(
-          path.camera_at(stations[i], cam.pinhole.fov_degrees, cam.pinhole.width, cam.pinhole.height));
-    }
-    Film frame = main.render(*camera, main.scene().render.path);
-    if (second) frame = side_by_side(frame, second->render(*camera, second->scene().render.path));
-    std::ostringstream name;
-    name << "frame_" << std::setw(5) << std::setfill('0') << i << ".png";
-    {
-      ScopedTiming t(timings, "write");
-      write_color_image(dir / name.str(), frame.color_view());
-    }
-    progress.advance();
-  }
-  progress.finish();
-  std::cout << "wrote " << stations.size() << " frames to " << dir.string() << " (" << std::fixed
-            << std::setprecision(1) << path.length_mm() << " mm of centerline)\n";
-  if (!args.no_video) {
-    if (!have_ffmpeg()) {
-      std::cout << "ffmpeg not found: no MP4 (the frames are complete)\n";
-    } else {
-      ScopedTiming t(timings, "video");
-      if (make_video(dir, fly.fps)) {
-        std::cout << "wrote " << (dir / "flythrough.mp4").string() << '\n';
+    const CameraSpec& cam = main.scene().camera;
+    Progress progress(concat("flythrough (", stations.size(), " frames)"), stations.size());
+    for (std::size_t i = 0; i < stations.size(); ++i) {
+      std::unique_ptr<Camera> camera;
+      if (cam.type == CameraType::kUnfoldedCube) {
+        const CameraFrame f = path.frame_at(stations[i]);
+        camera = std::make_unique<UnfoldedCubeCamera>(
+            UnfoldedCubeCameraParams{f.position, f.position + f.forward, f.up, cam.face_size});
       } else {
-        std::cerr << "colonray: warning: ffmpeg failed to assemble " << (dir / "flythrough.mp4").string()
-                  << "; the frames are complete\n";
+        camera = std::make_unique<PinholeCamera>(
+            path.camera_at(stations[i], cam.pinhole.fov_degrees, cam.pinhole.width, cam.pinhole.height));
+      }
+      Film frame = main.render(*camera, main.scene().render.path);
+      if (second) frame = side_by_side(frame, second->render(*camera, second->scene().render.path));
+      std::ostringstream name;
+      name << "frame_" << std::setw(5) << std::setfill('0') << i << ".png";
+      {
+        ScopedTiming t(timings, "write");
+        write_color_image(dir / name.str(), frame.color_view());
+      }
+      progress.advance();
+    }
+    progress.finish();
+    std::cout << "wrote " << stations.size() << " frames to " << dir.string() << " (" << std::fixed
+              << std::setprecision(1) << path.length_mm() << " mm of centerline)\n";
+    if (!args.no_video) {
+      if (!have_ffmpeg()) {
+        std::cout << "ffmpeg not found: no MP4 (the frames are complete)\n";
+      } else {
+        ScopedTiming t(timings, "video");
+        if (make_video(dir, fly.fps)) {
+          std::cout << "wrote " << (dir / "flythrough.mp4").string() << '\n';
+        } else {
+          std::cerr << "colonray: warning: ffmpeg failed to assemble " << (dir / "flythrough.mp4").string()
+                    << "; the frames are complete\n";
+        }
       }
     }
-  }
-  if (!common.quiet) timings.print(std::cerr, "timing summary", true);
-  return 0;
+    print_timing_summary(timings, common);
+    return 0;
+  });
 }
 
 }  // namespace colonray::app

@@ -76,7 +76,7 @@ int run_study(const StudyArgs& args, const CommonArgs& common) {
     const fs::path dir = args.collect;
     const Plan plan = read_plan(dir);
     const int code = collect_and_report(dir, plan, timings);
-    if (!common.quiet) timings.print(std::cerr, "timing summary");
+    print_timing_summary(timings, common, false);
     return code;
   }
   if (args.output.empty()) throw InvalidInput("study: -o DIR is required with a manifest");
@@ -139,7 +139,7 @@ int run_study(const StudyArgs& args, const CommonArgs& common) {
     }
   }
   const int code = collect_and_report(dir, plan, timings);
-  if (!common.quiet) timings.print(std::cerr, "timing summary");
+  print_timing_summary(timings, common, false);
   return code;
 }
 

@@ -108,7 +108,7 @@ std::vector<Timings::Entry> Timings::merged() const {
   return out;
 }
 
-void Timings::print(std::ostream& out, const std::string& title, bool merge) const {
+void Timings::print(std::ostream& out, const std::string& title, bool merge, const std::string& total_note) const {
   const std::vector<Entry> all = merge ? merged() : entries();
   std::size_t width = 5;
   for (const Entry& e : all) width = std::max(width, e.stage.size());
@@ -122,7 +122,9 @@ void Timings::print(std::ostream& out, const std::string& title, bool merge) con
     total += e.seconds;
   }
   out << "  " << std::left << std::setw(static_cast<int>(width)) << "total" << std::right
-      << std::fixed << std::setprecision(3) << std::setw(9) << total << " s\n";
+      << std::fixed << std::setprecision(3) << std::setw(9) << total << " s";
+  if (!total_note.empty()) out << "  (" << total_note << ")";
+  out << '\n';
 }
 
 }  // namespace colonray

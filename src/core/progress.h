@@ -80,7 +80,10 @@ class Timings {
   std::vector<Entry> merged() const;
   // "timing summary" block: one line a stage, then the total; with `merge`, repeated
   // stages (the frames of a fly-through) are summed into one line.
-  void print(std::ostream& out, const std::string& title = "timing", bool merge = false) const;
+  // `total_note`, when given, follows the total line in parentheses (the worker threads
+  // and CPU seconds a command ran with).
+  void print(std::ostream& out, const std::string& title = "timing", bool merge = false,
+             const std::string& total_note = {}) const;
 
  private:
   mutable std::mutex mutex_;

@@ -16,6 +16,7 @@
 #include "src/core/colormap.h"
 #include "src/core/atomic_file.h"
 #include "src/core/errors.h"
+#include "src/core/parallel.h"
 #include "src/io/image_io.h"
 #include "src/io/plot.h"
 #include "src/pipeline/pipeline.h"
@@ -120,8 +121,11 @@ PathRun CompareSession::run(const Scene& base, RenderPath path, const std::vecto
   Pipeline pipeline(std::move(scene), cache_, local, phantom_cache_dir_);
   pipeline.set_cancel_flag(cancel_);
   pipeline.set_pixel_mask(pixel_mask);
+  // The scene's render.threads (0: all) bounds this render and the stages it builds, so
+  // a sweep over it measures each count.
+  ThreadLimit threads(pipeline.scene().render.threads);
   const double cpu0 = process_cpu_seconds();
-  out.film = pipeline.render(path, &out.stats);
+  out.film = threads.run([&] { return pipeline.render(path, &out.stats); });
   out.render_cpu_seconds = process_cpu_seconds() - cpu0;
 
   const std::vector<StageCache::Run> runs = cache_.runs();

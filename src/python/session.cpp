@@ -135,8 +135,14 @@ class Session {
       : scene_(scene),
         threads_(threads),
         progress_(progress),
-        compare_([this](const std::vector<std::string>& extra) { return scene_.with(extra); }, timings_,
-                 default_phantom_cache_dir()) {
+        compare_(
+            [this](const std::vector<std::string>& extra) {
+              // threads= wins over the scene's render.threads, as --threads does.
+              Scene s = scene_.with(extra);
+              if (threads_ > 0) s.render.threads = threads_;
+              return s;
+            },
+            timings_, default_phantom_cache_dir()) {
     if (threads < 0) throw InvalidInput(concat("threads=", threads, ": expected 0 (all) or more"));
     compare_.set_cancel_flag(&cancel_);
   }
@@ -147,7 +153,8 @@ class Session {
 
   template <typename F>
   auto native(F work) -> decltype(work()) {
-    return call_native(cancel_, threads_, std::move(work));
+    // threads= (0) leaves the count to the scene's render.threads (0: all).
+    return call_native(cancel_, threads_ > 0 ? threads_ : scene_.scene().render.threads, std::move(work));
   }
 
   void set(const std::string& assignment) {
