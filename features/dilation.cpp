@@ -21,32 +21,46 @@ namespace colonray {
 namespace {
 
 void validate_splat(const GaussianSplatParams& p) {
-  if (p.size_vox < 1 || p.size_vox > 31 || p.size_vox % 2 == 0) {
-    throw InvalidInput(concat("dilation: Gaussian kernel of ", p.size_vox,
-                              " voxels; expected an odd size from 1 to 31"));
+  if (!std::isfinite(p.box_mm) || !(p.box_mm > 0.0)) {
+    throw InvalidInput(concat("dilation: Gaussian box of ", p.box_mm, " mm; expected a positive, finite edge"));
   }
-  if (!std::isfinite(p.sigma_vox) || p.sigma_vox <= 0.0) {
-    throw InvalidInput(concat("dilation: Gaussian sigma of ", p.sigma_vox,
-                              " voxels; expected a positive, finite value"));
+  if (!std::isfinite(p.sigma_mm) || !(p.sigma_mm > 0.0) || p.sigma_mm > 50.0) {
+    throw InvalidInput(concat("dilation: Gaussian sigma of ", p.sigma_mm, " mm; expected (0, 50]"));
   }
   if (!std::isfinite(p.peak_hu)) {
     throw InvalidInput(concat("dilation: Gaussian peak of ", p.peak_hu, " HU is not finite"));
   }
 }
 
-// The 1D factor exp(-d² / 2σ²) for d = -r..r.
-std::vector<double> splat_profile(const GaussianSplatParams& p) {
-  return gaussian_weights(p.size_vox / 2, p.sigma_vox);
-}
+// The box's half edge in samples of spacing s, a hair over so that a box of exactly 2r + 1
+// samples (the thesis's 9 at its 0.78 mm: a half edge of 4.5 samples) keeps its last ones
+// despite rounding.
+double half_box_samples(const GaussianSplatParams& p, double s) { return 0.5 * p.box_mm / s * (1.0 + 1e-12); }
 
 }  // namespace
 
-double splat_value(const GaussianSplatParams& params, int dx, int dy, int dz) {
+glm::ivec3 splat_reach(const GaussianSplatParams& params, const glm::dvec3& spacing) {
   validate_splat(params);
-  const int r = params.size_vox / 2;
-  if (std::abs(dx) > r || std::abs(dy) > r || std::abs(dz) > r) return 0.0;
-  return params.peak_hu *
-         std::exp(-(dx * dx + dy * dy + dz * dz) / (2.0 * params.sigma_vox * params.sigma_vox));
+  glm::ivec3 r{0};
+  for (int a = 0; a < 3; ++a) {
+    if (!std::isfinite(spacing[a]) || !(spacing[a] > 0.0)) {
+      throw InvalidInput(concat("dilation: spacing of ", spacing[a], " mm"));
+    }
+    const double reach = std::floor(half_box_samples(params, spacing[a]));
+    if (reach > 15.0) {
+      throw InvalidInput(concat("dilation: a Gaussian box of ", params.box_mm, " mm covers ", 2.0 * reach + 1.0,
+                                " samples at a spacing of ", spacing[a], " mm; at most 31"));
+    }
+    r[a] = static_cast<int>(reach);
+  }
+  return r;
+}
+
+double splat_value(const GaussianSplatParams& params, const glm::dvec3& offset_mm) {
+  validate_splat(params);
+  const double half = 0.5 * params.box_mm * (1.0 + 1e-12);
+  if (std::abs(offset_mm.x) > half || std::abs(offset_mm.y) > half || std::abs(offset_mm.z) > half) return 0.0;
+  return params.peak_hu * std::exp(-glm::dot(offset_mm, offset_mm) / (2.0 * params.sigma_mm * params.sigma_mm));
 }
 
 namespace {
@@ -170,12 +184,13 @@ SeparableKernel contrast_kernel(const ContrastSplatParams& p, const glm::dvec3& 
 
 double add_gaussians(Volume& volume, std::span<const std::size_t> seeds,
                      const GaussianSplatParams& params) {
-  validate_splat(params);
-  check_seeds(volume, seeds);
+  const glm::dvec3 spacing = volume.geometry().spacing;
   SeparableKernel kernel;
-  const std::vector<double> g = splat_profile(params);
-  kernel.g = {g, g, g};
-  kernel.r = glm::ivec3(params.size_vox / 2);
+  kernel.r = splat_reach(params, spacing);
+  check_seeds(volume, seeds);
+  for (int a = 0; a < 3; ++a) {
+    kernel.g[static_cast<std::size_t>(a)] = gaussian_weights(kernel.r[a], params.sigma_mm, spacing[a]);
+  }
   return splat_seeds(volume, seeds, kernel, [&](std::size_t) { return params.peak_hu; });
 }
 
@@ -293,7 +308,7 @@ Volume dilate_lesions(const Volume& volume, const WallMasks& masks, const Dilati
     throw InvalidInput(concat("dilation: threshold ", params.threshold_hu, " HU is not finite"));
   }
   if (params.amplitude == DilationAmplitude::kPerSeed) {
-    validate_splat(params.splat);
+    splat_reach(params.splat, volume.geometry().spacing);
   } else {
     validate_contrast_splat(params.contrast);
   }

@@ -5,16 +5,18 @@
 //
 // The Gaussian is added, not convolved: every seed voxel s adds
 //   peak_hu · exp(-|v - s|² / (2 σ²))
-// to every sample v of the (2r + 1)³ box around it (r = size_vox / 2; distances in voxel
-// steps, like the thesis's 9 x 9 x 9 kernel with σ 2.3, which it accepted to be
-// anisotropic on anisotropic data). Seeds add up where they are close. The thesis
-// multiplies "the normalised kernel by 1000" and quotes "values of 450 near the centre";
-// a 9³ kernel with σ 2.3 normalised to sum 1 has a centre of 0.006, so the two statements
-// disagree. We take the quoted 450 HU as the value a single seed adds at its own centre
-// (peak_hu); a plane of seeds then adds peak_hu · S² · exp(-d² / 2σ²) at depth d (S = the
-// 1D kernel sum, 5.485 for the defaults), which saturates a 9-voxel box: the surface
-// moves to about r voxels beyond the outermost seeds. Lower peak_hu for a displacement
-// that grows with the amount of raised tissue.
+// to every sample v of the box around it, |v - s| in mm. The thesis's kernel is 9 x 9 x 9
+// voxels with σ 2.3 voxels at its 0.78 mm; here it is that box and σ in mm (7.03 mm and
+// 1.80 mm), converted per axis with the spacing, so an anisotropic grid gets a box of the
+// same millimetres with fewer samples along its coarse axis. The thesis multiplies "the
+// normalised kernel by 1000" and quotes "values of 450 near the centre"; a 9³ kernel with
+// σ 2.3 normalised to sum 1 has a centre of 0.006, so the two statements disagree. We take
+// the quoted 450 HU as the value a single seed adds at its own centre (peak_hu); a plane
+// of seeds then adds peak_hu · S² · exp(-d² / 2σ²) at depth d (S = the 1D kernel sum in
+// samples, 5.485 for the defaults at 0.78 mm), which saturates the box: the surface moves
+// to about half a box beyond the outermost seeds. The amount is per seed, so it grows with
+// the seed density (a finer grid has more seeds on the same film); the contrast-weighted
+// dilation below does not.
 #pragma once
 
 #include <cstddef>
@@ -29,20 +31,31 @@
 namespace colonray {
 
 struct GaussianSplatParams {
-  int size_vox = 9;         // kernel box edge, odd, 1..31
-  double sigma_vox = 2.3;   // voxel steps
-  double peak_hu = 450.0;   // added at the seed itself, HU
+  // Box edge, mm, on every axis: the thesis's 9 voxels of 0.78 mm (7.03 mm). Along an axis
+  // of spacing s the box holds the samples within box_mm / 2 of the seed, 2 floor(box_mm /
+  // 2s) + 1 of them (9 at 0.78 mm, 11 at 0.6 mm, 3 at 2.5 mm), at most 31.
+  double box_mm = 9.0 * kThesisSpacingMm.x;
+  double sigma_mm = 2.3 * kThesisSpacingMm.x;  // mm, (0, 50]
+  double peak_hu = 450.0;                      // added at the seed itself, HU
 };
 
-// The value one seed adds at offset (dx, dy, dz) voxel steps, HU (0 outside the box).
-double splat_value(const GaussianSplatParams& params, int dx, int dy, int dz);
+// The samples the box reaches from the seed along each axis of a grid with this spacing
+// (the box holds 2 r + 1 per axis). Throws InvalidInput for bad parameters (see
+// add_gaussians) or a box of more than 31 samples along an axis.
+glm::ivec3 splat_reach(const GaussianSplatParams& params, const glm::dvec3& spacing);
+
+// The value one seed adds at an offset of `offset_mm` from it along the grid's axes, HU:
+// peak_hu · exp(-|offset|² / 2σ²) inside the box (|offset| <= box_mm / 2 on every axis),
+// 0 outside.
+double splat_value(const GaussianSplatParams& params, const glm::dvec3& offset_mm);
 
 // Adds the Gaussian of `params` around every seed (linear voxel indices, strictly
 // ascending) to `volume` in place; returns the largest total added to one sample, HU.
 // Runs in parallel over z slices, each seed's contributions summed in seed order:
-// deterministic. Cost: seeds x size_vox³. Throws InvalidInput for a size that is even or
-// outside 1..31, a σ that is not positive and finite, a peak that is not finite, or
-// seeds that are not ascending or lie outside the grid.
+// deterministic. Cost: seeds x the box's samples. Throws InvalidInput for a box that is
+// not positive and finite or covers more than 31 samples along an axis of the volume, a σ
+// outside (0, 50] mm, a peak that is not finite, or seeds that are not ascending or lie
+// outside the grid.
 double add_gaussians(Volume& volume, std::span<const std::size_t> seeds,
                      const GaussianSplatParams& params);
 
@@ -76,7 +89,7 @@ double add_contrast_gaussians(Volume& volume, std::span<const std::size_t> seeds
 
 enum class DilationAmplitude {
   kContrast,  // ContrastSplatParams: follows the amount of contrast (the default)
-  kPerSeed,   // GaussianSplatParams: peak_hu per seed, voxel steps (the thesis read literally)
+  kPerSeed,   // GaussianSplatParams: peak_hu per seed (the thesis read literally, its kernel in mm)
 };
 
 struct DilationParams {

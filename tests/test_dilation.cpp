@@ -19,21 +19,59 @@ constexpr float kIso = -650.0f;
 
 double profile(double d, double sigma) { return std::exp(-d * d / (2.0 * sigma * sigma)); }
 
-// The 1D kernel sum Σ_{d=-r..r} exp(-d² / 2σ²).
-double kernel_sum(const GaussianSplatParams& p) {
+// The samples the per-seed box reaches along an axis of spacing s: those within half its
+// edge, written out independently of splat_reach.
+int box_reach(const GaussianSplatParams& p, double s) {
+  int r = 0;
+  while ((r + 1) * s <= 0.5 * p.box_mm + 1e-9) ++r;
+  return r;
+}
+
+// The 1D kernel sum Σ_{d=-r..r} exp(-(d s)² / 2σ²) along an axis of spacing s.
+double kernel_sum(const GaussianSplatParams& p, double spacing) {
+  const int r = box_reach(p, spacing);
   double s = 0.0;
-  for (int d = -p.size_vox / 2; d <= p.size_vox / 2; ++d) s += profile(d, p.sigma_vox);
+  for (int d = -r; d <= r; ++d) s += profile(d * spacing, p.sigma_mm);
   return s;
 }
 
 TEST(Dilation, SplatValueIsTheTruncatedGaussian) {
-  const GaussianSplatParams p;  // 9 x 9 x 9, σ 2.3, 450 HU
-  EXPECT_DOUBLE_EQ(splat_value(p, 0, 0, 0), 450.0);
-  EXPECT_NEAR(splat_value(p, 1, -2, 3), 450.0 * std::exp(-14.0 / (2.0 * 2.3 * 2.3)), 1e-9);
-  EXPECT_NEAR(splat_value(p, 4, 4, 4), 450.0 * std::exp(-48.0 / (2.0 * 2.3 * 2.3)), 1e-9);
-  EXPECT_EQ(splat_value(p, 5, 0, 0), 0.0);
+  const GaussianSplatParams p;  // a 7.03 mm box, σ 1.80 mm, 450 HU
+  const double t = kThesisSpacingMm.x;  // the thesis's voxel: 9 x 9 x 9 voxels, σ 2.3 voxels
+  EXPECT_DOUBLE_EQ(splat_value(p, glm::dvec3(0.0)), 450.0);
+  EXPECT_NEAR(splat_value(p, t * glm::dvec3(1, -2, 3)), 450.0 * std::exp(-14.0 / (2.0 * 2.3 * 2.3)), 1e-9);
+  EXPECT_NEAR(splat_value(p, t * glm::dvec3(4, 4, 4)), 450.0 * std::exp(-48.0 / (2.0 * 2.3 * 2.3)), 1e-9);
+  EXPECT_EQ(splat_value(p, t * glm::dvec3(5, 0, 0)), 0.0);
+  EXPECT_EQ(splat_value(p, glm::dvec3(0.0, 0.0, 3.6)), 0.0) << "half the box is 3.52 mm";
   // The thesis's "normalised kernel times 1000" would put 1000 / S³ = 6 HU at the centre.
-  EXPECT_NEAR(1000.0 / std::pow(kernel_sum(p), 3), 6.06, 0.01);
+  EXPECT_NEAR(1000.0 / std::pow(kernel_sum(p, t), 3), 6.06, 0.01);
+}
+
+TEST(Dilation, SplatBoxIsTheSameMillimetresOnEveryAxis) {
+  const GaussianSplatParams p;
+  // The thesis's 9 samples at its 0.78 mm; on other grids the samples within 3.52 mm.
+  EXPECT_EQ(splat_reach(p, glm::dvec3(kThesisSpacingMm.x)), glm::ivec3(4));
+  EXPECT_EQ(splat_reach(p, {0.7, 0.7, 1.0}), glm::ivec3(5, 5, 3));
+  EXPECT_EQ(splat_reach(p, {0.6, 0.9, 2.5}), glm::ivec3(5, 3, 1));
+  for (const double s : {0.3, 0.5, 0.6, 0.7, 0.78125, 0.9, 1.25, 2.5, 4.0}) {
+    const int r = splat_reach(p, glm::dvec3(s)).x;
+    EXPECT_EQ(r, box_reach(p, s)) << s << " mm";
+    EXPECT_LE(r * s, 0.5 * p.box_mm + 1e-9) << s << " mm";
+    EXPECT_GT((r + 1) * s, 0.5 * p.box_mm) << s << " mm";
+  }
+  // One seed on an anisotropic grid adds the same field in mm on every axis: the value at
+  // 2.5 mm along x (a sample of 0.5 mm) equals the value at 2.5 mm along z (one slice).
+  VolumeGeometry g;
+  g.dims = {21, 21, 9};
+  g.spacing = {0.5, 0.5, 2.5};
+  Volume v(g, 0.0f);
+  add_gaussians(v, std::vector<std::size_t>{v.index(10, 10, 4)}, p);
+  EXPECT_NEAR(v.at(15, 10, 4), v.at(10, 10, 5), 1e-4);
+  EXPECT_NEAR(v.at(10, 15, 4), v.at(10, 10, 3), 1e-4);
+  EXPECT_NEAR(v.at(10, 10, 5), 450.0 * profile(2.5, p.sigma_mm), 1e-3);
+  EXPECT_EQ(v.at(10, 10, 6), 0.0f) << "5 mm is outside the box";
+  EXPECT_GT(v.at(17, 10, 4), 0.0f) << "3.5 mm is inside the 3.52 mm half box";
+  EXPECT_EQ(v.at(18, 10, 4), 0.0f) << "4 mm is outside";
 }
 
 TEST(Dilation, AddGaussiansAddsOneKernelPerSeed) {
@@ -51,17 +89,18 @@ TEST(Dilation, AddGaussiansAddsOneKernelPerSeed) {
     for (int j = 0; j < 23; ++j)
       for (int i = 0; i < 21; ++i) {
         total += v.at(i, j, k);
-        ASSERT_NEAR(v.at(i, j, k), splat_value(p, i - 10, j - 11, k - 12), 1e-4)
+        ASSERT_NEAR(v.at(i, j, k), splat_value(p, glm::dvec3(i - 10, j - 11, k - 12) * g.spacing), 1e-4)
             << "voxel (" << i << ", " << j << ", " << k << ")";
       }
-  EXPECT_NEAR(total, 100.0 * std::pow(kernel_sum(p), 3), 1e-2);
+  EXPECT_NEAR(total, 100.0 * kernel_sum(p, 0.7) * kernel_sum(p, 0.7) * kernel_sum(p, 1.0), 1e-2);
 
   // A second seed adds linearly, also where the kernel is clipped by the grid's face.
   Volume w(g, 0.0f);
   const std::vector<std::size_t> two{w.index(0, 11, 12), w.index(10, 11, 12)};
   add_gaussians(w, two, p);
   for (int i = 0; i < 21; ++i) {
-    EXPECT_NEAR(w.at(i, 11, 12), splat_value(p, i, 0, 0) + splat_value(p, i - 10, 0, 0), 1e-4) << i;
+    EXPECT_NEAR(w.at(i, 11, 12), splat_value(p, {0.7 * i, 0.0, 0.0}) + splat_value(p, {0.7 * (i - 10), 0.0, 0.0}), 1e-4)
+        << i;
   }
 }
 
@@ -76,12 +115,18 @@ TEST(Dilation, AddGaussiansRejectsBadSeedsAndParameters) {
   const std::vector<std::size_t> outside{512};
   EXPECT_THROW(add_gaussians(v, outside, {}), InvalidInput);
   GaussianSplatParams p;
-  p.size_vox = 8;
+  p.box_mm = 0.0;
   EXPECT_THROW(add_gaussians(v, {}, p), InvalidInput);
-  p.size_vox = 9;
-  p.sigma_vox = -1.0;
+  p.box_mm = 31.5;  // 31 samples of 1 mm: the most
+  EXPECT_NO_THROW(add_gaussians(v, {}, p));
+  p.box_mm = 32.0;  // 33 samples
   EXPECT_THROW(add_gaussians(v, {}, p), InvalidInput);
-  p.sigma_vox = 2.3;
+  p.box_mm = 7.0;
+  p.sigma_mm = -1.0;
+  EXPECT_THROW(add_gaussians(v, {}, p), InvalidInput);
+  p.sigma_mm = 60.0;
+  EXPECT_THROW(add_gaussians(v, {}, p), InvalidInput);
+  p.sigma_mm = 1.8;
   p.peak_hu = std::numeric_limits<double>::infinity();
   EXPECT_THROW(add_gaussians(v, {}, p), InvalidInput);
 }
@@ -123,13 +168,15 @@ WallMasks planar_masks(const Volume& v) {
 }
 
 // The iso-surface of the dilated ramp along one interior column: the samples are
-// original(k) + peak · S² · g(k - layer_k) (a full plane of seeds), linear in between.
+// original(k) + peak · Sx · Sy · g(k - layer_k) (a full plane of seeds; Sx, Sy the kernel's
+// in-plane sums), linear in between.
 double expected_dilated_surface_mm(const PlanarWall& w, const GaussianSplatParams& p) {
-  const double s2 = kernel_sum(p) * kernel_sum(p);
-  const int r = p.size_vox / 2;
+  const glm::dvec3 sp = w.volume.geometry().spacing;
+  const double s2 = kernel_sum(p, sp.x) * kernel_sum(p, sp.y);
+  const int r = box_reach(p, sp.z);
   auto dilated = [&](int k) {
     const int d = k - w.layer_k;
-    return w.original(k) + (std::abs(d) <= r ? p.peak_hu * s2 * profile(d, p.sigma_vox) : 0.0);
+    return w.original(k) + (std::abs(d) <= r ? p.peak_hu * s2 * profile(d * sp.z, p.sigma_mm) : 0.0);
   };
   for (int k = 1; k < w.volume.dims().z; ++k) {
     if (dilated(k) >= kIso) {
@@ -173,7 +220,7 @@ void expect_planar_displacement(const GaussianSplatParams& splat, bool filter_wa
   const Volume dilated = dilate_lesions(w.volume, m, p, &report);
   EXPECT_EQ(report.wall_voxels, 6u * 40u * 40u);
   EXPECT_EQ(report.seed_voxels, 40u * 40u) << "only the planted plane is over 100 HU";
-  const double s2 = kernel_sum(splat) * kernel_sum(splat);
+  const double s2 = kernel_sum(splat, 0.7) * kernel_sum(splat, 0.7);
   EXPECT_NEAR(report.max_raise_hu, splat.peak_hu * s2, 1e-3 * splat.peak_hu * s2);
 
   const double z_new = expected_dilated_surface_mm(w, splat);
@@ -191,7 +238,7 @@ void expect_planar_displacement(const GaussianSplatParams& splat, bool filter_wa
     ++checked;
     ASSERT_NEAR(pt[2], z_new, 1e-6) << "vertex at " << pt[0] << ", " << pt[1];
     ASSERT_NEAR(surface.mesh.property(*handle, vh), expected, 1e-3)
-        << "peak " << splat.peak_hu << " HU, σ " << splat.sigma_vox << " voxels, surface at "
+        << "peak " << splat.peak_hu << " HU, σ " << splat.sigma_mm << " mm, surface at "
         << w.surface_mm << " mm moved to " << z_new << " mm";
   }
   EXPECT_GT(checked, 400u);

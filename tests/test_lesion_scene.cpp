@@ -42,8 +42,11 @@ TEST(LesionScene, DefaultsAreTheThesisCatalogue) {
   EXPECT_DOUBLE_EQ(l.dilation.filter.width_mm, 5.0 * 0.78125);
   EXPECT_DOUBLE_EQ(l.dilation.filter.sigma_mm, 2.0 * 0.78125);
   EXPECT_FLOAT_EQ(l.dilation.threshold_hu, 100.0f);
-  EXPECT_EQ(l.dilation.splat.size_vox, 9);
-  EXPECT_DOUBLE_EQ(l.dilation.splat.sigma_vox, 2.3);
+  // The per-seed Gaussian: the thesis's 9 x 9 x 9 voxels and σ 2.3 voxels at its 0.78 mm,
+  // the same σ as the contrast-weighted one.
+  EXPECT_DOUBLE_EQ(l.dilation.splat.box_mm, 9.0 * 0.78125);
+  EXPECT_DOUBLE_EQ(l.dilation.splat.sigma_mm, 2.3 * 0.78125);
+  EXPECT_DOUBLE_EQ(l.dilation.contrast.sigma_mm, 2.3 * 0.78125);
   EXPECT_DOUBLE_EQ(l.dilation.splat.peak_hu, 450.0);
   EXPECT_FLOAT_EQ(l.clusters.threshold_hu, 100.0f);
   // The thesis's 6 dilations and 20-100 voxels at its 0.78 x 0.78 x 0.9 mm; large ones kept.
@@ -69,8 +72,8 @@ filter_width_mm = 5.0
 filter_sigma_mm = 1.5
 threshold = 80.0
 dilation = "per_seed"
-gaussian_size = 11
-gaussian_sigma = 3.0
+gaussian_box_mm = 8.5
+gaussian_sigma_mm = 2.5
 gaussian_peak = 300.0
 cluster_threshold = 120.0
 cluster_depth = 3.0
@@ -99,8 +102,9 @@ contrast_hu = [150.0, 600.0]
   EXPECT_DOUBLE_EQ(l.dilation.filter.width_mm, 5.0);
   EXPECT_DOUBLE_EQ(l.dilation.filter.sigma_mm, 1.5);
   EXPECT_FLOAT_EQ(l.dilation.threshold_hu, 80.0f);
-  EXPECT_EQ(l.dilation.splat.size_vox, 11);
-  EXPECT_DOUBLE_EQ(l.dilation.splat.sigma_vox, 3.0);
+  EXPECT_DOUBLE_EQ(l.dilation.splat.box_mm, 8.5);
+  EXPECT_DOUBLE_EQ(l.dilation.splat.sigma_mm, 2.5);
+  EXPECT_DOUBLE_EQ(l.dilation.contrast.sigma_mm, 2.3 * 0.78125) << "the σ key sets the dilation in use";
   EXPECT_DOUBLE_EQ(l.dilation.splat.peak_hu, 300.0);
   EXPECT_FLOAT_EQ(l.clusters.threshold_hu, 120.0f);
   EXPECT_DOUBLE_EQ(l.clusters.wall_depth_mm, 3.0);
@@ -137,8 +141,16 @@ TEST(LesionScene, BadValuesNameTheKeyAndLine) {
   expect_scene_error("[lesions]\nwall_layers = 6\n", "lesions.wall_depth and lesions.wall_layer_thickness (mm)");
   expect_scene_error("[lesions]\nwall_metric = \"voxel_steps\"\nwall_depth = 4.0\n", "lesions.wall_depth");
   expect_scene_error("[lesions]\nwall_depth = 100.0\nwall_layer_thickness = 0.1\n", "more than 255 layers");
-  expect_scene_error("[lesions]\ngaussian_size = 33\n", "lesions.gaussian_size");
-  expect_scene_error("[lesions]\ngaussian_sigma = 0.0\n", "lesions.gaussian_sigma");
+  // The per-seed Gaussian's voxel keys name their physical replacements, in either mode.
+  expect_scene_error("[lesions]\ndilation = \"per_seed\"\ngaussian_size = 9\n",
+                     "lesion-test.toml:5:17: lesions.gaussian_size");
+  expect_scene_error("[lesions]\ndilation = \"per_seed\"\ngaussian_size = 9\n", "use lesions.gaussian_box_mm");
+  expect_scene_error("[lesions]\ngaussian_sigma = 2.3\n", "lesions.gaussian_sigma_mm (mm)");
+  expect_scene_error("[lesions]\ndilation = \"per_seed\"\ngaussian_box_mm = 0.0\n", "lesions.gaussian_box_mm");
+  expect_scene_error("[lesions]\ndilation = \"per_seed\"\ngaussian_sigma_mm = 0.0\n", "lesions.gaussian_sigma_mm");
+  expect_scene_error("[lesions]\ngaussian_box_mm = 7.0\n", "applies only to lesions.dilation = \"per_seed\"");
+  expect_scene_error("[lesions]\ndilation = \"per_seed\"\ngaussian_gain = 7.0\n",
+                     "applies only to lesions.dilation = \"contrast\"");
   expect_scene_error("[lesions]\nfilter = \"median\"\n", "lesions.filter");
   expect_scene_error("[lesions]\nfilter_sigma_mm = 2.0\n", "applies only to lesions.filter = \"gaussian\"");
   expect_scene_error("[lesions]\ncluster_min_volume = 50\ncluster_max_volume = 40\n", "lesions.cluster_max_volume");

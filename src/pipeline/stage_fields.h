@@ -102,7 +102,7 @@ constexpr auto describe_fields(std::type_identity<PhysicalClusterParams>) {
 
 constexpr auto describe_fields(std::type_identity<GaussianSplatParams>) {
   using P = GaussianSplatParams;
-  return std::tuple{Field{"size_vox", &P::size_vox}, Field{"sigma_vox", &P::sigma_vox},
+  return std::tuple{Field{"box_mm", &P::box_mm}, Field{"sigma_mm", &P::sigma_mm},
                     Field{"peak_hu", &P::peak_hu}};
 }
 

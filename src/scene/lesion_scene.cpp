@@ -29,12 +29,6 @@ namespace scene_detail {
 
 namespace {
 
-int odd_size(TableReader& t, std::string_view key, int fallback) {
-  const int v = t.integer(key, fallback, 1, 31);
-  if (v % 2 == 0) t.fail(key, concat("expected an odd number of voxels from 1 to 31, got ", v));
-  return v;
-}
-
 }  // namespace
 
 void read_lesions(TableReader& t, float iso, LesionSpec& s) {
@@ -79,18 +73,24 @@ void read_lesions(TableReader& t, float iso, LesionSpec& s) {
   d.threshold_hu = static_cast<float>(t.number("threshold", d.threshold_hu, Range::closed(-1e5, 1e5)));
   const std::string amplitude = t.string("dilation", "contrast", {"contrast", "per_seed"});
   d.amplitude = amplitude == "per_seed" ? DilationAmplitude::kPerSeed : DilationAmplitude::kContrast;
-  d.splat.size_vox = odd_size(t, "gaussian_size", d.splat.size_vox);
-  d.splat.sigma_vox = t.number("gaussian_sigma", d.splat.sigma_vox, Range{0.0, 100.0, true, false});
+  for (const char* old : {"gaussian_size", "gaussian_sigma"}) {
+    if (t.has(old)) {
+      t.fail(old, "the per-seed Gaussian is physical now: use lesions.gaussian_box_mm and lesions.gaussian_sigma_mm (mm)");
+    }
+  }
+  // One σ key for both dilations: it is the same kernel's width, in mm, either way.
+  double& sigma_mm = d.amplitude == DilationAmplitude::kPerSeed ? d.splat.sigma_mm : d.contrast.sigma_mm;
+  sigma_mm = t.number("gaussian_sigma_mm", sigma_mm, Range{0.0, 50.0, true, false});
+  d.splat.box_mm = t.number("gaussian_box_mm", d.splat.box_mm, Range{0.0, 100.0, true, false});
   d.splat.peak_hu = t.number("gaussian_peak", d.splat.peak_hu, Range::closed(-1e5, 1e5));
-  d.contrast.sigma_mm = t.number("gaussian_sigma_mm", d.contrast.sigma_mm, Range{0.0, 50.0, true, false});
   d.contrast.reach_sigmas = t.number("gaussian_reach", d.contrast.reach_sigmas, Range::closed(1.0, 6.0));
   d.contrast.gain = t.number("gaussian_gain", d.contrast.gain, Range::closed(0.0, 1e4));
-  for (const char* key : {"gaussian_size", "gaussian_sigma", "gaussian_peak"}) {
+  for (const char* key : {"gaussian_box_mm", "gaussian_peak"}) {
     if (d.amplitude != DilationAmplitude::kPerSeed && t.has(key)) {
       t.fail(key, "applies only to lesions.dilation = \"per_seed\"");
     }
   }
-  for (const char* key : {"gaussian_sigma_mm", "gaussian_reach", "gaussian_gain"}) {
+  for (const char* key : {"gaussian_reach", "gaussian_gain"}) {
     if (d.amplitude != DilationAmplitude::kContrast && t.has(key)) {
       t.fail(key, "applies only to lesions.dilation = \"contrast\"");
     }
@@ -135,7 +135,7 @@ void read_lesions(TableReader& t, float iso, LesionSpec& s) {
   s.min_score = t.number("min_score", s.min_score, Range::closed(0.0, 1.0));
   t.finish({"wall_metric", "wall_depth", "wall_layer_thickness", "wall_layers", "exclude_border_air", "filter", "filter_size", "filter_sigma", "filter_width_mm",
             "filter_sigma_mm", "threshold",
-            "dilation", "gaussian_size", "gaussian_sigma", "gaussian_peak", "gaussian_sigma_mm", "gaussian_reach",
+            "dilation", "gaussian_size", "gaussian_sigma", "gaussian_box_mm", "gaussian_peak", "gaussian_sigma_mm", "gaussian_reach",
             "gaussian_gain", "cluster_threshold", "cluster_layers",
             "cluster_min_voxels", "cluster_max_voxels", "cluster_depth", "cluster_min_volume",
             "cluster_max_volume", "cluster_ceiling", "cluster_min_voxel_count", "cluster_bright_sigmas", "keep_large", "cluster_connectivity",
