@@ -148,10 +148,16 @@ int distance_layer_count(const WallMaskParams& params) {
   return std::max(1, static_cast<int>(n));
 }
 
+// The squared depths of a box of the grid (origin lo, dims bd; x fastest), mm².
+struct BoxDistances {
+  glm::ivec3 lo{0}, bd{0};
+  std::vector<float> d2;
+};
+
 // Layers by Euclidean depth: the exact distance transform of "not lumen" over the lumen's
 // bounding box grown by the depth (nothing farther can be in the wall), layer k the depths
-// in ((k - 1) t, k t].
-void distance_layers(const WallMaskParams& params, int count, WallMasks& masks) {
+// in ((k - 1) t, k t]. Returns the box's squared distances.
+BoxDistances distance_layers(const WallMaskParams& params, int count, WallMasks& masks) {
   const VolumeGeometry& g = masks.geometry;
   const glm::ivec3 d = g.dims;
   const Grid grid(d);
@@ -183,7 +189,8 @@ void distance_layers(const WallMaskParams& params, int count, WallMasks& masks) 
       for (std::size_t x = 0; x < bnx; ++x) dst[x] = src[x] ? 0 : 1;
     }
   });
-  const std::vector<float> d2 = squared_distance_to_background_mm2(tissue, bd, g.spacing);
+  BoxDistances box{lo, bd, squared_distance_to_background_mm2(tissue, bd, g.spacing)};
+  const std::vector<float>& d2 = box.d2;
   tissue = std::vector<std::uint8_t>();
   // The squared distances are float: depths within 1e-5 of a band's edge count as on it.
   const double depth2 = params.depth_mm * params.depth_mm * (1.0 + 2e-5);
@@ -213,6 +220,73 @@ void distance_layers(const WallMaskParams& params, int count, WallMasks& masks) 
   masks.layer_voxels = counts;
   masks.layer_count = count;
   masks.layer_mm = params.layer_mm;
+  return box;
+}
+
+// The filter's groups for distance layers: the wall voxel's depth below the iso-surface
+// itself, in bands of layer_mm. The distance to the nearest lumen voxel's centre overstates
+// that depth by up to a cell diagonal, by how the grid happens to sit on the surface, and
+// the first voxels under the surface span the whole air-to-tissue edge (hundreds of HU per
+// 0.1 mm): grouped by that distance, or by voxel steps, a film voxel is averaged with edge
+// voxels of another true depth, and what it is averaged with changes with the spacing. So
+// each voxel walks from its centre towards the lumen (down the distance's gradient) to where
+// the trilinear interpolant drops below the threshold; that length is its depth. The walk
+// starts a cell diagonal short of the voxel-centre distance (every cell nearer is all
+// tissue) and ends a diagonal past it; a voxel on a ridge of the distance (no gradient) or
+// whose walk finds no crossing keeps the voxel-centre distance.
+void iso_depth_groups(const Volume& volume, float threshold_hu, double layer_mm, const BoxDistances& box,
+                      WallMasks& masks) {
+  const VolumeGeometry& g = masks.geometry;
+  const glm::dvec3 sp = g.spacing;
+  const double step = 0.5 * g.min_spacing(), diag = glm::length(sp);
+  const glm::ivec3 lo = box.lo, bd = box.bd;
+  const std::size_t bnx = static_cast<std::size_t>(bd.x), bnxy = bnx * static_cast<std::size_t>(bd.y);
+  const Grid grid(g.dims);
+  masks.shell.assign(volume.size(), 0);
+  tbb::parallel_for(0, bd.z, [&](int z) {
+    auto depth_at = [&](int x, int y, int zz) {
+      x = std::clamp(x, 0, bd.x - 1);
+      y = std::clamp(y, 0, bd.y - 1);
+      zz = std::clamp(zz, 0, bd.z - 1);
+      return std::sqrt(static_cast<double>(box.d2[bnxy * static_cast<std::size_t>(zz) + bnx * static_cast<std::size_t>(y) +
+                                                  static_cast<std::size_t>(x)]));
+    };
+    for (int y = 0; y < bd.y; ++y)
+      for (int x = 0; x < bd.x; ++x) {
+        const glm::ivec3 v = lo + glm::ivec3(x, y, z);
+        const std::size_t i = grid.index(v);
+        if (masks.layer[i] == 0) continue;
+        const double dc = depth_at(x, y, z);
+        double depth = dc;
+        const glm::dvec3 grad((depth_at(x + 1, y, z) - depth_at(x - 1, y, z)) / (2.0 * sp.x),
+                              (depth_at(x, y + 1, z) - depth_at(x, y - 1, z)) / (2.0 * sp.y),
+                              (depth_at(x, y, z + 1) - depth_at(x, y, z - 1)) / (2.0 * sp.z));
+        const double len = glm::length(grad);
+        if (len > 1e-9) {
+          const glm::dvec3 p0(v);
+          const glm::dvec3 du = -grad / (len * sp);  // index units per mm towards the lumen
+          auto above = [&](double t) { return volume.sample_trilinear(p0 + t * du) >= threshold_hu; };
+          double t_lo = std::max(0.0, dc - diag);
+          if (!above(t_lo)) t_lo = 0.0;
+          double t_hi = -1.0;
+          for (double t = t_lo + step; t <= dc + diag; t += step) {
+            if (!above(t)) {
+              t_hi = t;
+              break;
+            }
+            t_lo = t;
+          }
+          if (t_hi > 0.0) {
+            while (t_hi - t_lo > 1e-3) {
+              const double mid = 0.5 * (t_lo + t_hi);
+              (above(mid) ? t_lo : t_hi) = mid;
+            }
+            depth = 0.5 * (t_lo + t_hi);
+          }
+        }
+        masks.shell[i] = static_cast<std::uint8_t>(std::clamp(static_cast<int>(std::ceil(depth / layer_mm)), 1, 255));
+      }
+  });
 }
 
 }  // namespace
@@ -374,15 +448,8 @@ WallMasks layered_wall_masks(const Volume& volume, const WallMaskParams& params)
   const std::size_t n = volume.size();
   masks.layer.assign(n, 0);
   if (params.metric == WallMetric::kDistance) {
-    distance_layers(params, distance_layers_count, masks);
-    // The filter's groups: voxel-step shells inside the wall. Every wall voxel is reached
-    // (a voxel's straight path to its nearest lumen voxel stays within its depth); one that
-    // was not would keep a group of its own (255).
-    masks.shell.assign(n, 0);
-    dilation_steps(volume.dims(), masks.lumen.data(), masks.layer.data(), masks.shell.data(), Connectivity::k26, 254,
-                   true, nullptr);
-    for (std::size_t i = 0; i < n; ++i)
-      if (masks.layer[i] != 0 && masks.shell[i] == 0) masks.shell[i] = 255;
+    const BoxDistances box = distance_layers(params, distance_layers_count, masks);
+    iso_depth_groups(volume, params.lumen_threshold_hu, params.layer_mm, box, masks);
     return masks;
   }
   masks.layer_voxels = dilation_steps(volume.dims(), masks.lumen.data(), nullptr, masks.layer.data(),

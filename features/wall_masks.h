@@ -67,11 +67,11 @@ struct WallMasks {
   std::vector<std::uint8_t> lumen;  // 1 = lumen, 0 = not; x fastest
   std::vector<std::uint8_t> layer;  // 0 = none (lumen or beyond the last layer), k = layer k
   // kDistance: the groups the masked wall filter averages within, "the voxels at the same
-  // depth": alternating 26/6 dilation steps from the lumen inside the wall (1.., 0 outside
-  // it). The depth bands split the voxels that touch the lumen (a voxel's centre lies 0.7 mm
-  // from an in-plane neighbour of the lumen and 1.22 mm from a diagonal one below it at 0.7
-  // x 0.7 x 1.0 mm), so a film would be averaged with the tissue under it; the steps keep
-  // them together. kVoxelSteps: empty (the layers are the steps).
+  // depth": the depth below the iso-surface itself (not the voxel-centre distance of
+  // `layer`, which overstates it by up to a cell diagonal depending on how the grid sits on
+  // the surface), in bands of layer_mm (1.., 0 outside the wall). So a film voxel is
+  // averaged with voxels at its own depth under the surface on every grid, not with the
+  // air-to-tissue edge. kVoxelSteps: empty (the layers are the steps).
   std::vector<std::uint8_t> shell;
   // The labels the masked filter groups by.
   const std::vector<std::uint8_t>& filter_groups() const { return shell.empty() ? layer : shell; }

@@ -1,5 +1,7 @@
 #include "features/candidates.h"
 
+#include <algorithm>
+
 #include <cmath>
 #include <fstream>
 #include <string>
@@ -7,7 +9,10 @@
 
 #include <gtest/gtest.h>
 
+#include "features/connected_components.h"
+#include "features/dilation.h"
 #include "features/evaluation.h"
+#include "features/masked_filter.h"
 #include "features/gaussian_smooth.h"
 #include "src/core/errors.h"
 #include "src/phantom/phantom.h"
@@ -322,23 +327,72 @@ TEST(Candidates, StoolAndAPoolFragmentAreRejectedForTheDocumentedReasons) {
   }
 }
 
-// The same phantom at two spacings: the physical window gives the same clusters, their
-// volumes in mm³ within 20 % (partial volume at the film's edges differs with the grid).
+// The small phantom without noise (the grid alone differs) at 0.7 x 0.7 x 1.0 and 0.6 x 0.6 x
+// 0.75 mm, its wall by distance (4.69 mm in layers of 0.78 mm).
+struct TwoSpacings {
+  std::vector<Phantom> phantoms;
+  std::vector<WallMasks> masks;
+};
+
+const TwoSpacings& two_spacings() {
+  static const TwoSpacings t = [] {
+    TwoSpacings r;
+    for (const glm::dvec3 spacing : {glm::dvec3(0.7, 0.7, 1.0), glm::dvec3(0.6, 0.6, 0.75)}) {
+      PhantomParams pp;
+      pp.size = PhantomSize::kSmall;
+      pp.seed = 1;
+      pp.noise_sigma_hu = 0.0;
+      pp.spacing = spacing;
+      r.phantoms.push_back(make_phantom(pp));
+      r.masks.push_back(layered_wall_masks(r.phantoms.back().volume, WallMaskParams{}));
+    }
+    return r;
+  }();
+  return t;
+}
+
+// A region found at both spacings: its volumes (mm³) at the first and the second.
+struct Matched {
+  glm::dvec3 centroid;
+  double a_mm3, b_mm3;
+};
+
+// Pairs every region of `a` with the region of `b` whose centroid lies within 2 mm (a
+// failure if none); with same_count, the counts must agree.
+template <typename Region, typename Centroid, typename Volume3>
+std::vector<Matched> match_regions(const std::vector<Region>& a, const std::vector<Region>& b, Centroid centroid,
+                                   Volume3 volume, const std::string& what, bool same_count = true) {
+  std::vector<Matched> out;
+  if (same_count) {
+    EXPECT_EQ(a.size(), b.size()) << what;
+  }
+  for (const Region& ra : a) {
+    const Region* match = nullptr;
+    for (const Region& rb : b)
+      if (glm::length(centroid(ra) - centroid(rb)) < 2.0) match = &rb;
+    EXPECT_NE(match, nullptr) << what << " at " << str(centroid(ra));
+    if (match) out.push_back({centroid(ra), volume(ra), volume(*match)});
+  }
+  return out;
+}
+
+// The same phantom at two spacings: the physical window gives the same clusters and
+// candidates of both kinds, their volumes in mm³ within 20 % (partial volume at the film's
+// edges differs with the grid; measured 0.3-11 %). Every contrast-elevated candidate of the
+// coarser grid is one of the finer grid's; the finer grid has one more, the tagged stool:
+// its fitted wall lies 10.0° from level there and 9.5° at 0.7 mm, on either side of the
+// fluid-level test's 10°.
 TEST(Candidates, ClusterVolumesInMm3DoNotDependOnTheSpacing) {
+  const TwoSpacings& t = two_spacings();
   std::vector<ContrastClusters> found;
   std::vector<ContrastClusterParams> resolved;
-  for (const glm::dvec3 spacing : {glm::dvec3(0.7, 0.7, 1.0), glm::dvec3(0.6, 0.6, 0.75)}) {
-    PhantomParams pp;
-    pp.size = PhantomSize::kSmall;
-    pp.seed = 1;
-    pp.noise_sigma_hu = 0.0;  // the grid alone differs
-    pp.spacing = spacing;
-    const Phantom phantom = make_phantom(pp);
+  std::vector<std::vector<Candidate>> candidates;
+  for (std::size_t s = 0; s < 2; ++s) {
     const PhysicalClusterParams physical;
-    const WallMaskParams m;  // the wall by distance, 4.69 mm in layers of 0.78 mm
-    resolved.push_back(resolve_cluster_params(physical, phantom.volume.geometry(), m));
-    const WallMasks masks = layered_wall_masks(phantom.volume, m);
-    found.push_back(find_contrast_clusters(phantom.volume, masks, resolved.back()));
+    resolved.push_back(resolve_cluster_params(physical, t.phantoms[s].volume.geometry(), WallMaskParams{}));
+    found.push_back(find_contrast_clusters(t.phantoms[s].volume, t.masks[s], resolved.back()));
+    CandidateParams cp;
+    candidates.push_back(candidates_from_clusters(t.phantoms[s].volume, t.masks[s], found.back(), cp));
   }
   // 11.0 mm³ is 22 voxels of 0.49 mm³ and 41 voxels of 0.27 mm³.
   EXPECT_EQ(resolved[0].min_voxels, 22u);
@@ -347,14 +401,77 @@ TEST(Candidates, ClusterVolumesInMm3DoNotDependOnTheSpacing) {
   EXPECT_EQ(resolved[0].wall_layers, 6);
   EXPECT_EQ(resolved[1].wall_layers, 6);
   ASSERT_FALSE(found[0].clusters.empty());
-  ASSERT_EQ(found[0].clusters.size(), found[1].clusters.size());
-  for (const ContrastCluster& a : found[0].clusters) {
-    const ContrastCluster* match = nullptr;
-    for (const ContrastCluster& b : found[1].clusters)
-      if (glm::length(a.centroid - b.centroid) < 2.0) match = &b;
-    ASSERT_NE(match, nullptr) << "cluster at " << str(a.centroid);
-    EXPECT_NEAR(match->volume_mm3, a.volume_mm3, 0.2 * a.volume_mm3) << "cluster at " << str(a.centroid);
+  const auto clusters = match_regions(
+      found[0].clusters, found[1].clusters, [](const ContrastCluster& c) { return c.centroid; },
+      [](const ContrastCluster& c) { return c.volume_mm3; }, "cluster");
+  for (const Matched& m : clusters) EXPECT_NEAR(m.b_mm3, m.a_mm3, 0.2 * m.a_mm3) << "cluster at " << str(m.centroid);
+  for (const CandidateKind kind : {CandidateKind::kContrastCluster, CandidateKind::kContrastElevated}) {
+    const std::vector<Candidate> a = of_kind(candidates[0], kind), b = of_kind(candidates[1], kind);
+    ASSERT_FALSE(a.empty()) << candidate_kind_name(kind);
+    const bool elevated = kind == CandidateKind::kContrastElevated;
+    const auto matched = match_regions(
+        a, b, [](const Candidate& c) { return c.center; }, [](const Candidate& c) { return c.volume_mm3; },
+        std::string(candidate_kind_name(kind)), !elevated);
+    if (elevated) {
+      EXPECT_LE(b.size(), a.size() + 1);
+    }
+    bool hero = false;
+    for (const Matched& m : matched) {
+      EXPECT_NEAR(m.b_mm3, m.a_mm3, 0.2 * m.a_mm3) << candidate_kind_name(kind) << " candidate at " << str(m.centroid);
+      hero = hero || glm::length(m.centroid - t.phantoms[0].truth.lesions.front().center) < 10.0;
+    }
+    EXPECT_TRUE(hero) << candidate_kind_name(kind) << ": the hero at both spacings";
   }
+}
+
+// The flat-lesion dilation's seeds (wall voxels whose masked mean is over 100 HU),
+// labelled into 26-connected regions: the same regions at both spacings, their volumes in
+// mm³ within 20 % (measured 1-10 %). The masked mean groups voxels by their depth under
+// the iso-surface; grouped by voxel-centre distance or voxel steps, a film voxel was
+// averaged with the air-to-tissue edge in proportions that follow the grid, and the seed
+// regions came out 38 % (the hero's film) and 79 % (flat-1's) apart.
+TEST(Candidates, DilationSeedVolumesInMm3DoNotDependOnTheSpacing) {
+  const TwoSpacings& t = two_spacings();
+  struct Region {
+    glm::dvec3 centroid{0.0};
+    double mm3 = 0.0;
+  };
+  std::vector<std::vector<Region>> regions(2);
+  for (std::size_t s = 0; s < 2; ++s) {
+    const Volume& v = t.phantoms[s].volume;
+    const DilationParams d;  // the masked mean over a 3.9 mm box, 100 HU
+    const std::vector<float> filtered = masked_wall_filter_values(v, t.masks[s], d.filter);
+    const std::vector<std::size_t> seeds = dilation_seeds(v, t.masks[s], filtered, d.threshold_hu);
+    std::vector<std::uint8_t> mask(v.size(), 0);
+    for (const std::size_t i : seeds) mask[i] = 1;
+    const Components c = connected_components(v.dims(), mask, Connectivity::k26);
+    const std::vector<std::uint8_t> all(c.count(), 1);
+    const glm::dvec3 sp = v.geometry().spacing;
+    for (const std::vector<std::size_t>& voxels : component_voxel_lists(c, all)) {
+      Region r;
+      r.mm3 = static_cast<double>(voxels.size()) * sp.x * sp.y * sp.z;
+      if (r.mm3 < 5.0) continue;  // single voxels at the rim of a region
+      for (const std::size_t i : voxels) {
+        const std::size_t nx = static_cast<std::size_t>(v.dims().x), ny = static_cast<std::size_t>(v.dims().y);
+        r.centroid += v.geometry().world_from_voxel(
+            glm::dvec3(static_cast<double>(i % nx), static_cast<double>(i / nx % ny), static_cast<double>(i / (nx * ny))));
+      }
+      r.centroid /= static_cast<double>(voxels.size());
+      regions[s].push_back(r);
+    }
+  }
+  // The hero's film, flat-1's film next to the tagged stool, and the pool.
+  ASSERT_EQ(regions[0].size(), 3u);
+  const LesionTruth& hero = t.phantoms[0].truth.lesions.front();
+  bool hero_found = false;
+  const auto matched = match_regions(
+      regions[0], regions[1], [](const Region& r) { return r.centroid; }, [](const Region& r) { return r.mm3; },
+      "seed region");
+  for (const Matched& m : matched) {
+    EXPECT_NEAR(m.b_mm3, m.a_mm3, 0.2 * m.a_mm3) << "seed region at " << str(m.centroid);
+    if (glm::length(m.centroid - hero.center) < 3.0) hero_found = true;
+  }
+  EXPECT_TRUE(hero_found) << "the hero's film seeds the dilation";
 }
 
 // ---- JSON ---------------------------------------------------------------------------------
