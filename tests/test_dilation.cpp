@@ -246,12 +246,12 @@ void expect_planar_displacement(const GaussianSplatParams& splat, bool filter_wa
 }
 
 TEST(Dilation, PlanarWallIsDisplacedAsTheGaussianPredicts) {
-  // A gentle splat: the surface moves inside the kernel's reach (0.91 mm).
+  // A gentle splat: the surface moves inside the kernel's reach (0.64 mm).
   GaussianSplatParams gentle;
   gentle.peak_hu = 10.0;
   expect_planar_displacement(gentle, false);
-  // The thesis's 450 HU: a plane of seeds saturates the 9-voxel box and the surface jumps
-  // to its edge, 4 voxels beyond the plane (2.23 mm here).
+  // The thesis's 450 HU: a plane of seeds saturates the box and the surface jumps to its
+  // edge, 3 slices of 1 mm beyond the plane (half the 7.03 mm box; 1.27 mm here).
   expect_planar_displacement(GaussianSplatParams{}, false);
   // The masked mean keeps the planted plane at 200 HU (it is a layer of its own).
   expect_planar_displacement(gentle, true);
