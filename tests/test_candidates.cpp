@@ -308,7 +308,8 @@ TEST(Candidates, StoolAndAPoolFragmentAreRejectedForTheDocumentedReasons) {
     ASSERT_TRUE(f.elevation_mm && f.tissue_elevation_mm);
     EXPECT_GT(*f.elevation_mm, e.full_elevation_mm) << "it rises";
     EXPECT_GE(*f.elevation_mm - *f.tissue_elevation_mm, e.max_contrast_depth_mm) << "contrast through its height";
-    EXPECT_LT(*f.tissue_elevation_mm, e.level_tissue_elevation_mm) << "nothing rises under it";
+    EXPECT_LE(*f.tissue_elevation_mm, 0.0) << "nothing rises under it (docs/lesions.md: tissue elevation <= 0)";
+    EXPECT_TRUE(f.fluid_level) << "on the dependent wall it is a fluid level too";
     EXPECT_EQ(elevated_score(f, clusters[0].peak_hu, e), 0.0);
   }
   {
