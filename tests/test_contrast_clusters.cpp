@@ -283,12 +283,15 @@ TEST(ContrastClusters, DilationRaisesOnlyAroundKeptClusters) {
     return glm::ivec3(static_cast<int>(i % 64), static_cast<int>(i / 64 % 44),
                       static_cast<int>(i / (64 * 44)));
   };
+  // The 7.03 mm box reaches 5 samples of 0.7 mm in-plane and 3 slices of 1 mm.
+  const glm::ivec3 reach = splat_reach(GaussianSplatParams{}, p.colon.volume.geometry().spacing);
+  ASSERT_EQ(reach, glm::ivec3(5, 5, 3));
   for (std::size_t i = 0; i < d.size(); ++i) {
     const glm::ivec3 v = coord(i);
     bool near = false;
     for (const std::size_t f : p.film) {
       const glm::ivec3 dv = glm::abs(coord(f) - v);
-      if (dv.x <= 4 && dv.y <= 4 && dv.z <= 4) {
+      if (dv.x <= reach.x && dv.y <= reach.y && dv.z <= reach.z) {
         near = true;
         break;
       }
