@@ -203,6 +203,73 @@ TEST(RealWorldDicom, FileMetaElementsWithAnUndefinedVrOrASequenceAreRefusedBefor
       << r.error;
 }
 
+// GDCM reads a VR the standard does not define as UN, with the 32-bit length of the long
+// form. The walker read such an element with a 16-bit length, so the following elements
+// lay elsewhere for it than for GDCM, whose mixed explicit/implicit fallback then took
+// other bytes as a length of 2.4 GB and allocated it (found by fuzzing): the walker must
+// read every element where GDCM reads it.
+TEST(RealWorldDicom, UndefinedVrsOfTheDataSetAreWalkedAsUnWithA32BitLengthAsGdcmReadsThem) {
+  TempDir dir;
+  write_series(dir.path(), "1.2.826.0.1.3680043.2.1143.78");
+  fs::path slice;
+  for (const fs::directory_entry& e : fs::directory_iterator(dir.path())) slice = e.path();
+  const std::string bytes = slurp(slice);
+  const std::size_t at = bytes.find(std::string("\x20\x00\x0D\x00" "UI", 6));  // StudyInstanceUID
+  ASSERT_NE(at, std::string::npos);
+  // (0019,1010) with the undefined VR "XY" in the long form: two reserved bytes, a 32-bit
+  // length of 4, its 4 bytes.
+  spit(slice, bytes.substr(0, at) + std::string("\x19\x00\x10\x10" "XY\0\0\x04\0\0\0" "abcd", 16) + bytes.substr(at));
+  Read r = read(slice);
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  EXPECT_EQ(r.volume.dims(), glm::ivec3(6, 5, 4));
+  EXPECT_EQ(r.volume.at(5, 4, 3), 40.0f);
+  // The same element in the 16-bit form: GDCM takes its length for the reserved bytes and
+  // reads a length of 1,684,234,849 from "abcd"; so does the walker, which refuses it as
+  // more than the file holds.
+  spit(slice, bytes.substr(0, at) + std::string("\x19\x00\x10\x10" "XY\x04\0" "abcd", 12) + bytes.substr(at));
+  r = read(slice);
+  EXPECT_TRUE(contains(r.error, slice.filename().string()) && contains(r.error, "(0019,1010)") &&
+              contains(r.error, "claims 1684234849 bytes")) << r.error;
+  // The fuzzer's file: (0018,9306) with the VR "HD" and a 16-bit length of 8; read as UN
+  // its length is 0, and the next element then has no valid VR.
+  fs::remove(slice);
+  const fs::path found = dir.path() / "found.dcm";
+  fs::copy_file(fs::path(COLONRAY_SOURCE_DIR) /
+                    "tests/fuzz/regressions/dicom/unknown-vr-read-as-un-2.4-gb-fallback-length.dcm",
+                found);
+  r = read(found);
+  EXPECT_TRUE(contains(r.error, "found.dcm") && contains(r.error, "(0000,3FE4)") &&
+              contains(r.error, "no valid value representation")) << r.error;
+}
+
+// GDCM repairs an implicit-VR length of 13 to 10 (a GE workstation's files) except in
+// Manufacturer and InstitutionName; the walker must step over the same 10 bytes, or it
+// walks into the middle of the next element.
+TEST(RealWorldDicom, ImplicitVrLengthsOf13AreWalkedAsTheTenBytesGdcmReads) {
+  REQUIRE_DATA(kPydicom, "python3-pydicom");
+  const std::string bytes = slurp(kPydicom / "MR_small_implicit.dcm");
+  // The first data set element after the file meta information: SpecificCharacterSet or
+  // ImageType, (0008,0005) or (0008,0008).
+  std::size_t at = std::string::npos;
+  for (const char* first : {"\x08\x00\x05\x00", "\x08\x00\x08\x00"}) {
+    const std::size_t p = bytes.find(std::string(first, 4), 132);
+    if (p != std::string::npos && p < at) at = p;
+  }
+  ASSERT_NE(at, std::string::npos);
+  TempDir dir;
+  const fs::path slice = dir.path() / "ge13.dcm";
+  // (0009,1010) claims 13 bytes, holds 10, and the file goes on after the 10.
+  spit(slice, bytes.substr(0, at) + std::string("\x09\x00\x10\x10\x0D\0\0\0", 8) + "0123456789" + bytes.substr(at));
+  Read r = read(slice);
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  EXPECT_EQ(r.volume.at(20, 10, 0), 316.0f);
+  // Manufacturer keeps its 13 bytes.
+  spit(slice, bytes.substr(0, at) + std::string("\x08\x00\x70\x00\x0D\0\0\0", 8) + "GE MEDICAL S " + bytes.substr(at));
+  r = read(slice);
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  EXPECT_EQ(r.volume.at(20, 10, 0), 316.0f);
+}
+
 TEST(RealWorldDicom, ColourMultiFrameAndSegmentationsAreRefusedAsBadInput) {
   REQUIRE_DATA(kPydicom, "python3-pydicom");
   struct Case {

@@ -52,6 +52,10 @@ constexpr std::array kKeptTags = {kSopClass,     kModality,        kSeriesDescri
                                   kColumns,      kPixelSpacing,    kBitsAllocated,     kBitsStored,
                                   kPixelRepresentation, kRescaleIntercept, kRescaleSlope};
 
+// GDCM reads an explicit-VR element with this tag as Pixel Data running to the end of the
+// file (a repair for one broken writer), whatever its header says.
+constexpr std::uint32_t kBrokenPixelData = tag(0x00FF, 0x4AA5);
+
 // The value representations GDCM insists on for the image attributes it reads: it aborts
 // the process on an assertion when one of them has another VR (found by fuzzing).
 struct ExpectedVr {
@@ -142,12 +146,17 @@ class DicomWalker {
       unsigned char g[2];
       read(pos, g, 2);
       if ((g[0] | (g[1] << 8)) != 0x0002) break;
+      // Before the header is read: the data set reads an undefined VR as UN (long form).
+      unsigned char e[6];
+      read(pos, e, 6);
+      const char meta_vr[2] = {static_cast<char>(e[4]), static_cast<char>(e[5])};
+      if (!standard_vr(meta_vr)) {
+        fail(tag(0x0002, static_cast<std::uint16_t>(e[2] | (e[3] << 8))), pos,
+             concat("has the value representation \"", std::string(meta_vr, 2),
+                    "\", which the standard does not define (malformed file meta information)"));
+      }
       const Header h = header(pos, size_, true, true);
       if (h.undefined) fail(h.tag, pos, "has an undefined length in the file meta information");
-      if (!standard_vr(h.vr)) {
-        fail(h.tag, pos, concat("has the value representation \"", std::string(h.vr, 2),
-                                "\", which the standard does not define (malformed file meta information)"));
-      }
       if (h.vr[0] == 'S' && h.vr[1] == 'Q') fail(h.tag, pos, "is a sequence in the file meta information");
       if (h.tag == kTransferSyntax) syntax = trim_value(value(h));
       if (h.tag == kMediaStorageSop && h.length <= 1024) f_.values[kMediaStorageSop] = value(h);
@@ -175,6 +184,7 @@ class DicomWalker {
     std::uint32_t length = 0;
     std::uint64_t value_pos = 0;
     bool undefined = false;
+    bool unknown_vr = false;  // explicit VR outside the standard's list: read as UN
   };
 
   // ACR-NEMA files and DICOM data sets written without the file meta information start
@@ -269,13 +279,24 @@ class DicomWalker {
     if (explicit_vr && !item_tag) {
       h.vr[0] = static_cast<char>(b[4]);
       h.vr[1] = static_cast<char>(b[5]);
+      // GDCM reads any other VR bytes as a damaged element and re-reads the whole data
+      // set in its mixed explicit/implicit mode, which takes other bytes as lengths
+      // (and allocates them): such files never reach it.
       if (h.vr[0] < 'A' || h.vr[0] > 'Z' || h.vr[1] < 'A' || h.vr[1] > 'Z') {
         fail(h.tag, pos, "has no valid value representation (malformed file)");
       }
+      if (h.tag == kBrokenPixelData) {
+        fail(h.tag, pos, "is the pixel data tag of a broken writer, which GDCM reads as the rest of the file");
+      }
+      // A VR the standard does not define is read as UN, with the 32-bit length of the
+      // long form (PS3.5 6.2, and what GDCM does): reading its 16-bit form would put
+      // every later element somewhere other than where GDCM reads it.
+      h.unknown_vr = !standard_vr(h.vr);
       static constexpr const char* kLong[] = {"OB", "OD", "OF", "OL", "OV", "OW", "SQ",
                                               "SV", "UC", "UN", "UR", "UT", "UV"};
-      const bool long_form = std::any_of(std::begin(kLong), std::end(kLong),
-                                         [&](const char* v) { return v[0] == h.vr[0] && v[1] == h.vr[1]; });
+      const bool long_form = h.unknown_vr || std::any_of(std::begin(kLong), std::end(kLong), [&](const char* v) {
+                               return v[0] == h.vr[0] && v[1] == h.vr[1];
+                             });
       if (long_form) {
         if (pos + 12 > end) throw IoError(concat("truncated: an element header at byte ", pos, " is cut off"));
         read(pos + 8, b + 8, 4);
@@ -284,10 +305,21 @@ class DicomWalker {
       } else {
         h.length = u16(b + 6, little);
         h.value_pos = pos + 8;
+        // GDCM's repair of a Siemens writer: a UL of private group 0009 claiming 6
+        // bytes holds 4.
+        if ((h.tag >> 16) == 0x0009 && h.length == 6 && h.vr[0] == 'U' && h.vr[1] == 'L') h.length = 4;
       }
     } else {
       h.length = u32(b + 4, little);
       h.value_pos = pos + 8;
+      if (!explicit_vr && !item_tag) {
+        // GDCM's repairs of two writers' implicit-VR lengths, mirrored so that the walk
+        // and GDCM's read agree on where every element starts: 13 bytes are read as 10
+        // (a GE workstation) except in Manufacturer and InstitutionName (which Theralys
+        // wrote with 13), and one Papyrus element's length is replaced by 202.
+        if (h.length == 13 && h.tag != tag(0x0008, 0x0070) && h.tag != tag(0x0008, 0x0080)) h.length = 10;
+        if (h.tag == tag(0x031E, 0x0324) && h.length == 0x31F031C) h.length = 202;
+      }
     }
     h.undefined = h.length == kUndefinedLength;
     if (!h.undefined && h.value_pos + h.length > end) {
@@ -318,7 +350,12 @@ class DicomWalker {
       }
       if ((h.tag >> 16) == 0xFFFE) fail(h.tag, pos, "is an item tag outside a sequence (malformed file)");
       const bool sq = (explicit_vr && h.vr[0] == 'S' && h.vr[1] == 'Q');
-      const bool un = (explicit_vr && h.vr[0] == 'U' && h.vr[1] == 'N');
+      const bool un = (explicit_vr && ((h.vr[0] == 'U' && h.vr[1] == 'N') || h.unknown_vr));
+      // GDCM asserts that Pixel Data, at any depth, is OB, OW or UN.
+      if (explicit_vr && h.tag == kPixelData && !un && !(h.vr[0] == 'O' && (h.vr[1] == 'B' || h.vr[1] == 'W'))) {
+        fail(h.tag, pos, concat("has the value representation ", std::string(h.vr, 2),
+                                "; expected OB or OW (malformed file)"));
+      }
       if (top && explicit_vr) {
         for (const ExpectedVr& e : kExpectedVrs) {
           if (e.tag == h.tag && (h.vr[0] != e.vr[0] || h.vr[1] != e.vr[1])) {
