@@ -242,6 +242,41 @@ TEST(RealWorldDicom, UndefinedVrsOfTheDataSetAreWalkedAsUnWithA32BitLengthAsGdcm
               contains(r.error, "no valid value representation")) << r.error;
 }
 
+// GDCM reads Pixel Data of undefined length inside a sequence item (an icon's) as
+// encapsulated fragments whatever its VR, and allocates a fragment's length before
+// reading it: the walker walks it as fragments too, whose lengths must be defined.
+TEST(RealWorldDicom, NestedEncapsulatedPixelDataIsWalkedAsFragmentsAsGdcmReadsIt) {
+  TempDir dir;
+  write_series(dir.path(), "1.2.826.0.1.3680043.2.1143.79");
+  fs::path slice;
+  for (const fs::directory_entry& e : fs::directory_iterator(dir.path())) slice = e.path();
+  const std::string bytes = slurp(slice);
+  const std::size_t at = bytes.find(std::string("\x20\x00\x0D\x00" "UI", 6));  // StudyInstanceUID
+  ASSERT_NE(at, std::string::npos);
+  // IconImageSequence (0088,0200), one item, Pixel Data of VR `vr` and undefined length
+  // holding an empty offset table and one fragment whose length field is `fragment`.
+  auto icon = [&](const char* vr, const std::string& fragment) {
+    const std::string ff("\xFF\xFF\xFF\xFF", 4);
+    std::string e = std::string("\x88\x00\x00\x02" "SQ\0\0", 8) + ff + std::string("\xFE\xFF\x00\xE0", 4) + ff +
+                    std::string("\xE0\x7F\x10\x00", 4) + vr + std::string("\0\0", 2) + ff +
+                    std::string("\xFE\xFF\x00\xE0\0\0\0\0", 8) + std::string("\xFE\xFF\x00\xE0", 4) + fragment +
+                    "abcd" + std::string("\xFE\xFF\xDD\xE0\0\0\0\0", 8) +   // fragments end
+                    std::string("\xFE\xFF\x0D\xE0\0\0\0\0", 8) +            // item end
+                    std::string("\xFE\xFF\xDD\xE0\0\0\0\0", 8);             // sequence end
+    spit(slice, bytes.substr(0, at) + e + bytes.substr(at));
+    return read(slice);
+  };
+  for (const char* vr : {"OB", "UN"}) {
+    Read r = icon(vr, std::string("\x04\0\0\0", 4));
+    ASSERT_TRUE(r.error.empty()) << vr << ": " << r.error;
+    EXPECT_EQ(r.volume.at(5, 4, 3), 40.0f) << vr;
+    // A fragment of undefined length: GDCM would allocate 4 GiB for it.
+    r = icon(vr, std::string("\xFF\xFF\xFF\xFF", 4));
+    EXPECT_TRUE(contains(r.error, "(FFFE,E000)") && contains(r.error, "not a pixel data fragment")) << vr << ": "
+                                                                                                      << r.error;
+  }
+}
+
 // GDCM repairs an implicit-VR length of 13 to 10 (a GE workstation's files) except in
 // Manufacturer and InstitutionName; the walker must step over the same 10 bytes, or it
 // walks into the middle of the next element.

@@ -369,12 +369,19 @@ class DicomWalker {
         if (h.undefined) {
           if (native_) fail(h.tag, pos, "has an undefined length in a native transfer syntax (malformed file)");
           f_.encapsulated = true;
-          pos = fragments(h.value_pos, end);
+          pos = fragments(h.value_pos, end, true);
         } else {
           if (!native_) fail(h.tag, pos, "is not encapsulated in a compressed transfer syntax (malformed file)");
           f_.pixel_bytes = h.length;
           pos = h.value_pos + h.length;
         }
+        continue;
+      }
+      // Nested Pixel Data of undefined length (an icon's) is encapsulated for GDCM
+      // whatever its VR: walked as fragments, whose lengths must be defined, not as
+      // sequence items.
+      if (h.tag == kPixelData && h.undefined) {
+        pos = fragments(h.value_pos, end, false);
         continue;
       }
       if (h.undefined) {
@@ -414,8 +421,9 @@ class DicomWalker {
     }
   }
 
-  // Encapsulated pixel data: items of defined length up to the sequence delimiter.
-  std::uint64_t fragments(std::uint64_t pos, std::uint64_t end) {
+  // Encapsulated pixel data: items of defined length up to the sequence delimiter. The
+  // image's own (`image`) has its first frame's JPEG 2000 size read.
+  std::uint64_t fragments(std::uint64_t pos, std::uint64_t end, bool image) {
     int items = 0;
     for (;;) {
       if (pos + 8 > end) throw IoError("truncated: the encapsulated pixel data has no sequence delimiter");
@@ -423,7 +431,7 @@ class DicomWalker {
       if (h.tag == kSequenceEnd) return h.value_pos;
       if (h.tag != kItem || h.undefined) fail(h.tag, pos, "is not a pixel data fragment (malformed file)");
       // Item 0 is the basic offset table; item 1 starts the first frame.
-      if (++items == 2) codestream_size(h.value_pos, h.length);
+      if (++items == 2 && image) codestream_size(h.value_pos, h.length);
       pos = h.value_pos + h.length;
     }
   }
