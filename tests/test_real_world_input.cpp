@@ -277,6 +277,39 @@ TEST(RealWorldDicom, NestedEncapsulatedPixelDataIsWalkedAsFragmentsAsGdcmReadsIt
   }
 }
 
+// GDCM's JPEG 2000 codec steps over the first fragment's marker segments by the lengths
+// they claim, up to SOD, without checking that they stay within the fragment: a segment
+// claiming more bytes than remain made it read far beyond (a segmentation fault, found by
+// fuzzing). The walker makes the same walk and refuses such a file.
+TEST(RealWorldDicom, Jpeg2000MarkerSegmentsBeyondTheFirstFragmentAreRefusedBeforeGdcm) {
+  REQUIRE_DATA(kPydicom, "python3-pydicom");
+  const std::string bytes = slurp(kPydicom / "MR_small_jp2klossless.dcm");
+  const std::size_t soc = bytes.find(std::string("\xFF\x4F\xFF\x51", 4));
+  const std::size_t sot = bytes.find(std::string("\xFF\x90\x00\x0A", 4), soc);  // SOT, 10 bytes
+  ASSERT_NE(sot, std::string::npos);
+  TempDir dir;
+  const fs::path slice = dir.path() / "j2k.dcm";
+  spit(slice, bytes);
+  Read r = read(slice);
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  EXPECT_EQ(r.volume.at(20, 10, 0), 316.0f);
+  // SOD (after SOT's 10 bytes) becomes a marker with a length: GDCM walks on into the
+  // compressed data, whose bytes it then takes for markers and lengths.
+  std::string damaged = bytes;
+  damaged[sot + 12 + 1] = '\x64';  // FF93 -> FF64 (COM)
+  damaged[sot + 14] = '\xFF';      // claiming 65,535 bytes
+  damaged[sot + 15] = '\xFF';
+  spit(slice, damaged);
+  r = read(slice);
+  EXPECT_TRUE(contains(r.error, "j2k.dcm") && contains(r.error, "JPEG 2000 codestream of the first fragment") &&
+              contains(r.error, "claims more bytes than the fragment holds")) << r.error;
+  // The fuzzer's file (a mutation of a CQ500 slice).
+  fs::copy_file(fs::path(COLONRAY_SOURCE_DIR) / "tests/fuzz/regressions/dicom/jpeg2000-marker-segment-beyond-the-fragment.dcm",
+                slice, fs::copy_options::overwrite_existing);
+  r = read(slice);
+  EXPECT_TRUE(contains(r.error, "claims more bytes than the fragment holds")) << r.error;
+}
+
 // GDCM repairs an implicit-VR length of 13 to 10 (a GE workstation's files) except in
 // Manufacturer and InstitutionName; the walker must step over the same 10 bytes, or it
 // walks into the middle of the next element.

@@ -173,6 +173,8 @@ class DicomWalker {
       throw IoError("the deflated transfer syntax (1.2.840.10008.1.2.1.99) is not supported");
     }
     native_ = syntax == "1.2.840.10008.1.2" || syntax == "1.2.840.10008.1.2.1" || syntax == "1.2.840.10008.1.2.2";
+    jpeg2000_ = syntax == "1.2.840.10008.1.2.4.90" || syntax == "1.2.840.10008.1.2.4.91" ||
+                syntax == "1.2.840.10008.1.2.4.92" || syntax == "1.2.840.10008.1.2.4.93";
     dataset(pos, size_, explicit_vr, false, 0, true);
     return true;
   }
@@ -431,7 +433,10 @@ class DicomWalker {
       if (h.tag == kSequenceEnd) return h.value_pos;
       if (h.tag != kItem || h.undefined) fail(h.tag, pos, "is not a pixel data fragment (malformed file)");
       // Item 0 is the basic offset table; item 1 starts the first frame.
-      if (++items == 2 && image) codestream_size(h.value_pos, h.length);
+      if (++items == 2 && image) {
+        codestream_size(h.value_pos, h.length);
+        if (jpeg2000_) gdcm_marker_walk(h.value_pos, h.length);
+      }
       pos = h.value_pos + h.length;
     }
   }
@@ -456,6 +461,96 @@ class DicomWalker {
     f_.j2k_components = (std::uint32_t{b[36]} << 8) | b[37];
   }
 
+  // GDCM's JPEG 2000 codec walks the first fragment's marker segments itself (to tell a
+  // lossless codestream from a lossy one, after OpenJPEG has read the header): it steps
+  // over each segment by the length the segment claims, stops only at SOD or at a COD,
+  // and never checks that a step stays within the fragment (in a JP2 file it does not
+  // even count the boxes it steps over), so a damaged length made it read far beyond the
+  // fragment (a segmentation fault, found by fuzzing). The same walk here, byte for byte
+  // as GDCM 3.0 makes it; a file whose walk would read outside the fragment is refused.
+  void gdcm_marker_walk(std::uint64_t pos, std::uint64_t length) {
+    const std::uint64_t limit = pos + length;
+    auto bad = [&](std::uint64_t at) {
+      throw IoError(concat("the JPEG 2000 codestream of the first fragment (at byte ", pos,
+                           ") has a marker segment or box at byte ", at,
+                           " that claims more bytes than the fragment holds (damaged)"));
+    };
+    auto bytes = [&](std::uint64_t at, std::size_t n) {
+      if (at > limit || n > limit - at) bad(at);
+      std::uint64_t v = 0;
+      unsigned char b[8];
+      read(at, b, n);
+      for (std::size_t i = 0; i < n; ++i) v = (v << 8) | b[i];
+      return v;
+    };
+    if (length == 0) return;  // GDCM skips an empty fragment
+    // GDCM compares the first 13 bytes with the JP2 signature (12 bytes and the NUL that
+    // ends its string).
+    if (length < 13) {
+      throw IoError(concat("the first JPEG 2000 fragment (at byte ", pos, ") holds only ", length,
+                           " bytes (damaged)"));
+    }
+    // A bare codestream from `cur`, `size` bytes as GDCM counts them (wrapping as its
+    // size_t does).
+    auto codestream = [&](std::uint64_t cur, std::uint64_t size) {
+      while (size >= 2) {
+        const auto marker = static_cast<std::uint16_t>(bytes(cur, 2));
+        cur += 2;
+        size -= 2;
+        const bool no_length = (marker >= 0xFF30 && marker <= 0xFF3F) || marker == 0xFF4F || marker == 0xFF93 ||
+                               marker == 0xFFD9 || marker == 0xFF92;
+        if (no_length) {
+          if (marker == 0xFF93) return;  // SOD
+          continue;
+        }
+        if (size < 2) return;
+        const std::uint64_t l = bytes(cur, 2);
+        cur += 2;
+        size -= 2;
+        if (l < 2) return;
+        if (marker == 0xFF52) {  // COD: GDCM reads its bytes 4 and 9
+          const std::uint64_t mct = bytes(cur + 4, 1);
+          const std::uint64_t transformation = bytes(cur + 9, 1);
+          if (mct > 1 || transformation != 1) return;
+        }
+        if (l - 2 > limit - std::min(cur, limit)) bad(cur);
+        cur += l - 2;
+        size -= l - 2;
+      }
+    };
+    if (bytes(pos, 4) != 0x0000000C || bytes(pos + 4, 4) != 0x6A502020 || bytes(pos + 8, 4) != 0x0D0A870A ||
+        bytes(pos + 12, 1) != 0) {
+      codestream(pos, length);
+      return;
+    }
+    // A JP2 file: boxes up to the contiguous codestream box (jp2c).
+    std::uint64_t cur = pos;
+    std::uint64_t size = length;
+    while (size >= 4) {
+      std::uint64_t box = bytes(cur, 4);
+      cur += 4;
+      size -= 4;
+      if (size < 4) return;
+      const std::uint64_t type = bytes(cur, 4);
+      cur += 4;
+      size -= 4;
+      if (box == 1) {  // a 64-bit box length; GDCM asserts that it is there
+        if (size < 8) bad(cur);
+        box = bytes(cur, 8) - 8;
+        cur += 8;
+        size -= 8;
+      }
+      if (type == 0x6A703263) {  // jp2c
+        if (box == 0) box = length - (cur - pos) + 8;
+        if (box < 8) bad(cur);  // GDCM asserts
+        codestream(cur, box - 8);
+        return;
+      }
+      if (box < 8 || box - 8 > limit - cur) bad(cur);
+      cur += box - 8;  // GDCM does not count these bytes off `size`
+    }
+  }
+
   static constexpr std::uint64_t kBlock = 1 << 16;
 
   fs::path path_;
@@ -463,6 +558,7 @@ class DicomWalker {
   std::ifstream in_;
   std::uint64_t size_ = 0;
   bool native_ = true;
+  bool jpeg2000_ = false;  // a JPEG 2000 transfer syntax
   std::vector<char> block_;
   std::uint64_t block_start_ = 0;
 };
