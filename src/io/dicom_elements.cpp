@@ -281,9 +281,10 @@ class DicomWalker {
     if (explicit_vr && !item_tag) {
       h.vr[0] = static_cast<char>(b[4]);
       h.vr[1] = static_cast<char>(b[5]);
-      // GDCM reads any other VR bytes as a damaged element and re-reads the whole data
-      // set in its mixed explicit/implicit mode, which takes other bytes as lengths
-      // (and allocates them): such files never reach it.
+      // GDCM takes VR bytes outside the printable range for a damaged element and
+      // re-reads the whole data set in its mixed explicit/implicit mode, which takes other
+      // bytes for lengths (and allocates them); printable ones it reads as UN. Neither is
+      // a standard VR: both are refused.
       if (h.vr[0] < 'A' || h.vr[0] > 'Z' || h.vr[1] < 'A' || h.vr[1] > 'Z') {
         fail(h.tag, pos, "has no valid value representation (malformed file)");
       }
