@@ -52,6 +52,10 @@ constexpr std::array kKeptTags = {kSopClass,     kModality,        kSeriesDescri
                                   kColumns,      kPixelSpacing,    kBitsAllocated,     kBitsStored,
                                   kPixelRepresentation, kRescaleIntercept, kRescaleSlope};
 
+// GDCM reads an explicit-VR element with this tag as Pixel Data running to the end of the
+// file (a repair for one broken writer), whatever its header says.
+constexpr std::uint32_t kBrokenPixelData = tag(0x00FF, 0x4AA5);
+
 // The value representations GDCM insists on for the image attributes it reads: it aborts
 // the process on an assertion when one of them has another VR (found by fuzzing).
 struct ExpectedVr {
@@ -142,12 +146,17 @@ class DicomWalker {
       unsigned char g[2];
       read(pos, g, 2);
       if ((g[0] | (g[1] << 8)) != 0x0002) break;
+      // Before the header is read: the data set reads an undefined VR as UN (long form).
+      unsigned char e[6];
+      read(pos, e, 6);
+      const char meta_vr[2] = {static_cast<char>(e[4]), static_cast<char>(e[5])};
+      if (!standard_vr(meta_vr)) {
+        fail(tag(0x0002, static_cast<std::uint16_t>(e[2] | (e[3] << 8))), pos,
+             concat("has the value representation \"", std::string(meta_vr, 2),
+                    "\", which the standard does not define (malformed file meta information)"));
+      }
       const Header h = header(pos, size_, true, true);
       if (h.undefined) fail(h.tag, pos, "has an undefined length in the file meta information");
-      if (!standard_vr(h.vr)) {
-        fail(h.tag, pos, concat("has the value representation \"", std::string(h.vr, 2),
-                                "\", which the standard does not define (malformed file meta information)"));
-      }
       if (h.vr[0] == 'S' && h.vr[1] == 'Q') fail(h.tag, pos, "is a sequence in the file meta information");
       if (h.tag == kTransferSyntax) syntax = trim_value(value(h));
       if (h.tag == kMediaStorageSop && h.length <= 1024) f_.values[kMediaStorageSop] = value(h);
@@ -164,6 +173,8 @@ class DicomWalker {
       throw IoError("the deflated transfer syntax (1.2.840.10008.1.2.1.99) is not supported");
     }
     native_ = syntax == "1.2.840.10008.1.2" || syntax == "1.2.840.10008.1.2.1" || syntax == "1.2.840.10008.1.2.2";
+    jpeg2000_ = syntax == "1.2.840.10008.1.2.4.90" || syntax == "1.2.840.10008.1.2.4.91" ||
+                syntax == "1.2.840.10008.1.2.4.92" || syntax == "1.2.840.10008.1.2.4.93";
     dataset(pos, size_, explicit_vr, false, 0, true);
     return true;
   }
@@ -175,6 +186,7 @@ class DicomWalker {
     std::uint32_t length = 0;
     std::uint64_t value_pos = 0;
     bool undefined = false;
+    bool unknown_vr = false;  // explicit VR outside the standard's list: read as UN
   };
 
   // ACR-NEMA files and DICOM data sets written without the file meta information start
@@ -269,13 +281,25 @@ class DicomWalker {
     if (explicit_vr && !item_tag) {
       h.vr[0] = static_cast<char>(b[4]);
       h.vr[1] = static_cast<char>(b[5]);
+      // GDCM takes VR bytes outside the printable range for a damaged element and
+      // re-reads the whole data set in its mixed explicit/implicit mode, which takes other
+      // bytes for lengths (and allocates them); printable ones it reads as UN. Neither is
+      // a standard VR: both are refused.
       if (h.vr[0] < 'A' || h.vr[0] > 'Z' || h.vr[1] < 'A' || h.vr[1] > 'Z') {
         fail(h.tag, pos, "has no valid value representation (malformed file)");
       }
+      if (h.tag == kBrokenPixelData) {
+        fail(h.tag, pos, "is the pixel data tag of a broken writer, which GDCM reads as the rest of the file");
+      }
+      // A VR the standard does not define is read as UN, with the 32-bit length of the
+      // long form (PS3.5 6.2, and what GDCM does): reading its 16-bit form would put
+      // every later element somewhere other than where GDCM reads it.
+      h.unknown_vr = !standard_vr(h.vr);
       static constexpr const char* kLong[] = {"OB", "OD", "OF", "OL", "OV", "OW", "SQ",
                                               "SV", "UC", "UN", "UR", "UT", "UV"};
-      const bool long_form = std::any_of(std::begin(kLong), std::end(kLong),
-                                         [&](const char* v) { return v[0] == h.vr[0] && v[1] == h.vr[1]; });
+      const bool long_form = h.unknown_vr || std::any_of(std::begin(kLong), std::end(kLong), [&](const char* v) {
+                               return v[0] == h.vr[0] && v[1] == h.vr[1];
+                             });
       if (long_form) {
         if (pos + 12 > end) throw IoError(concat("truncated: an element header at byte ", pos, " is cut off"));
         read(pos + 8, b + 8, 4);
@@ -284,10 +308,21 @@ class DicomWalker {
       } else {
         h.length = u16(b + 6, little);
         h.value_pos = pos + 8;
+        // GDCM's repair of a Siemens writer: a UL of private group 0009 claiming 6
+        // bytes holds 4.
+        if ((h.tag >> 16) == 0x0009 && h.length == 6 && h.vr[0] == 'U' && h.vr[1] == 'L') h.length = 4;
       }
     } else {
       h.length = u32(b + 4, little);
       h.value_pos = pos + 8;
+      if (!explicit_vr && !item_tag) {
+        // GDCM's repairs of two writers' implicit-VR lengths, mirrored so that the walk
+        // and GDCM's read agree on where every element starts: 13 bytes are read as 10
+        // (a GE workstation) except in Manufacturer and InstitutionName (which Theralys
+        // wrote with 13), and one Papyrus element's length is replaced by 202.
+        if (h.length == 13 && h.tag != tag(0x0008, 0x0070) && h.tag != tag(0x0008, 0x0080)) h.length = 10;
+        if (h.tag == tag(0x031E, 0x0324) && h.length == 0x31F031C) h.length = 202;
+      }
     }
     h.undefined = h.length == kUndefinedLength;
     if (!h.undefined && h.value_pos + h.length > end) {
@@ -318,7 +353,12 @@ class DicomWalker {
       }
       if ((h.tag >> 16) == 0xFFFE) fail(h.tag, pos, "is an item tag outside a sequence (malformed file)");
       const bool sq = (explicit_vr && h.vr[0] == 'S' && h.vr[1] == 'Q');
-      const bool un = (explicit_vr && h.vr[0] == 'U' && h.vr[1] == 'N');
+      const bool un = (explicit_vr && ((h.vr[0] == 'U' && h.vr[1] == 'N') || h.unknown_vr));
+      // GDCM asserts that Pixel Data, at any depth, is OB, OW or UN.
+      if (explicit_vr && h.tag == kPixelData && !un && !(h.vr[0] == 'O' && (h.vr[1] == 'B' || h.vr[1] == 'W'))) {
+        fail(h.tag, pos, concat("has the value representation ", std::string(h.vr, 2),
+                                "; expected OB or OW (malformed file)"));
+      }
       if (top && explicit_vr) {
         for (const ExpectedVr& e : kExpectedVrs) {
           if (e.tag == h.tag && (h.vr[0] != e.vr[0] || h.vr[1] != e.vr[1])) {
@@ -332,12 +372,19 @@ class DicomWalker {
         if (h.undefined) {
           if (native_) fail(h.tag, pos, "has an undefined length in a native transfer syntax (malformed file)");
           f_.encapsulated = true;
-          pos = fragments(h.value_pos, end);
+          pos = fragments(h.value_pos, end, true);
         } else {
           if (!native_) fail(h.tag, pos, "is not encapsulated in a compressed transfer syntax (malformed file)");
           f_.pixel_bytes = h.length;
           pos = h.value_pos + h.length;
         }
+        continue;
+      }
+      // Nested Pixel Data of undefined length (an icon's) is encapsulated for GDCM
+      // whatever its VR: walked as fragments, whose lengths must be defined, not as
+      // sequence items.
+      if (h.tag == kPixelData && h.undefined) {
+        pos = fragments(h.value_pos, end, false);
         continue;
       }
       if (h.undefined) {
@@ -377,8 +424,9 @@ class DicomWalker {
     }
   }
 
-  // Encapsulated pixel data: items of defined length up to the sequence delimiter.
-  std::uint64_t fragments(std::uint64_t pos, std::uint64_t end) {
+  // Encapsulated pixel data: items of defined length up to the sequence delimiter. The
+  // image's own (`image`) has its first frame's JPEG 2000 size read.
+  std::uint64_t fragments(std::uint64_t pos, std::uint64_t end, bool image) {
     int items = 0;
     for (;;) {
       if (pos + 8 > end) throw IoError("truncated: the encapsulated pixel data has no sequence delimiter");
@@ -386,7 +434,10 @@ class DicomWalker {
       if (h.tag == kSequenceEnd) return h.value_pos;
       if (h.tag != kItem || h.undefined) fail(h.tag, pos, "is not a pixel data fragment (malformed file)");
       // Item 0 is the basic offset table; item 1 starts the first frame.
-      if (++items == 2) codestream_size(h.value_pos, h.length);
+      if (++items == 2 && image) {
+        codestream_size(h.value_pos, h.length);
+        if (jpeg2000_) gdcm_marker_walk(h.value_pos, h.length);
+      }
       pos = h.value_pos + h.length;
     }
   }
@@ -411,6 +462,96 @@ class DicomWalker {
     f_.j2k_components = (std::uint32_t{b[36]} << 8) | b[37];
   }
 
+  // GDCM's JPEG 2000 codec walks the first fragment's marker segments itself (to tell a
+  // lossless codestream from a lossy one, after OpenJPEG has read the header): it steps
+  // over each segment by the length the segment claims, stops only at SOD or at a COD,
+  // and never checks that a step stays within the fragment (in a JP2 file it does not
+  // even count the boxes it steps over), so a damaged length made it read far beyond the
+  // fragment (a segmentation fault, found by fuzzing). The same walk here, byte for byte
+  // as GDCM 3.0 makes it; a file whose walk would read outside the fragment is refused.
+  void gdcm_marker_walk(std::uint64_t pos, std::uint64_t length) {
+    const std::uint64_t limit = pos + length;
+    auto bad = [&](std::uint64_t at) {
+      throw IoError(concat("the JPEG 2000 codestream of the first fragment (at byte ", pos,
+                           ") has a marker segment or box at byte ", at,
+                           " that claims more bytes than the fragment holds (damaged)"));
+    };
+    auto bytes = [&](std::uint64_t at, std::size_t n) {
+      if (at > limit || n > limit - at) bad(at);
+      std::uint64_t v = 0;
+      unsigned char b[8];
+      read(at, b, n);
+      for (std::size_t i = 0; i < n; ++i) v = (v << 8) | b[i];
+      return v;
+    };
+    if (length == 0) return;  // GDCM skips an empty fragment
+    // GDCM compares the first 13 bytes with the JP2 signature (12 bytes and the NUL that
+    // ends its string).
+    if (length < 13) {
+      throw IoError(concat("the first JPEG 2000 fragment (at byte ", pos, ") holds only ", length,
+                           " bytes (damaged)"));
+    }
+    // A bare codestream from `cur`, `size` bytes as GDCM counts them (wrapping as its
+    // size_t does).
+    auto codestream = [&](std::uint64_t cur, std::uint64_t size) {
+      while (size >= 2) {
+        const auto marker = static_cast<std::uint16_t>(bytes(cur, 2));
+        cur += 2;
+        size -= 2;
+        const bool no_length = (marker >= 0xFF30 && marker <= 0xFF3F) || marker == 0xFF4F || marker == 0xFF93 ||
+                               marker == 0xFFD9 || marker == 0xFF92;
+        if (no_length) {
+          if (marker == 0xFF93) return;  // SOD
+          continue;
+        }
+        if (size < 2) return;
+        const std::uint64_t l = bytes(cur, 2);
+        cur += 2;
+        size -= 2;
+        if (l < 2) return;
+        if (marker == 0xFF52) {  // COD: GDCM reads its bytes 4 and 9
+          const std::uint64_t mct = bytes(cur + 4, 1);
+          const std::uint64_t transformation = bytes(cur + 9, 1);
+          if (mct > 1 || transformation != 1) return;
+        }
+        if (l - 2 > limit - std::min(cur, limit)) bad(cur);
+        cur += l - 2;
+        size -= l - 2;
+      }
+    };
+    if (bytes(pos, 4) != 0x0000000C || bytes(pos + 4, 4) != 0x6A502020 || bytes(pos + 8, 4) != 0x0D0A870A ||
+        bytes(pos + 12, 1) != 0) {
+      codestream(pos, length);
+      return;
+    }
+    // A JP2 file: boxes up to the contiguous codestream box (jp2c).
+    std::uint64_t cur = pos;
+    std::uint64_t size = length;
+    while (size >= 4) {
+      std::uint64_t box = bytes(cur, 4);
+      cur += 4;
+      size -= 4;
+      if (size < 4) return;
+      const std::uint64_t type = bytes(cur, 4);
+      cur += 4;
+      size -= 4;
+      if (box == 1) {  // a 64-bit box length; GDCM asserts that it is there
+        if (size < 8) bad(cur);
+        box = bytes(cur, 8) - 8;
+        cur += 8;
+        size -= 8;
+      }
+      if (type == 0x6A703263) {  // jp2c
+        if (box == 0) box = length - (cur - pos) + 8;
+        if (box < 8) bad(cur);  // GDCM asserts
+        codestream(cur, box - 8);
+        return;
+      }
+      if (box < 8 || box - 8 > limit - cur) bad(cur);
+      cur += box - 8;  // GDCM does not count these bytes off `size`
+    }
+  }
+
   static constexpr std::uint64_t kBlock = 1 << 16;
 
   fs::path path_;
@@ -418,6 +559,7 @@ class DicomWalker {
   std::ifstream in_;
   std::uint64_t size_ = 0;
   bool native_ = true;
+  bool jpeg2000_ = false;  // a JPEG 2000 transfer syntax
   std::vector<char> block_;
   std::uint64_t block_start_ = 0;
 };
