@@ -23,6 +23,8 @@ constexpr int kBatch = 128;
 // Stream of the per-pixel Cranley–Patterson offsets (any constant apart from sample indices).
 constexpr std::uint64_t kRotationStream = 0x5eed0f0ffULL;
 constexpr std::uint64_t kSampleStream = 0xa05a3b1eULL;
+// Sample indices stay within 32 bits (the Sobol' and Halton index) with 4096 samples on top.
+constexpr int kMaxFirstSample = (1 << 30);
 
 double fract(double x) { return x - std::floor(x); }
 
@@ -100,6 +102,15 @@ AoSampler::AoSampler(const AoParams& params, double max_distance_mm)
   if (!(params_.strength >= 0.0f && params_.strength <= 1.0f)) {
     throw InvalidInput(concat("ambient occlusion: strength ", params_.strength, " must be in [0, 1]"));
   }
+  if (params_.first_sample < 0 || params_.first_sample > kMaxFirstSample) {
+    throw InvalidInput(concat("ambient occlusion: first sample ", params_.first_sample, " must be in [0, ",
+                              kMaxFirstSample, "]"));
+  }
+  if (params_.first_sample > 0 && params_.sequence == AoSequence::kStratified) {
+    throw InvalidInput(concat("ambient occlusion: first sample ", params_.first_sample,
+                              " continues a sequence, and a stratified grid depends on the sample count: use "
+                              "random, sobol or halton"));
+  }
   const double theta = params_.cone_angle_deg * std::numbers::pi / 180.0;
   cos_max_ = params_.cone_angle_deg == 90.0 ? 0.0 : std::cos(theta);
   sin2_max_ = params_.cone_angle_deg == 90.0 ? 1.0 : std::sin(theta) * std::sin(theta);
@@ -163,8 +174,11 @@ glm::dvec3 AoSampler::direction_in(const glm::dvec2& u, const glm::dvec3& t, con
 
 void AoSampler::ordered_samples(Rng& rng, const glm::dvec2& rotation_offset, std::span<glm::dvec2> out) const {
   const int n = static_cast<int>(out.size());
+  const int first = params_.first_sample;
+  // The point's stream stands at the first sample's position.
+  rng.discard(2 * static_cast<std::uint64_t>(first));
   if (n < kCoherentMin) {
-    for (int i = 0; i < n; ++i) out[static_cast<std::size_t>(i)] = next_sample(rng, rotation_offset, i);
+    for (int i = 0; i < n; ++i) out[static_cast<std::size_t>(i)] = next_sample(rng, rotation_offset, first + i);
     return;
   }
   // A stable counting sort by cell: a 16-ray packet then holds directions of a few
@@ -177,7 +191,7 @@ void AoSampler::ordered_samples(Rng& rng, const glm::dvec2& rotation_offset, std
   cell.resize(out.size());
   std::array<int, kCells * kCells + 1> start{};
   for (int i = 0; i < n; ++i) {
-    const glm::dvec2 u = next_sample(rng, rotation_offset, i);
+    const glm::dvec2 u = next_sample(rng, rotation_offset, first + i);
     const auto cx = static_cast<unsigned>(std::min(kCells - 1, static_cast<int>(u.x * kCells)));
     const auto cy = static_cast<unsigned>(std::min(kCells - 1, static_cast<int>(u.y * kCells)));
     const auto c = static_cast<std::uint8_t>(z_order(cx, cy));

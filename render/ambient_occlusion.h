@@ -27,6 +27,10 @@
 //   halton      radical inverses in bases 2 and 3, index 1..N;
 // sobol and halton are rotated per pixel by a random offset modulo 1 (Cranley and
 // Patterson 1976), which keeps their low discrepancy and decorrelates neighbouring pixels.
+// A point traces samples first_sample .. first_sample + samples − 1 of its sequence, so
+// renders of consecutive index ranges with one seed continue one stream: the unoccluded
+// rays of the ranges add up to those of one render of the whole range (random, sobol,
+// halton; a stratified grid depends on the sample count and cannot be continued).
 // The sequences are written out here: each is a few lines, and the shader needs random
 // access by sample index from a counter-based seed, which Boost's stateful sobol engine
 // does not give.
@@ -65,6 +69,7 @@ struct AoParams {
   bool enabled = false;
   AoMode mode = AoMode::kPerPixel;
   int samples = 16;               // rays per point, 1 to 4096
+  int first_sample = 0;           // index of the first of them in the point's sequence
   double max_distance = 30.0;     // in `unit`; the thesis's half lumen, 30 mm
   AoUnit unit = AoUnit::kMm;
   AoDistribution distribution = AoDistribution::kUniform;  // the thesis's
@@ -75,7 +80,8 @@ struct AoParams {
 };
 
 // The AO parameters with the distance in mm. Throws InvalidInput if a parameter is out
-// of the range above (the message names it) or the distance is not positive and finite.
+// of the range above (the message names it), the distance is not positive and finite, or
+// a stratified sequence has first_sample > 0.
 struct AoSampler {
   AoSampler(const AoParams& params, double max_distance_mm);
   const AoParams& params() const { return params_; }
@@ -114,15 +120,15 @@ struct AoSampler {
   double applied(double ao) const { return 1.0 - static_cast<double>(params_.strength) * (1.0 - ao); }
 
  private:
-  // All samples of one point (out.size() of them, `rng` at sample 0) in the order they
-  // are traced: with 32 or more, grouped by cells of [0, 1)² so packets are coherent.
+  // The samples of one point (out.size() of them from first_sample on; `rng` at the start
+  // of the point's stream) in the order they are traced: with 32 or more, grouped by cells of [0, 1)² so packets are coherent.
   void ordered_samples(Rng& rng, const glm::dvec2& rotation_offset, std::span<glm::dvec2> out) const;
   // Writes the rays of `count` samples of one point.
   void write_rays(const glm::dvec2* samples, const glm::dvec3& origin, const glm::dvec3& t, const glm::dvec3& b,
                   const glm::dvec3& normal, const glm::dvec3& geometric_normal, int count, Ray* rays) const;
   // The per-point Cranley–Patterson offset (0 for random and stratified).
   glm::dvec2 rotation(std::uint64_t key, std::uint64_t b) const;
-  // Sample `index` of a point whose stream `rng` stands at position 2·index.
+  // Sample `index` (first_sample included) of a point whose stream `rng` stands at position 2·index.
   glm::dvec2 next_sample(Rng& rng, const glm::dvec2& offset, int index) const;
 
   AoParams params_;

@@ -241,6 +241,47 @@ TEST(AmbientOcclusion, RandomAccessSamplesEqualTheSequentialStream) {
   }
 }
 
+// A stream continued over consecutive index ranges (first_sample) traces the rays of
+// one render of the whole range: the occluded rays of the pieces add up to its count, for
+// pieces below the coherent-order size, between it and a batch, and above a batch.
+TEST(AmbientOcclusion, ContinuedStreamsAddUpToOneLongStream) {
+  const BothPaths cup = testing::make_cup(kCupRadius, 0.5);
+  std::vector<AoSampler::Query> queries;
+  for (std::uint64_t k = 0; k < 12; ++k) {
+    const glm::dvec3 from(0.3 * static_cast<double>(k % 4) - 0.45, 0.25 * static_cast<double>(k / 4) - 0.25, 0.0);
+    const SurfaceHit hit = testing::trace_one(*cup.mesh, from, glm::dvec3(0, 0, -1));
+    ASSERT_TRUE(hit.hit) << k;
+    queries.push_back({hit.position, hit.normal, hit.geometric_normal, k, 7 * k + 1});
+  }
+  auto occluded = [&](AoSequence seq, int first, int count) {
+    AoParams p;
+    p.enabled = true;
+    p.sequence = seq;
+    p.first_sample = first;
+    p.samples = count;
+    const AoSampler s(p, 2.5 * kCupRadius);
+    std::vector<double> f(queries.size());
+    s.occlusion_factors(*cup.mesh, queries, 11, f);
+    std::vector<long> c;
+    for (double v : f) c.push_back(std::lround((1.0 - v) * count));
+    return c;
+  };
+  for (AoSequence seq : {AoSequence::kRandom, AoSequence::kSobol, AoSequence::kHalton}) {
+    const std::vector<long> whole = occluded(seq, 0, 1000);
+    for (const std::vector<int>& cuts : {std::vector<int>{0, 512, 1000}, std::vector<int>{0, 20, 150, 1000},
+                                         std::vector<int>{0, 1, 31, 32, 700, 1000}}) {
+      std::vector<long> sum(queries.size(), 0);
+      for (std::size_t k = 0; k + 1 < cuts.size(); ++k) {
+        const std::vector<long> piece = occluded(seq, cuts[k], cuts[k + 1] - cuts[k]);
+        for (std::size_t i = 0; i < sum.size(); ++i) sum[i] += piece[i];
+      }
+      for (std::size_t i = 0; i < sum.size(); ++i) {
+        EXPECT_EQ(sum[i], whole[i]) << to_string(seq) << ", " << cuts.size() - 1 << " pieces, point " << i;
+      }
+    }
+  }
+}
+
 TEST(AmbientOcclusion, InvalidParametersAreRejected) {
   AoParams p;
   p.samples = 0;
@@ -250,6 +291,15 @@ TEST(AmbientOcclusion, InvalidParametersAreRejected) {
   EXPECT_THROW(AoSampler(p, std::nan("")), InvalidInput);
   p.cone_angle_deg = 95.0;
   EXPECT_THROW(AoSampler(p, 1.0), InvalidInput);
+  p.cone_angle_deg = 90.0;
+  p.first_sample = -1;
+  EXPECT_THROW(AoSampler(p, 1.0), InvalidInput);
+  // A stratified grid depends on the sample count: it cannot be continued.
+  p.first_sample = 16;
+  p.sequence = AoSequence::kStratified;
+  EXPECT_THROW(AoSampler(p, 1.0), InvalidInput);
+  p.sequence = AoSequence::kSobol;
+  EXPECT_NO_THROW(AoSampler(p, 1.0));
 }
 
 TEST(AmbientOcclusionBake, VerticesOfAnOpenPlaneAreOneAndTheCupBottomIsAnalytic) {

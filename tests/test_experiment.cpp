@@ -91,9 +91,9 @@ TEST(Experiment, ConvergedAoReferenceMeetsItsBoundAndTheAnalyticFactor) {
   EXPECT_LE(r.se_rms, 0.002);
   EXPECT_LE(r.se_rms, r.se_p99);
   EXPECT_GE(r.passes, 2);
-  // Every hit pixel has at least two passes, none more than were rendered.
+  // Every hit pixel has two streams of at least the first pass, none beyond the cap.
   EXPECT_GE(r.samples_per_pixel_min, 2 * 256);
-  EXPECT_LE(r.samples_per_pixel_max, r.passes * 256);
+  EXPECT_LE(r.samples_per_pixel_max, 16384);
   EXPECT_GE(r.samples_per_pixel, r.samples_per_pixel_min);
   EXPECT_LE(r.samples_per_pixel, r.samples_per_pixel_max);
   EXPECT_NEAR(r.ao_mean, kAoTruth, 0.01) << "D / (2R) on the inside of a sphere";
@@ -105,6 +105,54 @@ TEST(Experiment, ConvergedAoReferenceMeetsItsBoundAndTheAnalyticFactor) {
   const double pixel_sd = std::sqrt(kAoTruth * (1.0 - kAoTruth) / 4.0);
   EXPECT_NEAR(ao.rmse, pixel_sd, 0.1 * pixel_sd) << "random sampling with 4 rays";
   EXPECT_NEAR(ao.bias, 0.0, 3.0 * pixel_sd / std::sqrt(double(ao.count)) + 0.01);
+}
+
+// The reference's stated standard error is its real error: on the small phantom (AO
+// that varies from pixel to pixel and over the hemisphere) a reference to a loose bound
+// differs from one to a tight bound on other seeds by the RMS of both stated standard
+// errors, and by no more than
+// both bounds; its streams are extended where the AO is noisy, not everywhere.
+TEST(Experiment, ConvergedAoReferenceErrorIsItsStatedStandardError) {
+  Timings timings;
+  CompareSession session(
+      [](const std::vector<std::string>& sets) {
+        std::vector<std::string> all = {"volume.phantom.size=\"small\"", "camera.width=48", "camera.height=40",
+                                        "ao.enabled=true"};
+        all.insert(all.end(), sets.begin(), sets.end());
+        return default_scene(all);
+      },
+      timings);
+  ConvergenceOptions loose;
+  loose.ao_standard_error = 0.004;
+  loose.ao_pass_samples = 64;
+  ConvergenceOptions tight = loose;
+  tight.ao_standard_error = 0.001;
+  const Reference a = converged_reference(session, {}, RenderPath::kMesh, loose);
+  tight.ao_seed_base += 1000;  // streams independent of the loose reference's
+  const Reference b = converged_reference(session, {}, RenderPath::kMesh, tight);
+  for (const Reference* r : {&a, &b}) {
+    EXPECT_TRUE(r->bound_met) << r->se_rms;
+    EXPECT_EQ(r->technique, "ao progressive");
+  }
+  EXPECT_LE(a.se_rms, 0.004);
+  EXPECT_LE(b.se_rms, 0.001);
+  EXPECT_GT(a.samples_per_pixel_max, a.samples_per_pixel_min) << "streams extended where they are noisy";
+  EXPECT_GE(a.samples_per_pixel_min, 2 * 64);
+  const std::vector<float>& ao_a = a.film->channel(a.film->find_channel("ao")).data;
+  const std::vector<float>& ao_b = b.film->channel(b.film->find_channel("ao")).data;
+  const std::vector<float>& depth = a.film->channel(a.film->find_channel("depth")).data;
+  double d2 = 0.0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < ao_a.size(); ++i) {
+    if (!std::isfinite(depth[i])) continue;
+    d2 += (double(ao_a[i]) - ao_b[i]) * (double(ao_a[i]) - ao_b[i]);
+    ++n;
+  }
+  ASSERT_GT(n, 1000u);
+  const double measured = std::sqrt(d2 / double(n));
+  const double stated = std::sqrt(a.se_rms * a.se_rms + b.se_rms * b.se_rms);
+  EXPECT_NEAR(measured, stated, 0.25 * stated) << "RMS difference of the two references against their stated errors";
+  EXPECT_LE(measured, std::hypot(0.004, 0.001));
 }
 
 TEST(Experiment, AoErrorShrinksWithSamplesWithTheMonteCarloSlopeAndQmcSteeper) {

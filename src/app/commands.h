@@ -113,7 +113,7 @@ struct CompareArgs {
   double target_error = std::numeric_limits<double>::quiet_NaN();  // --target-error E (NaN: none)
   double ao_standard_error = 0.002;   // --reference-ao-se: bound of the converged AO reference
   int ao_max_samples = 16384;         // --reference-ao-max-samples
-  int ao_pass_samples = 1024;         // --reference-ao-pass-samples
+  int ao_pass_samples = 256;          // --reference-ao-pass-samples
   std::string cache;                  // --cache DIR; empty: default_reference_cache_dir()
   bool no_cache = false;              // --no-cache
 };

@@ -113,11 +113,11 @@ int main(int argc, char** argv) {
   compare_cmd->add_option("--seeds", compare.seeds, "Render every sweep row with K seeds: per-pixel noise, bias apart")
       ->capture_default_str();
   compare_cmd->add_option("--target-error", compare.target_error, "Name the fastest row per path whose error RMSE is at most E");
-  compare_cmd->add_option("--reference-ao-se", compare.ao_standard_error, "Converged AO reference: bound on the p99 per-pixel standard error")
+  compare_cmd->add_option("--reference-ao-se", compare.ao_standard_error, "Converged AO reference: bound on the RMS per-pixel standard error")
       ->capture_default_str();
   compare_cmd->add_option("--reference-ao-max-samples", compare.ao_max_samples, "Converged AO reference: sample cap a pixel")
       ->capture_default_str();
-  compare_cmd->add_option("--reference-ao-pass-samples", compare.ao_pass_samples, "Converged AO reference: Sobol' samples a pass")
+  compare_cmd->add_option("--reference-ao-pass-samples", compare.ao_pass_samples, "Converged AO reference: Sobol' samples of each stream's first pass")
       ->capture_default_str();
   compare_cmd->add_option("--cache", compare.cache, "Folder of the converged-reference cache (default $XDG_CACHE_HOME/colonray/references or ~/.cache/colonray/references)");
   compare_cmd->add_flag("--no-cache", compare.no_cache, "Neither read nor write the reference cache");

@@ -30,12 +30,7 @@ using namespace report;
 namespace {
 
 // Bumped whenever what a cached reference holds or how it converges changes.
-constexpr int kReferenceFormat = 2;
-// The reference's AO pass p is rendered with render.seed = kReferenceSeedBase + p, far
-// from the seeds rows use (the scene's, 1 by default, and the next --seeds − 1): a row
-// with the reference's seed would share its Cranley–Patterson rotation, so its first
-// samples would be the reference's own and its error would read low.
-constexpr std::uint64_t kReferenceSeedBase = std::uint64_t{1} << 62;
+constexpr int kReferenceFormat = 3;
 // The channels of an experiment, in the order of tables and sweep.csv columns.
 const std::vector<std::string>& channel_names() {
   static const std::vector<std::string> names = {"ao", "shadow", "image", "depth", "normal", "behind_wall", "probe_depth"};
@@ -51,7 +46,7 @@ bool starts_with_any(std::string_view key, std::initializer_list<std::string_vie
 // candidate path alone): they never reach the reference.
 bool sampling_key(std::string_view key) {
   static const std::set<std::string_view> keys = {
-      "ao.samples",     "ao.sequence",         "ao.mode",        "render.seed",      "render.path",
+      "ao.samples",     "ao.first_sample",     "ao.sequence",    "ao.mode",          "render.seed",      "render.path",
       "render.threads", "surface.step",        "surface.decimate", "threshold_projection.step",
       "wall_thickness.step", "transparency.step", "transparency.step_vox"};
   return keys.count(key) > 0 || key.starts_with("implicit.") || key.starts_with("output.");
@@ -317,7 +312,6 @@ ReferencePlan plan_reference(const Scene& row_scene, const std::vector<std::stri
     plan.technique = plan.technique == "fine step" ? "fine step, ao progressive" : "ao progressive";
     plan.sets.emplace_back("ao.mode=per_pixel");
     plan.sets.emplace_back("ao.sequence=sobol");
-    plan.sets.push_back(concat("ao.samples=", c.ao_pass_samples));
   }
   return plan;
 }
@@ -326,8 +320,8 @@ std::string reference_key(const ExperimentOptions& o, const ReferencePlan& plan,
   const ConvergenceOptions& c = o.convergence;
   std::ostringstream k;
   k << "colonray reference format " << kReferenceFormat << "\npath " << to_string(path) << "\nconvergence "
-    << number_text(c.ao_standard_error) << ' ' << c.ao_pass_samples << ' ' << c.ao_min_passes << ' '
-    << c.ao_max_samples << ' ' << number_text(c.fine_step_mm) << ' ' << number_text(c.fine_step_vox) << "\nscene\n"
+    << number_text(c.ao_standard_error) << ' ' << c.ao_pass_samples << ' ' << c.ao_streams << ' '
+    << c.ao_max_samples << ' ' << c.ao_seed_base << ' ' << number_text(c.fine_step_mm) << ' ' << number_text(c.fine_step_vox) << "\nscene\n"
     << o.scene_identity << "\nsets\n"
     << join(plan.sets, "\n");
   return k.str();
@@ -335,17 +329,18 @@ std::string reference_key(const ExperimentOptions& o, const ReferencePlan& plan,
 
 nlohmann::json reference_meta(const Reference& r) {
   return {{"label", r.label},          {"technique", r.technique}, {"render_s", r.render_seconds},
-          {"cpu_s", r.cpu_seconds},    {"passes", r.passes},       {"samples_per_pixel", r.samples_per_pixel},
+          {"cpu_s", r.cpu_seconds},    {"passes", r.passes},       {"rounds", r.rounds},
+          {"samples_per_pixel", r.samples_per_pixel},
           {"se_p99", r.se_p99},        {"se_rms", r.se_rms},       {"se_max", r.se_max},
           {"bound_met", r.bound_met},  {"ao_mean", finite_or_null(r.ao_mean)},
           {"samples_per_pixel_min", r.samples_per_pixel_min}, {"samples_per_pixel_max", r.samples_per_pixel_max}};
 }
 
-// Per-pixel pass spread, smoothed: the mean of the unbiased variance of the passes over
-// the hit pixels of a (2r + 1)² window (each pixel's own estimate has passes − 1 degrees
-// of freedom, one after two passes; its neighbours vary alike, and deciding on a window
-// keeps a pixel's stop nearly independent of its own noise, so the stopped pixels' own
-// standard errors are not biased low).
+// Per-pixel squared standard error, smoothed: its mean over the hit pixels of a
+// (2r + 1)² window (each pixel's own estimate has streams − 1 degrees of freedom, one
+// with two streams; its neighbours vary alike, and deciding on a window keeps a pixel's
+// stop nearly independent of its own noise, so the stopped pixels' own standard errors
+// are not biased low).
 std::vector<double> smoothed_variance(const std::vector<double>& variance, const std::vector<std::uint8_t>& is_hit,
                                       int width, int height, int r) {
   // Summed-area tables of the variance and of the hit count.
@@ -375,24 +370,44 @@ std::vector<double> smoothed_variance(const std::vector<double>& variance, const
   return out;
 }
 
-// Passes a pixel should have so that the RMS standard error meets `bound` at the least
-// total number of passes, from the smoothed pass variances v: minimising Σ k_i subject
-// to mean(v_i / k_i) ≤ bound² gives k_i = λ·√v_i (Neyman allocation), clamped to
-// [have_i, max_passes]; λ by bisection.
-std::vector<int> pass_targets(const std::vector<double>& v, const std::vector<int>& have,
-                              const std::vector<std::size_t>& hits, double bound, int max_passes) {
+// The stream lengths a pixel extends to: `first` (the first pass) times 1, 1.5, 2, 3, 4,
+// 6, ..., capped at `most`. Few distinct lengths keep the passes of a round few.
+int stream_level_at_least(int samples, int first, int most) {
+  long long level = first, power = first;  // power: first·2^k, the level or the one above it
+  while (level < samples && level < most) {
+    level = level == power ? std::max(power + 1, power * 3 / 2) : (power *= 2);
+  }
+  return static_cast<int>(std::min<long long>(level, most));
+}
+
+// Exponent of the squared standard error of randomised QMC on a visibility edge against
+// the samples of a stream, SE² ∝ N^-1.5 (Owen 1997's rate for a 2D integrand with a
+// discontinuity along a curve); it guides the allocation only, the bound is checked on
+// the measured spread.
+constexpr double kQmcVarianceRate = 1.5;
+
+// The samples a stream of each hit pixel should reach so that the RMS standard error
+// meets `bound` at the least total of samples, from the smoothed squared standard errors
+// s_i at the current lengths n_i: with SE_i²(m) = s_i·(n_i/m)^β, minimising Σ m_i subject
+// to mean(SE_i²(m_i)) ≤ bound² gives m_i = (t·s_i·n_i^β)^(1/(1+β)) (a Neyman allocation
+// for a rate β), clamped to [n_i, most] and rounded up to a stream level; t by
+// bisection on its logarithm.
+std::vector<int> stream_targets(const std::vector<double>& s, const std::vector<int>& have,
+                                const std::vector<std::size_t>& hits, double bound, int first, int most) {
   const double budget = bound * bound * static_cast<double>(hits.size());
-  auto target = [&](double lambda, std::size_t i) {
-    const double k = std::ceil(lambda * std::sqrt(v[i]));
-    return std::clamp(static_cast<int>(std::min(k, double(max_passes))), have[i], max_passes);
+  const double b = kQmcVarianceRate;
+  auto target = [&](double log_t, std::size_t i) {
+    if (!(s[i] > 0.0)) return have[i];
+    const double m = std::exp((log_t + std::log(s[i]) + b * std::log(double(have[i]))) / (1.0 + b));
+    const int wanted = m >= double(most) ? most : std::max(have[i], static_cast<int>(std::ceil(m)));
+    return std::max(have[i], stream_level_at_least(wanted, first, most));
   };
-  auto predicted = [&](double lambda) {
+  auto predicted = [&](double log_t) {
     double e = 0.0;
-    for (std::size_t i : hits) e += v[i] / target(lambda, i);
+    for (std::size_t i : hits) e += s[i] * std::pow(double(have[i]) / target(log_t, i), b);
     return e;
   };
-  double lo = 0.0, hi = 1.0;
-  while (predicted(hi) > budget && hi < 1e12) hi *= 2.0;
+  double lo = -200.0, hi = 200.0;
   for (int it = 0; it < 60; ++it) {
     const double mid = 0.5 * (lo + hi);
     (predicted(mid) > budget ? lo : hi) = mid;
@@ -402,17 +417,20 @@ std::vector<int> pass_targets(const std::vector<double>& v, const std::vector<in
   return t;
 }
 
-// The reference of one plan: one render, or AO passes until the bound holds.
+// The reference of one plan: one render, or AO streams extended until the bound holds.
 //
-// AO: every hit pixel gets ao_min_passes passes (full frames), then passes go only to
-// the pixels that need them: each round gives one more pass to every pixel below its
-// Neyman target (pass_targets on the smoothed pass variance) and renders only those
-// pixels (CompareSession::run with a pixel mask), until the RMS over the hit pixels of
-// the per-pixel standard error of the mean — each pixel's own pass spread / √its passes —
-// is at most the bound, or every pixel has the cap. Pass p is rendered with render.seed =
-// kReferenceSeedBase + p, so every pass of a pixel has its own Cranley–Patterson rotation
-// and the passes of a pixel are independent unbiased estimates whatever rounds it took
-// part in.
+// AO: every hit pixel has ao_streams independent Sobol' streams, stream j rendered with
+// render.seed = ao_seed_base + 1 + j (its own Cranley–Patterson rotation), so the
+// streams' estimates of a pixel are independent and unbiased; their mean is the
+// converged factor and their spread gives its standard error. The first pass renders
+// ao_pass_samples samples of every stream of every hit pixel; each later round extends
+// the streams of only the pixels below their share (stream_targets on the smoothed
+// squared standard error) by rendering the next index range of the same streams
+// (ao.first_sample; CompareSession::run with a pixel mask, one pass a range), until the
+// RMS over the hit pixels of the per-pixel standard error of the mean is at most the
+// bound, or every pixel has the cap. A stream continued keeps converging at the QMC
+// rate, where a new pass would restart it: this is why the streams are extended rather
+// than passes added.
 Reference compute_reference(CompareSession& session, const ReferencePlan& plan, RenderPath path,
                             const ConvergenceOptions& c) {
   Reference ref;
@@ -426,31 +444,35 @@ Reference compute_reference(CompareSession& session, const ReferencePlan& plan, 
     ref.film = std::make_shared<const Film>(std::move(run.film));
     return ref;
   }
-  const int max_passes = std::max(c.ao_min_passes, c.ao_max_samples / std::max(1, c.ao_pass_samples));
+  const int streams = c.ao_streams;
+  const int first_samples = c.ao_pass_samples;
+  const int most = std::max(first_samples, c.ao_max_samples / streams);  // samples a stream
   std::shared_ptr<Film> film;
-  std::vector<double> sum, sum2;
-  std::vector<glm::dvec3> color;
-  std::vector<int> passes;
+  std::vector<std::vector<double>> unoccluded(static_cast<std::size_t>(streams));  // Σ ao × samples, per stream
+  std::vector<glm::dvec3> color;  // Σ colour × samples over the streams
+  std::vector<int> length;        // samples every stream of the pixel has
   std::vector<std::uint8_t> is_hit;
   std::vector<std::size_t> hits;
-  int seed = 0;
-  auto add_pass = [&](const std::vector<std::uint8_t>* mask) {
+  // Renders samples [first, first + count) of stream j of the pixels of `mask` (null: all).
+  auto render = [&](int j, int first, int count, const std::vector<std::uint8_t>* mask) {
     std::vector<std::string> sets = plan.sets;
-    sets.push_back(concat("render.seed=", kReferenceSeedBase + static_cast<std::uint64_t>(++seed)));
+    sets.push_back(concat("render.seed=", c.ao_seed_base + static_cast<std::uint64_t>(j) + 1u));
+    sets.push_back(concat("ao.first_sample=", first));
+    sets.push_back(concat("ao.samples=", count));
     PathRun run = session.run(session.load(sets), path, mask);
     ref.label = run.label;
     ref.render_seconds += run.render_seconds;
     ref.cpu_seconds += run.render_cpu_seconds;
+    ++ref.passes;
     const int ao = run.film.find_channel("ao");
     CHECK(ao >= 0, "the reference pass has no ao channel");
-    const bool first = !film;
-    if (first) {
+    const bool initial = !film;
+    if (initial) {
       film = std::make_shared<Film>(std::move(run.film));
       const std::size_t n = film->pixel_count();
-      sum.assign(n, 0.0);
-      sum2.assign(n, 0.0);
+      for (auto& u : unoccluded) u.assign(n, 0.0);
       color.assign(n, glm::dvec3(0.0));
-      passes.assign(n, 0);
+      length.assign(n, 0);
       is_hit.assign(n, 0);
       const int depth = film->find_channel("depth");
       for (std::size_t i = 0; i < n; ++i) {
@@ -460,62 +482,80 @@ Reference compute_reference(CompareSession& session, const ReferencePlan& plan, 
         }
       }
     }
-    const Film& f = first ? *film : run.film;
+    const Film& f = initial ? *film : run.film;
     const std::vector<float>& a = f.channel(ao).data;
-    for (std::size_t i = 0; i < sum.size(); ++i) {
+    std::vector<double>& u = unoccluded[static_cast<std::size_t>(j)];
+    for (std::size_t i : hits) {
       if (mask && !(*mask)[i]) continue;
-      sum[i] += a[i];
-      sum2[i] += double(a[i]) * double(a[i]);
-      color[i] += glm::dvec3(f.color()[i]);
-      ++passes[i];
+      u[i] += double(a[i]) * count;
+      color[i] += glm::dvec3(f.color()[i]) * double(count);
     }
   };
-  for (int p = 0; p < c.ao_min_passes; ++p) add_pass(nullptr);
-  std::vector<double> variance(sum.size(), 0.0);
+  // Extends the streams of the pixels of `mask` from `from` to `to` samples, in passes of
+  // at most 4096 samples (the sampler's limit).
+  auto extend = [&](int from, int to, const std::vector<std::uint8_t>* mask) {
+    for (int first = from; first < to; first += 4096) {
+      for (int j = 0; j < streams; ++j) render(j, first, std::min(4096, to - first), mask);
+    }
+  };
+  ref.passes = 0;
+  extend(0, first_samples, nullptr);
+  for (std::size_t i : hits) length[i] = first_samples;
+  int rounds = 1;
+  std::vector<double> variance(length.size(), 0.0);  // squared standard error of the pixel's mean
   for (;;) {
     double se2 = 0.0;
     bool capped = true;
     for (std::size_t i : hits) {
-      const double k = passes[i];
-      variance[i] = std::max(0.0, (sum2[i] - sum[i] * sum[i] / k) / (k - 1.0));
-      se2 += variance[i] / k;
-      capped = capped && passes[i] >= max_passes;
+      const double n = length[i];
+      double mean = 0.0, m2 = 0.0;
+      for (const auto& u : unoccluded) mean += u[i] / n;
+      mean /= streams;
+      for (const auto& u : unoccluded) m2 += (u[i] / n - mean) * (u[i] / n - mean);
+      variance[i] = m2 / (double(streams) * (streams - 1.0));
+      se2 += variance[i];
+      capped = capped && length[i] >= most;
     }
     ref.se_rms = hits.empty() ? 0.0 : std::sqrt(se2 / static_cast<double>(hits.size()));
     ref.bound_met = ref.se_rms <= c.ao_standard_error;
-    ref.passes = seed;
     if (ref.bound_met || capped) break;
     if (stderr_is_terminal()) {
-      std::cerr << "reference: " << seed << " passes, standard error rms " << fixed(ref.se_rms, 5) << " (bound "
+      std::cerr << "reference: round " << rounds << ", standard error rms " << fixed(ref.se_rms, 5) << " (bound "
                 << c.ao_standard_error << ")\n";
     }
     const std::vector<double> smooth = smoothed_variance(variance, is_hit, film->width(), film->height(), 2);
-    const std::vector<int> target = pass_targets(smooth, passes, hits, c.ao_standard_error, max_passes);
-    std::vector<std::uint8_t> mask(sum.size(), 0);
-    std::size_t marked = 0;
-    for (std::size_t i : hits) {
-      if (target[i] > passes[i]) {
-        mask[i] = 1;
-        ++marked;
-      }
-    }
+    std::vector<int> target = stream_targets(smooth, length, hits, c.ao_standard_error, first_samples, most);
+    bool any = false;
+    for (std::size_t i : hits) any = any || target[i] > length[i];
     // The smoothed prediction met the bound but the pixels' own estimates do not: the
-    // pixels under the cap with the largest own standard error get the next pass.
-    if (marked == 0) {
+    // streams of the pixels under the cap with the largest own standard error go one level up.
+    if (!any) {
       std::vector<double> own;
       for (std::size_t i : hits) {
-        if (passes[i] < max_passes) own.push_back(variance[i] / passes[i]);
+        if (length[i] < most) own.push_back(variance[i]);
       }
       if (own.empty()) break;
       std::nth_element(own.begin(), own.begin() + static_cast<std::ptrdiff_t>(own.size() / 2), own.end());
       const double median = own[own.size() / 2];
       for (std::size_t i : hits) {
-        if (passes[i] < max_passes && variance[i] / passes[i] >= median) mask[i] = 1;
+        if (length[i] < most && variance[i] >= median) {
+          target[i] = stream_level_at_least(length[i] + 1, first_samples, most);
+        }
       }
     }
-    add_pass(&mask);
+    // One group of passes for each (current, target) pair of lengths.
+    std::map<std::pair<int, int>, std::vector<std::uint8_t>> groups;
+    for (std::size_t i : hits) {
+      if (target[i] <= length[i]) continue;
+      std::vector<std::uint8_t>& mask = groups[{length[i], target[i]}];
+      if (mask.empty()) mask.assign(length.size(), 0);
+      mask[i] = 1;
+    }
+    for (const auto& [range, mask] : groups) extend(range.first, range.second, &mask);
+    for (std::size_t i : hits) length[i] = std::max(length[i], target[i]);
+    ++rounds;
   }
-  // The converged film: per pixel the mean AO and colour of its passes (the colour is
+  // The converged film: per pixel the mean AO and colour of its streams (the colour is
   // linear in the AO factor), the geometry of the first pass (identical in all), the
   // per-pixel standard error.
   std::vector<double> se;
@@ -523,28 +563,28 @@ Reference compute_reference(CompareSession& session, const ReferencePlan& plan, 
   std::vector<float>& a = film->channel(film->find_channel("ao")).data;
   std::vector<float>& se_channel = film->channel(film->add_channel("ao_se", 0.0f)).data;
   double ao_sum = 0.0, samples_sum = 0.0;
-  int min_passes = max_passes, most_passes = 0;
+  int shortest = most, longest = 0;
   for (std::size_t i : hits) {
-    const double k = passes[i];
-    ao_sum += sum[i] / k;
-    samples_sum += k * c.ao_pass_samples;
-    min_passes = std::min(min_passes, passes[i]);
-    most_passes = std::max(most_passes, passes[i]);
-    se.push_back(std::sqrt(variance[i] / k));
+    const double n = double(length[i]) * streams;
+    double u = 0.0;
+    for (const auto& s : unoccluded) u += s[i];
+    ao_sum += u / n;
+    samples_sum += n;
+    shortest = std::min(shortest, length[i]);
+    longest = std::max(longest, length[i]);
+    se.push_back(std::sqrt(variance[i]));
+    a[i] = static_cast<float>(u / n);
+    film->color()[i] = glm::vec3(color[i] / n);
+    se_channel[i] = static_cast<float>(std::sqrt(variance[i]));
   }
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    const double k = std::max(1, passes[i]);
-    a[i] = static_cast<float>(sum[i] / k);
-    film->color()[i] = glm::vec3(color[i] / k);
-    if (is_hit[i]) se_channel[i] = static_cast<float>(std::sqrt(variance[i] / k));
-  }
-  const ErrorStats s = error_stats(se);
-  ref.se_p99 = s.p99;
-  ref.se_max = s.max;
+  const ErrorStats st = error_stats(se);
+  ref.se_p99 = st.p99;
+  ref.se_max = st.max;
+  ref.rounds = rounds;
   ref.ao_mean = hits.empty() ? kNaN : ao_sum / static_cast<double>(hits.size());
   ref.samples_per_pixel = hits.empty() ? 0 : static_cast<int>(std::lround(samples_sum / static_cast<double>(hits.size())));
-  ref.samples_per_pixel_min = hits.empty() ? 0 : min_passes * c.ao_pass_samples;
-  ref.samples_per_pixel_max = most_passes * c.ao_pass_samples;
+  ref.samples_per_pixel_min = hits.empty() ? 0 : shortest * streams;
+  ref.samples_per_pixel_max = longest * streams;
   ref.film = std::move(film);
   return ref;
 }
@@ -552,6 +592,12 @@ Reference compute_reference(CompareSession& session, const ReferencePlan& plan, 
 std::string path_name(RenderPath p) { return std::string(to_string(p)); }
 
 }  // namespace
+
+Reference converged_reference(CompareSession& session, const std::vector<std::string>& sets, RenderPath path,
+                              const ConvergenceOptions& convergence) {
+  const ReferencePlan plan = plan_reference(session.load(sets), sets, path, convergence);
+  return compute_reference(session, plan, path, convergence);
+}
 
 fs::path default_reference_cache_dir() {
   const fs::path root = user_cache_dir();
@@ -608,10 +654,11 @@ void validate_experiment_options(const ExperimentOptions& o) {
   }
   const ConvergenceOptions& conv = o.convergence;
   if (!(conv.ao_standard_error > 0.0) || conv.ao_pass_samples < 1 || conv.ao_pass_samples > 4096 ||
-      conv.ao_min_passes < 2 || conv.ao_max_samples < conv.ao_pass_samples || !(conv.fine_step_mm > 0.0) ||
+      conv.ao_streams < 2 || conv.ao_streams > 64 || conv.ao_max_samples < conv.ao_streams * conv.ao_pass_samples || !(conv.fine_step_mm > 0.0) ||
       !(conv.fine_step_vox > 0.0)) {
     throw InvalidInput("convergence options: expected a positive standard-error bound and fine steps, 1 to 4096 "
-                       "samples a pass, at least 2 passes and a sample cap of at least one pass");
+                       "samples a stream's first pass, 2 to 64 streams and a sample cap of at least the first pass of every "
+                       "stream");
   }
   std::set<std::string> seen;
   for (const SweepSpec& s : o.sweeps) {
@@ -672,6 +719,7 @@ ExperimentResult run_experiment(CompareSession& session, const ExperimentOptions
         ref.render_seconds = m.value("render_s", 0.0);
         ref.cpu_seconds = m.value("cpu_s", 0.0);
         ref.passes = m.value("passes", 1);
+        ref.rounds = m.value("rounds", 1);
         ref.samples_per_pixel = m.value("samples_per_pixel", 0);
         ref.samples_per_pixel_min = m.value("samples_per_pixel_min", 0);
         ref.samples_per_pixel_max = m.value("samples_per_pixel_max", 0);
@@ -875,7 +923,7 @@ nlohmann::json experiment_json(const ExperimentResult& x) {
             {"path", path_name(x.reference_path)},
             {"ao_standard_error", c.ao_standard_error},
             {"ao_pass_samples", c.ao_pass_samples},
-            {"ao_min_passes", c.ao_min_passes},
+            {"ao_streams", c.ao_streams},
             {"ao_max_samples", c.ao_max_samples},
             {"fine_step_mm", c.fine_step_mm},
             {"fine_step_vox", c.fine_step_vox},
@@ -940,7 +988,7 @@ std::string experiment_table(const ExperimentResult& x) {
     const Reference& r = x.references[i];
     out << "  reference " << i << ": " << r.label << ", " << r.technique;
     if (r.samples_per_pixel > 0) {
-      out << ", " << r.passes << " passes, " << r.samples_per_pixel << " AO samples a hit pixel on average ("
+      out << ", " << r.rounds << " rounds (" << r.passes << " passes), " << r.samples_per_pixel << " AO samples a hit pixel on average ("
           << r.samples_per_pixel_min << " to " << r.samples_per_pixel_max << "), standard error rms "
           << fixed(r.se_rms, 5) << " p99 " << fixed(r.se_p99, 5) << " (bound on the rms "
           << x.convergence.ao_standard_error

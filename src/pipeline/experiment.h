@@ -9,17 +9,18 @@
 //   - the reference path is `reference` (implicit by default, the design's truth, or
 //     mesh), the implicit caster in `exact` mode, the mesh at surface.step 1 and no
 //     decimation;
-//   - ambient occlusion converges progressively: passes of `ao_pass_samples` Sobol'
-//     samples, each with its own Cranley–Patterson rotation (render.seed 2^62 + pass, never
-//     a row's seed), so the passes are independent unbiased estimates (randomised QMC: one
-//     large pass converges faster than many small ones, N^-0.75 against N^-0.5 on a
-//     visibility edge); the per-pixel standard error of their mean is their spread over
-//     √passes. Every hit pixel gets `ao_min_passes`, then passes go only to the pixels
-//     that need them most (a Neyman allocation on the pass spread smoothed over 5 × 5
-//     pixels; only those pixels are rendered) until the RMS over the hit pixels of the
-//     per-pixel standard error (the noise it adds to a measured RMSE) is at most
-//     `ao_standard_error` or every pixel has `ao_max_samples`; its p99 and max are
-//     reported;
+//   - ambient occlusion converges progressively: every hit pixel has `ao_streams`
+//     independent Sobol' streams, each with its own Cranley–Patterson rotation
+//     (render.seed 2^62 + 1 + stream, never a row's seed), so their estimates are
+//     independent and unbiased and the per-pixel standard error of their mean is their
+//     spread over √streams. Each stream starts with `ao_pass_samples` samples; then the
+//     streams of only the pixels that need it most (a Neyman allocation on the squared
+//     standard error smoothed over 5 × 5 pixels) are extended with the next samples of
+//     the same sequence (randomised QMC keeps its N^-0.75 on a visibility edge along one
+//     stream, where new independent passes would average as N^-0.5) until the RMS over
+//     the hit pixels of the per-pixel standard error (the noise it adds to a measured
+//     RMSE) is at most `ao_standard_error` or every pixel has `ao_max_samples`; its p99
+//     and max are reported;
 //   - behind-the-wall probes (threshold projection, wall thickness, transparency) march
 //     at `fine_step_mm` (transparency.step_vox scenes at `fine_step_vox`);
 //   - hard shadows, depth and normals are deterministic and take the reference path's
@@ -32,6 +33,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <filesystem>
 #include <limits>
 #include <map>
@@ -49,8 +51,13 @@ namespace colonray {
 
 struct ConvergenceOptions {
   double ao_standard_error = 0.002;  // bound on the RMS per-pixel standard error of the AO factor
-  int ao_pass_samples = 1024;        // Sobol' samples a pass
-  int ao_min_passes = 2;             // a standard error needs two independent passes
+  int ao_pass_samples = 256;         // Sobol' samples of a stream's first pass
+  int ao_streams = 2;                // independent streams a pixel: a standard error needs two
+  // Stream j is rendered with render.seed = ao_seed_base + 1 + j, far from the seeds rows
+  // use (the scene's, 1 by default, and the next --seeds − 1): a row with a stream's seed
+  // would share its Cranley–Patterson rotation, so its samples would be the reference's
+  // own and its error would read low.
+  std::uint64_t ao_seed_base = std::uint64_t{1} << 62;
   int ao_max_samples = 16384;        // per pixel: the cap when the bound is not met
   double fine_step_mm = 0.02;        // behind-the-wall probes
   double fine_step_vox = 0.02;
@@ -99,7 +106,8 @@ struct Reference {
   std::shared_ptr<const Film> film;  // colour (mean of the passes) and the AOVs; ao_se for AO
   double render_seconds = 0.0;   // wall time of all its passes when it was computed
   double cpu_seconds = 0.0;
-  int passes = 1;                // AO: the passes rendered (a pixel has ao_min_passes or more of them)
+  int passes = 1;                // AO: the renders (one stream's index range over the pixels of a mask each)
+  int rounds = 1;                // AO: the first pass of every stream, then one a round of extensions
   int samples_per_pixel = 0;     // AO samples a hit pixel, mean over the hit pixels (0 without AO)
   int samples_per_pixel_min = 0, samples_per_pixel_max = 0;
   double se_p99 = 0.0, se_rms = 0.0, se_max = 0.0;  // per-pixel standard error of the AO factor
@@ -173,6 +181,12 @@ std::vector<bool> pareto_front(const std::vector<glm::dvec2>& time_error);
 // Least-squares slope of log10 y against log10 x (NaN with fewer than two positive points
 // at distinct x).
 double log_log_slope(const std::vector<glm::dvec2>& points);
+
+// The converged reference of the scene `session` loads with `sets` (the row's overrides;
+// the keys that only sample a technique are dropped) on `path`, without the disk cache:
+// what run_experiment measures every row against, its film included.
+Reference converged_reference(CompareSession& session, const std::vector<std::string>& sets, RenderPath path,
+                              const ConvergenceOptions& convergence);
 
 // Throws InvalidInput for seeds < 1, no sweep or a repeated sweep key, a non-positive
 // target error or convergence settings out of range.

@@ -191,6 +191,7 @@ constexpr auto describe_fields(std::type_identity<AoParams>) {
   return std::tuple{Field{"enabled", &P::enabled},
                     Field{"mode", &P::mode},
                     Field{"samples", &P::samples},
+                    Field{"first_sample", &P::first_sample},
                     Field{"max_distance", &P::max_distance},
                     Field{"unit", &P::unit},
                     Field{"distribution", &P::distribution},

@@ -93,6 +93,7 @@ void read_ao(TableReader& t, AoSpec& a) {
   a.enabled = t.boolean("enabled", true);
   a.mode = t.string("mode", "per_pixel", {"per_pixel", "baked"}) == "baked" ? AoMode::kBaked : AoMode::kPerPixel;
   a.samples = t.integer("samples", a.samples, 1, 4096);
+  a.first_sample = t.integer("first_sample", a.first_sample, 0, 1 << 30);
   a.unit = t.string("unit", "mm", {"mm", "voxels"}) == "voxels" ? AoUnit::kVoxels : AoUnit::kMm;
   a.max_distance = t.number("max_distance", a.max_distance, Range{0.0, 1e5, true, false});
   a.distribution =
@@ -105,8 +106,12 @@ void read_ao(TableReader& t, AoSpec& a) {
                : sequence == "sobol"    ? AoSequence::kSobol
                : sequence == "halton"   ? AoSequence::kHalton
                                         : AoSequence::kRandom;
+  if (a.first_sample > 0 && a.sequence == AoSequence::kStratified) {
+    t.fail("first_sample", "continues a sequence, and a stratified grid depends on the sample count: use "
+                           "sequence = \"random\", \"sobol\" or \"halton\"");
+  }
   a.strength = static_cast<float>(t.number("strength", a.strength, Range::closed(0.0, 1.0)));
-  t.finish({"enabled", "mode", "samples", "unit", "max_distance", "distribution", "cone_angle", "compensate",
+  t.finish({"enabled", "mode", "samples", "first_sample", "unit", "max_distance", "distribution", "cone_angle", "compensate",
             "sequence", "strength"});
 }
 
