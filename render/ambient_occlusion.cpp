@@ -116,6 +116,17 @@ AoSampler::AoSampler(const AoParams& params, double max_distance_mm)
   sin2_max_ = params_.cone_angle_deg == 90.0 ? 1.0 : std::sin(theta) * std::sin(theta);
   strata_x_ = std::max(1, static_cast<int>(std::floor(std::sqrt(static_cast<double>(params_.samples)))));
   strata_y_ = std::max(1, params_.samples / strata_x_);
+  // The unrotated points every point of the frame shares, computed once: the sequences'
+  // digit loops are otherwise a tenth of a 1024-sample frame.
+  if (params_.sequence == AoSequence::kSobol || params_.sequence == AoSequence::kHalton) {
+    points_.resize(static_cast<std::size_t>(params_.samples));
+    for (int i = 0; i < params_.samples; ++i) points_[static_cast<std::size_t>(i)] = sequence_point(params_.first_sample + i);
+  }
+}
+
+glm::dvec2 AoSampler::sequence_point(int index) const {
+  return params_.sequence == AoSequence::kSobol ? sobol_2d(static_cast<std::uint32_t>(index))
+                                                : halton_2d(static_cast<std::uint32_t>(index) + 1u);
 }
 
 glm::dvec2 AoSampler::rotation(std::uint64_t key, std::uint64_t b) const {
@@ -126,22 +137,17 @@ glm::dvec2 AoSampler::rotation(std::uint64_t key, std::uint64_t b) const {
 }
 
 glm::dvec2 AoSampler::next_sample(Rng& rng, const glm::dvec2& offset, int index) const {
-  // Every sample draws two values from the point's stream (used or not), so sample i is
-  // at stream position 2i whatever the sequence.
+  if (params_.sequence == AoSequence::kSobol || params_.sequence == AoSequence::kHalton) {
+    // The stream is not read: the rotation is the point's only randomness.
+    const auto k = static_cast<std::size_t>(index - params_.first_sample);
+    const glm::dvec2 p = index >= params_.first_sample && k < points_.size() ? points_[k] : sequence_point(index);
+    return {fract(p.x + offset.x), fract(p.y + offset.y)};
+  }
+  // Random and stratified samples draw two values from the point's stream each, so
+  // sample i is at stream position 2i.
   const double j1 = rng.uniform(), j2 = rng.uniform();
-  switch (params_.sequence) {
-    case AoSequence::kRandom: break;
-    case AoSequence::kStratified:
-      if (index < strata_x_ * strata_y_) {
-        return {(index % strata_x_ + j1) / strata_x_, (index / strata_x_ + j2) / strata_y_};
-      }
-      break;
-    case AoSequence::kSobol:
-    case AoSequence::kHalton: {
-      const glm::dvec2 p = params_.sequence == AoSequence::kSobol ? sobol_2d(static_cast<std::uint32_t>(index))
-                                                                  : halton_2d(static_cast<std::uint32_t>(index) + 1u);
-      return {fract(p.x + offset.x), fract(p.y + offset.y)};
-    }
+  if (params_.sequence == AoSequence::kStratified && index < strata_x_ * strata_y_) {
+    return {(index % strata_x_ + j1) / strata_x_, (index / strata_x_ + j2) / strata_y_};
   }
   return {j1, j2};
 }

@@ -18,7 +18,7 @@
 //
 // Sequences (all per pixel, so an image does not depend on the thread count). Each point
 // has its own counter-based stream keyed by (seed, a, b) — pixel x, y or a vertex —, of
-// which sample i uses positions 2i and 2i + 1:
+// which sample i of random and stratified uses positions 2i and 2i + 1:
 //   random      independent uniforms from the stream;
 //   stratified  a jittered sx × sy grid, sx = floor(√N), sy = floor(N / sx), the rest
 //               of the N samples independent;
@@ -45,6 +45,7 @@
 #include <cstdint>
 #include <span>
 #include <string_view>
+#include <vector>
 
 #include <glm/glm.hpp>
 
@@ -128,14 +129,18 @@ struct AoSampler {
                   const glm::dvec3& normal, const glm::dvec3& geometric_normal, int count, Ray* rays) const;
   // The per-point Cranley–Patterson offset (0 for random and stratified).
   glm::dvec2 rotation(std::uint64_t key, std::uint64_t b) const;
-  // Sample `index` (first_sample included) of a point whose stream `rng` stands at position 2·index.
+  // Sample `index` (first_sample included) of a point whose stream `rng` stands at
+  // position 2·index (random and stratified; sobol and halton do not read it).
   glm::dvec2 next_sample(Rng& rng, const glm::dvec2& offset, int index) const;
+  // Element `index` of the sobol or halton sequence, unrotated.
+  glm::dvec2 sequence_point(int index) const;
 
   AoParams params_;
   double max_distance_mm_ = 0.0;
   double cos_max_ = 0.0;   // cos θmax
   double sin2_max_ = 1.0;  // sin²θmax
   int strata_x_ = 1, strata_y_ = 1;
+  std::vector<glm::dvec2> points_;  // sobol, halton: sequence_point(first_sample + i), i < samples
 };
 
 // Points of the sequences, exposed for tests: element `index` of the 2D Sobol' (0, 2)
