@@ -155,6 +155,38 @@ TEST(Experiment, ConvergedAoReferenceErrorIsItsStatedStandardError) {
   EXPECT_LE(measured, std::hypot(0.004, 0.001));
 }
 
+// The ao RMSE of a row has the reference's own noise removed: measured against a loose
+// reference it agrees with the same row against a reference four times tighter, where
+// the raw RMSE against the loose one reads high by that noise.
+TEST(Experiment, AoRmseWithTheReferenceNoiseRemovedAgreesWithATighterReference) {
+  Timings timings;
+  CompareSession session(
+      [](const std::vector<std::string>& sets) {
+        std::vector<std::string> all = {"volume.phantom.size=\"small\"", "camera.width=48", "camera.height=40",
+                                        "ao.enabled=true", "ao.sequence=sobol"};
+        all.insert(all.end(), sets.begin(), sets.end());
+        return default_scene(all);
+      },
+      timings);
+  ExperimentOptions o;
+  o.sweeps = {parse_sweep("ao.samples=64,256")};
+  o.reference = RenderPath::kMesh;
+  o.convergence.ao_standard_error = 0.004;
+  const ExperimentResult loose = run_experiment(session, o);
+  o.convergence.ao_standard_error = 0.001;
+  const ExperimentResult tight = run_experiment(session, o);
+  for (std::size_t i = 0; i < 2; ++i) {
+    const ChannelError& a = loose.rows[i].errors.at("ao");
+    const ChannelError& b = tight.rows[i].errors.at("ao");
+    EXPECT_NEAR(a.reference_variance, loose.references[0].se_rms * loose.references[0].se_rms,
+                0.3 * a.reference_variance);
+    EXPECT_NEAR(a.rmse * a.rmse, a.rmse_raw * a.rmse_raw - a.reference_variance, 1e-12);
+    EXPECT_NEAR(a.rmse, b.rmse, 0.06 * b.rmse) << loose.rows[i].values[0].second << " samples: corrected, loose "
+                                               << a.rmse << " (raw " << a.rmse_raw << ") against tight " << b.rmse;
+    EXPECT_GT(a.rmse_raw - b.rmse, 2.0 * std::abs(a.rmse - b.rmse)) << "the raw error reads high by the noise";
+  }
+}
+
 TEST(Experiment, AoErrorShrinksWithSamplesWithTheMonteCarloSlopeAndQmcSteeper) {
   AoBall f;
   ExperimentOptions o = f.options({"ao.sequence=random,sobol", "ao.samples=4,16,64"});

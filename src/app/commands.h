@@ -111,7 +111,7 @@ struct CompareArgs {
   std::string reference = "implicit";  // --reference implicit|mesh
   int seeds = 1;                      // --seeds K
   double target_error = std::numeric_limits<double>::quiet_NaN();  // --target-error E (NaN: none)
-  double ao_standard_error = 0.002;   // --reference-ao-se: bound of the converged AO reference
+  double ao_standard_error = 0.004;   // --reference-ao-se: bound of the converged AO reference
   int ao_max_samples = 16384;         // --reference-ao-max-samples
   int ao_pass_samples = 256;          // --reference-ao-pass-samples
   std::string cache;                  // --cache DIR; empty: default_reference_cache_dir()

@@ -118,7 +118,24 @@ std::map<std::string, ChannelError> channel_errors(const Film& c, const Film& r,
     }
     out[name] = summarize(e);
   };
-  if (ao) scalar("ao");
+  if (ao) {
+    scalar("ao");
+    // The converged reference's own noise adds its mean square to the measured MSE (the
+    // candidate's samples are independent of the reference's streams): removing the mean
+    // of the reference's per-pixel squared standard error leaves an unbiased estimate of
+    // the candidate's MSE against the exact AO factor.
+    const int ic = c.find_channel("ao"), ir = r.find_channel("ao"), is = r.find_channel("ao_se");
+    if (ic >= 0 && ir >= 0 && is >= 0 && out.count("ao") && out["ao"].count > 0) {
+      double v = 0.0;
+      for (std::size_t i = 0; i < n; ++i) {
+        if (hit(c, dc, i) && hit(r, dr, i)) v += double(r.channel(is).data[i]) * double(r.channel(is).data[i]);
+      }
+      ChannelError& e = out["ao"];
+      e.reference_variance = v / static_cast<double>(e.count);
+      e.rmse_raw = e.rmse;
+      e.rmse = std::sqrt(std::max(0.0, e.rmse_raw * e.rmse_raw - e.reference_variance));
+    }
+  }
   if (shadow) scalar("shadow");
   scalar("depth");
   {
@@ -231,6 +248,10 @@ nlohmann::json channel_json(const ChannelError& e) {
   if (e.only_candidate || e.only_reference) {
     j["only_candidate"] = e.only_candidate;
     j["only_reference"] = e.only_reference;
+  }
+  if (!std::isnan(e.rmse_raw)) {
+    j["rmse_raw"] = e.rmse_raw;
+    j["reference_variance"] = e.reference_variance;
   }
   if (!std::isnan(e.ssim)) {
     j["psnr_db"] = finite_or_null(e.psnr_db);
@@ -944,7 +965,7 @@ std::string experiment_csv(const ExperimentResult& x) {
   out << "candidate,path,reference_index,reference_reused,render_s,cpu_s,build_s,total_s,mismatch_fraction";
   for (const std::string& ch : channel_names()) out << ',' << ch << "_rmse," << ch << "_bias," << ch << "_p99," << ch << "_max";
   out << ",image_psnr_db,image_ssim,noise_variance,noise_std,noise_bias_rmse,truth_mm_rms,truth_mm_p99,truth_vox_rms,"
-         "reference_se_rms,reference_samples,pareto";
+         "reference_se_rms,reference_samples,ao_rmse_raw,ao_reference_variance,pareto";
   for (std::string_view st : all_standard_stages()) out << ',' << snake(st) << "_s," << snake(st) << "_reused";
   out << '\n';
   auto opt = [](bool has, double v) { return has ? general(v) : std::string(); };
@@ -966,8 +987,11 @@ std::string experiment_csv(const ExperimentResult& x) {
         << ',' << opt(bool(row.noise), row.noise ? row.noise->std : 0) << ','
         << opt(bool(row.noise), row.noise ? row.noise->bias_rmse : 0) << ','
         << opt(row.truth.available, row.truth.mm.rms) << ',' << opt(row.truth.available, row.truth.mm.p99) << ','
-        << opt(row.truth.available, row.truth.vox.rms) << ',' << general(ref.se_rms) << ',' << ref.samples_per_pixel
-        << ',' << (row.pareto ? 1 : 0);
+        << opt(row.truth.available, row.truth.vox.rms) << ',' << general(ref.se_rms) << ',' << ref.samples_per_pixel;
+    const auto ao = row.errors.find("ao");
+    const bool corrected = ao != row.errors.end() && !std::isnan(ao->second.rmse_raw);
+    out << ',' << opt(corrected, corrected ? ao->second.rmse_raw : 0.0) << ','
+        << opt(corrected, corrected ? ao->second.reference_variance : 0.0) << ',' << (row.pareto ? 1 : 0);
     for (std::string_view st : all_standard_stages()) {
       bool reused = false;
       for (const StageCost& c : row.candidate.stages) reused = reused || (c.stage == st && c.reused);
@@ -1005,6 +1029,10 @@ std::string experiment_table(const ExperimentResult& x) {
     w = std::max(w, join(v, " ").size() + 2);
   }
   const int vw = static_cast<int>(w);
+  if (x.channel == "ao") {
+    out << "  ao rmse: the reference's own noise removed, sqrt(raw rmse^2 - mean reference se^2) (raw: metrics.json, "
+           "sweep.csv)\n";
+  }
   out << "  " << std::left << std::setw(vw) << join(keys, " ") << std::setw(16) << "candidate" << std::setw(11)
       << "rmse" << std::setw(11) << "bias" << std::setw(11) << "p99" << std::setw(11) << "noise std" << std::setw(10)
       << "render s" << std::setw(9) << "cpu s" << std::setw(9) << "build s" << "pareto\n";

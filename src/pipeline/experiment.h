@@ -50,7 +50,7 @@
 namespace colonray {
 
 struct ConvergenceOptions {
-  double ao_standard_error = 0.002;  // bound on the RMS per-pixel standard error of the AO factor
+  double ao_standard_error = 0.004;  // bound on the RMS per-pixel standard error of the AO factor
   int ao_pass_samples = 256;         // Sobol' samples of a stream's first pass
   int ao_streams = 2;                // independent streams a pixel: a standard error needs two
   // Stream j is rendered with render.seed = ao_seed_base + 1 + j, far from the seeds rows
@@ -67,7 +67,11 @@ struct ConvergenceOptions {
 // (all pixels for the image).
 struct ChannelError {
   std::size_t count = 0;
+  // ao against a converged reference: √max(rmse_raw² − reference_variance, 0), the
+  // candidate's error against the exact factor with the reference's own noise removed.
   double rmse = 0.0;
+  double rmse_raw = std::numeric_limits<double>::quiet_NaN();            // ao: RMS of candidate − reference
+  double reference_variance = std::numeric_limits<double>::quiet_NaN();  // ao: mean of the reference's SE²
   double bias = 0.0;  // mean signed error
   double p99 = 0.0;   // of |error|, nearest rank
   double max = 0.0;

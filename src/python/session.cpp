@@ -423,7 +423,7 @@ kind: contrast-cluster | contrast-elevated | all.)doc")
       .def("centerline", &Session::centerline,
            "The lumen centerline, the dict of colonray centerline's JSON (space, units, points).")
       .def("compare", &Session::compare, py::arg("sweep") = py::none(), py::arg("reference") = "implicit",
-           py::arg("seeds") = 1, py::arg("target_error") = py::none(), py::arg("reference_ao_se") = 0.002,
+           py::arg("seeds") = 1, py::arg("target_error") = py::none(), py::arg("reference_ao_se") = 0.004,
            py::arg("reference_ao_max_samples") = 16384, py::arg("reference_ao_pass_samples") = 256,
            py::arg("cache_dir") = py::none(), py::arg("use_cache") = true, py::arg("report") = py::none(),
            R"doc(Both ray paths, and with `sweep` an experiment against converged references, as colonray
