@@ -23,6 +23,8 @@ constexpr int kBatch = 128;
 // Stream of the per-pixel Cranley–Patterson offsets (any constant apart from sample indices).
 constexpr std::uint64_t kRotationStream = 0x5eed0f0ffULL;
 constexpr std::uint64_t kSampleStream = 0xa05a3b1eULL;
+// Sample indices stay within 32 bits (the Sobol' and Halton index) with 4096 samples on top.
+constexpr int kMaxFirstSample = (1 << 30);
 
 double fract(double x) { return x - std::floor(x); }
 
@@ -100,11 +102,31 @@ AoSampler::AoSampler(const AoParams& params, double max_distance_mm)
   if (!(params_.strength >= 0.0f && params_.strength <= 1.0f)) {
     throw InvalidInput(concat("ambient occlusion: strength ", params_.strength, " must be in [0, 1]"));
   }
+  if (params_.first_sample < 0 || params_.first_sample > kMaxFirstSample) {
+    throw InvalidInput(concat("ambient occlusion: first sample ", params_.first_sample, " must be in [0, ",
+                              kMaxFirstSample, "]"));
+  }
+  if (params_.first_sample > 0 && params_.sequence == AoSequence::kStratified) {
+    throw InvalidInput(concat("ambient occlusion: first sample ", params_.first_sample,
+                              " continues a sequence, and a stratified grid depends on the sample count: use "
+                              "random, sobol or halton"));
+  }
   const double theta = params_.cone_angle_deg * std::numbers::pi / 180.0;
   cos_max_ = params_.cone_angle_deg == 90.0 ? 0.0 : std::cos(theta);
   sin2_max_ = params_.cone_angle_deg == 90.0 ? 1.0 : std::sin(theta) * std::sin(theta);
   strata_x_ = std::max(1, static_cast<int>(std::floor(std::sqrt(static_cast<double>(params_.samples)))));
   strata_y_ = std::max(1, params_.samples / strata_x_);
+  // The unrotated points every point of the frame shares, computed once: the sequences'
+  // digit loops are otherwise a tenth of a 1024-sample frame.
+  if (params_.sequence == AoSequence::kSobol || params_.sequence == AoSequence::kHalton) {
+    points_.resize(static_cast<std::size_t>(params_.samples));
+    for (int i = 0; i < params_.samples; ++i) points_[static_cast<std::size_t>(i)] = sequence_point(params_.first_sample + i);
+  }
+}
+
+glm::dvec2 AoSampler::sequence_point(int index) const {
+  return params_.sequence == AoSequence::kSobol ? sobol_2d(static_cast<std::uint32_t>(index))
+                                                : halton_2d(static_cast<std::uint32_t>(index) + 1u);
 }
 
 glm::dvec2 AoSampler::rotation(std::uint64_t key, std::uint64_t b) const {
@@ -115,22 +137,17 @@ glm::dvec2 AoSampler::rotation(std::uint64_t key, std::uint64_t b) const {
 }
 
 glm::dvec2 AoSampler::next_sample(Rng& rng, const glm::dvec2& offset, int index) const {
-  // Every sample draws two values from the point's stream (used or not), so sample i is
-  // at stream position 2i whatever the sequence.
+  if (params_.sequence == AoSequence::kSobol || params_.sequence == AoSequence::kHalton) {
+    // The stream is not read: the rotation is the point's only randomness.
+    const auto k = static_cast<std::size_t>(index - params_.first_sample);
+    const glm::dvec2 p = index >= params_.first_sample && k < points_.size() ? points_[k] : sequence_point(index);
+    return {fract(p.x + offset.x), fract(p.y + offset.y)};
+  }
+  // Random and stratified samples draw two values from the point's stream each, so
+  // sample i is at stream position 2i.
   const double j1 = rng.uniform(), j2 = rng.uniform();
-  switch (params_.sequence) {
-    case AoSequence::kRandom: break;
-    case AoSequence::kStratified:
-      if (index < strata_x_ * strata_y_) {
-        return {(index % strata_x_ + j1) / strata_x_, (index / strata_x_ + j2) / strata_y_};
-      }
-      break;
-    case AoSequence::kSobol:
-    case AoSequence::kHalton: {
-      const glm::dvec2 p = params_.sequence == AoSequence::kSobol ? sobol_2d(static_cast<std::uint32_t>(index))
-                                                                  : halton_2d(static_cast<std::uint32_t>(index) + 1u);
-      return {fract(p.x + offset.x), fract(p.y + offset.y)};
-    }
+  if (params_.sequence == AoSequence::kStratified && index < strata_x_ * strata_y_) {
+    return {(index % strata_x_ + j1) / strata_x_, (index / strata_x_ + j2) / strata_y_};
   }
   return {j1, j2};
 }
@@ -163,8 +180,11 @@ glm::dvec3 AoSampler::direction_in(const glm::dvec2& u, const glm::dvec3& t, con
 
 void AoSampler::ordered_samples(Rng& rng, const glm::dvec2& rotation_offset, std::span<glm::dvec2> out) const {
   const int n = static_cast<int>(out.size());
+  const int first = params_.first_sample;
+  // The point's stream stands at the first sample's position.
+  rng.discard(2 * static_cast<std::uint64_t>(first));
   if (n < kCoherentMin) {
-    for (int i = 0; i < n; ++i) out[static_cast<std::size_t>(i)] = next_sample(rng, rotation_offset, i);
+    for (int i = 0; i < n; ++i) out[static_cast<std::size_t>(i)] = next_sample(rng, rotation_offset, first + i);
     return;
   }
   // A stable counting sort by cell: a 16-ray packet then holds directions of a few
@@ -177,7 +197,7 @@ void AoSampler::ordered_samples(Rng& rng, const glm::dvec2& rotation_offset, std
   cell.resize(out.size());
   std::array<int, kCells * kCells + 1> start{};
   for (int i = 0; i < n; ++i) {
-    const glm::dvec2 u = next_sample(rng, rotation_offset, i);
+    const glm::dvec2 u = next_sample(rng, rotation_offset, first + i);
     const auto cx = static_cast<unsigned>(std::min(kCells - 1, static_cast<int>(u.x * kCells)));
     const auto cy = static_cast<unsigned>(std::min(kCells - 1, static_cast<int>(u.y * kCells)));
     const auto c = static_cast<std::uint8_t>(z_order(cx, cy));
