@@ -4,6 +4,8 @@
 #include <bit>
 #include <cmath>
 #include <limits>
+#include <memory>
+#include <mutex>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -452,7 +454,40 @@ class Extractor {
     resize_for_first_touch(out.positions, vertices);
     resize_for_first_touch(out.normals, vertices);
     resize_for_first_touch(out.triangles, triangles);
-    write(out);
+    write(out.positions.data(), out.normals.data(), out.triangles.data());
+  }
+
+  void run_within(const WorldBoxExcluded& excluded, PartialIsoSurface& out) {
+    partial_ = true;
+    classify();
+    mark_chunks(excluded);
+    count();
+    const auto [vertices, triangles] = prefix_sums();
+    out.vertex_count = vertices;
+    out.triangle_count = triangles;
+    // Not value-initialised: the pages of cells no ray reaches are never touched.
+    out.positions = std::make_unique_for_overwrite<glm::dvec3[]>(vertices);
+    out.normals = std::make_unique_for_overwrite<glm::vec3[]>(vertices);
+    out.triangles = std::make_unique_for_overwrite<std::array<std::uint32_t, 3>[]>(triangles);
+    write(out.positions.get(), out.normals.get(), out.triangles.get());
+    out.lo = lo_;
+    out.hi = hi_;
+    out.written.clear();
+    for (std::size_t r = 0; r < g_.rows; ++r) {
+      if (!row_cells_in_[r]) continue;
+      for (std::size_t c = 0; c < chunks_; ++c) {
+        if (!cell_in_[r * chunks_ + c]) continue;
+        const std::size_t begin = triangle_count_[r] + chunk_first_[r * chunks_ + c];
+        const std::size_t end =
+            c + 1 < chunks_ ? triangle_count_[r] + chunk_first_[r * chunks_ + c + 1] : triangle_count_[r + 1];
+        if (begin == end) continue;
+        if (!out.written.empty() && out.written.back()[1] == begin) {
+          out.written.back()[1] = end;
+        } else {
+          out.written.push_back({begin, end});
+        }
+      }
+    }
   }
 
  private:
@@ -480,6 +515,65 @@ class Extractor {
     return row;
   }
 
+  // Cells are tested in runs of kChunk along x: a row's run is one box test, fine enough
+  // that a viewing pyramid keeps a small part of the volume.
+  static constexpr int kChunk = 16;
+
+  // Which runs of cells the region may reach, and which runs of voxels own the edges
+  // of those cells (a voxel's edges belong to the cells at i - 1..i, j - 1..j, k - 1..k).
+  void mark_chunks(const WorldBoxExcluded& excluded) {
+    chunks_ = (static_cast<std::size_t>(g_.nx - 1) + kChunk - 1) / kChunk;
+    vchunks_ = (static_cast<std::size_t>(g_.nx) + kChunk - 1) / kChunk;
+    cell_in_.assign(g_.rows * chunks_, 0);
+    voxel_in_.assign(g_.rows * vchunks_, 0);
+    row_cells_in_.assign(g_.rows, 0);
+    row_voxels_in_.assign(g_.rows, 0);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, g_.rows, grain_), [&](const tbb::blocked_range<std::size_t>& range) {
+      for (std::size_t r = range.begin(); r != range.end(); ++r) {
+        const int j = row_j(r), k = row_k(r);
+        if (!is_cell_row(j, k)) continue;
+        for (std::size_t c = 0; c < chunks_; ++c) {
+          const double i0 = static_cast<double>(c * kChunk);
+          const double i1 = std::min(static_cast<double>((c + 1) * kChunk), static_cast<double>(g_.nx - 1));
+          glm::dvec3 lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
+          for (int corner = 0; corner < 8; ++corner) {
+            const glm::dvec3 index((corner & 1) ? i1 : i0, j + ((corner >> 1) & 1), k + ((corner >> 2) & 1));
+            const glm::dvec3 world = origin_ + world_from_index_ * index;
+            lo = glm::min(lo, world);
+            hi = glm::max(hi, world);
+          }
+          // The corners' box holds the cells' (a linear map of a box lies in the box of
+          // its mapped corners), so an excluded box excludes every triangle in it.
+          if (!excluded(lo, hi)) {
+            cell_in_[r * chunks_ + c] = 1;
+            row_cells_in_[r] = 1;
+          }
+        }
+      }
+    });
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, g_.rows, grain_), [&](const tbb::blocked_range<std::size_t>& range) {
+      for (std::size_t r = range.begin(); r != range.end(); ++r) {
+        const int j = row_j(r), k = row_k(r);
+        for (int dk = -1; dk <= 0; ++dk) {
+          for (int dj = -1; dj <= 0; ++dj) {
+            const int cj = j + dj, ck = k + dk;
+            if (cj < 0 || ck < 0 || !is_cell_row(cj, ck)) continue;
+            const std::size_t cr = static_cast<std::size_t>(cj) + static_cast<std::size_t>(g_.ny) * static_cast<std::size_t>(ck);
+            if (!row_cells_in_[cr]) continue;
+            for (std::size_t c = 0; c < vchunks_; ++c) {
+              const bool here = c < chunks_ && cell_in_[cr * chunks_ + c];
+              const bool before = c > 0 && cell_in_[cr * chunks_ + c - 1];
+              if (here || before) {
+                voxel_in_[r * vchunks_ + c] = 1;
+                row_voxels_in_[r] = 1;
+              }
+            }
+          }
+        }
+      }
+    });
+  }
+
   // Pass 1: classify every sample (the only pass that reads the whole volume).
   void classify() {
     resize_for_first_touch(bits_, g_.rows * g_.words);
@@ -496,11 +590,13 @@ class Extractor {
   void count() {
     vertex_count_.assign(g_.rows + 1, 0);
     triangle_count_.assign(g_.rows + 1, 0);
+    if (partial_) chunk_first_.assign(g_.rows * chunks_, 0);
     for_rows([&](const tbb::blocked_range<std::size_t>& range) { count_rows(range); });
   }
 
   COLONRAY_POPCNT_CLONES void count_rows(const tbb::blocked_range<std::size_t>& range) {
     {
+      glm::dvec3 lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
       std::vector<std::uint64_t> scratch(5 * g_.words);  // per task, not per cell
       std::uint64_t* xm = scratch.data();
       std::uint64_t* ym = xm + g_.words;
@@ -516,19 +612,50 @@ class Extractor {
                                            std::popcount(zm[w]));
         }
         vertex_count_[r] = nv;
+        if (partial_) bound_row_vertices(j, k, xm, ym, zm, lo, hi);
         if (!is_cell_row(j, k)) continue;
         crossed_cells(g_, j, k, cm, tmp);
         const CellRow row = cell_row(j, k);
         std::uint64_t nt = 0;
+        std::uint32_t* chunk_first = partial_ ? chunk_first_.data() + r * chunks_ : nullptr;
         for (std::size_t w = 0; w < g_.words; ++w) {
           for (std::uint64_t m = cm[w]; m != 0; m &= m - 1) {
             const int i = static_cast<int>(w * 64) + std::countr_zero(m);
             const int corners = cell_case(row, i);
-            nt += static_cast<std::uint64_t>(
-                kCaseTable.triangle_count(cell_key(row, i, corners, iso_)));
+            const int n = kCaseTable.triangle_count(cell_key(row, i, corners, iso_));
+            nt += static_cast<std::uint64_t>(n);
+            // Counted into the next run's slot; the running sum below makes it the
+            // triangles of the row before each run.
+            if (chunk_first && static_cast<std::size_t>(i / kChunk) + 1 < chunks_) {
+              chunk_first[i / kChunk + 1] += static_cast<std::uint32_t>(n);
+            }
           }
         }
+        if (chunk_first) {
+          for (std::size_t c = 1; c < chunks_; ++c) chunk_first[c] += chunk_first[c - 1];
+        }
         triangle_count_[r] = nt;
+      }
+      if (partial_) {
+        const std::lock_guard<std::mutex> lock(bounds_mutex_);
+        lo_ = glm::min(lo_, lo);
+        hi_ = glm::max(hi_, hi);
+      }
+    }
+  }
+
+  // Bounds of the vertices row (j, k) owns, placed as make_vertex places them.
+  void bound_row_vertices(int j, int k, const std::uint64_t* xm, const std::uint64_t* ym, const std::uint64_t* zm,
+                          glm::dvec3& lo, glm::dvec3& hi) const {
+    for (std::size_t w = 0; w < g_.words; ++w) {
+      const std::uint64_t axis_mask[3] = {xm[w], ym[w], zm[w]};
+      for (int axis = 0; axis < 3; ++axis) {
+        for (std::uint64_t m = axis_mask[axis]; m != 0; m &= m - 1) {
+          const int i = static_cast<int>(w * 64) + std::countr_zero(m);
+          const glm::dvec3 p = vertex_position(i, j, k, axis);
+          lo = glm::min(lo, p);
+          hi = glm::max(hi, p);
+        }
       }
     }
   }
@@ -569,23 +696,40 @@ class Extractor {
     return {diff(i, g_.nx, p, 1), diff(j, g_.ny, p, g_.stride_y), diff(k, g_.nz, p, g_.stride_z)};
   }
 
-  void make_vertex(int i, int j, int k, int axis, glm::dvec3& position, glm::vec3& normal) const {
-    glm::ivec3 p0(i, j, k);
-    glm::ivec3 p1 = p0;
-    p1[axis] += 1;
+  // The edge's two samples and where along it the vertex lies.
+  struct EdgeCrossing {
+    double v0 = 0.0, v1 = 0.0, t = 0.5;
+  };
+  EdgeCrossing edge_crossing(int i, int j, int k, int axis) const {
     const std::size_t stride = axis == 0 ? 1 : axis == 1 ? g_.stride_y : g_.stride_z;
     const float* p = g_.data + static_cast<std::size_t>(i) +
                      static_cast<std::size_t>(j) * g_.stride_y +
                      static_cast<std::size_t>(k) * g_.stride_z;
-    const double v0 = p[0];
-    const double v1 = p[stride];
-    double t = (static_cast<double>(iso_) - v0) / (v1 - v0);
+    EdgeCrossing e;
+    e.v0 = p[0];
+    e.v1 = p[stride];
+    double t = (static_cast<double>(iso_) - e.v0) / (e.v1 - e.v0);
     if (!std::isfinite(t)) t = 0.5;  // a NaN sample: it is "below", place the vertex mid-edge
-    t = std::clamp(t, kMinEdgeFraction, 1.0 - kMinEdgeFraction);
+    e.t = std::clamp(t, kMinEdgeFraction, 1.0 - kMinEdgeFraction);
+    return e;
+  }
 
-    glm::dvec3 index(p0);
+  glm::dvec3 vertex_position(int i, int j, int k, int axis, double t) const {
+    glm::dvec3 index(i, j, k);
     index[axis] += t;
-    position = origin_ + world_from_index_ * index;  // as VolumeGeometry::world_from_voxel
+    return origin_ + world_from_index_ * index;  // as VolumeGeometry::world_from_voxel
+  }
+  glm::dvec3 vertex_position(int i, int j, int k, int axis) const {
+    return vertex_position(i, j, k, axis, edge_crossing(i, j, k, axis).t);
+  }
+
+  void make_vertex(int i, int j, int k, int axis, glm::dvec3& position, glm::vec3& normal) const {
+    glm::ivec3 p0(i, j, k);
+    glm::ivec3 p1 = p0;
+    p1[axis] += 1;
+    const EdgeCrossing e = edge_crossing(i, j, k, axis);
+    const double v0 = e.v0, v1 = e.v1, t = e.t;
+    position = vertex_position(i, j, k, axis, t);
 
     const glm::dvec3 g0 = index_gradient(p0.x, p0.y, p0.z);
     const glm::dvec3 g1 = index_gradient(p1.x, p1.y, p1.z);
@@ -604,12 +748,15 @@ class Extractor {
 
   // Pass 4: every row writes its own vertices and its cells' triangles into the ranges
   // the prefix sums gave it: no locks, the same output for any partition.
-  void write(IsoSurface& out) {
-    for_rows([&](const tbb::blocked_range<std::size_t>& range) { write_rows(range, out); });
+  void write(glm::dvec3* positions, glm::vec3* normals, std::array<std::uint32_t, 3>* triangles) {
+    for_rows([&](const tbb::blocked_range<std::size_t>& range) { write_rows(range, positions, normals, triangles); });
   }
 
-  COLONRAY_POPCNT_CLONES void write_rows(const tbb::blocked_range<std::size_t>& range,
-                                         IsoSurface& out) const {
+  // With partial_, only the runs mark_chunks kept are written; the ids stay the whole
+  // surface's (a skipped run's vertices are counted, its triangles skipped by the
+  // per-run counts).
+  COLONRAY_POPCNT_CLONES void write_rows(const tbb::blocked_range<std::size_t>& range, glm::dvec3* positions,
+                                         glm::vec3* normals, std::array<std::uint32_t, 3>* triangles) const {
     {
       const std::size_t words = g_.words;
       // Per task: edge masks of the four rows around a cell row, their word prefixes,
@@ -621,6 +768,7 @@ class Extractor {
       std::array<RowRank, 4> ranks;
       for (std::size_t r = range.begin(); r != range.end(); ++r) {
         const int j = row_j(r), k = row_k(r);
+        if (partial_ && !row_voxels_in_[r] && !row_cells_in_[r]) continue;
         std::uint64_t* xm = masks.data();
         std::uint64_t* ym = xm + words;
         std::uint64_t* zm = ym + words;
@@ -628,14 +776,16 @@ class Extractor {
 
         // 4a. Vertices of the edges this row owns, voxel by voxel, x then y then z.
         std::size_t v = static_cast<std::size_t>(vertex_count_[r]);
+        const std::uint8_t* voxel_in = partial_ ? voxel_in_.data() + r * vchunks_ : nullptr;
         for (std::size_t w = 0; w < words; ++w) {
           for (std::uint64_t m = xm[w] | ym[w] | zm[w]; m != 0; m &= m - 1) {
             const int b = std::countr_zero(m);
             const int i = static_cast<int>(w * 64) + b;
             const std::uint64_t axis_mask[3] = {xm[w], ym[w], zm[w]};
+            const bool wanted = !voxel_in || voxel_in[i / kChunk];
             for (int axis = 0; axis < 3; ++axis) {
               if (((axis_mask[axis] >> b) & 1) == 0) continue;
-              make_vertex(i, j, k, axis, out.positions[v], out.normals[v]);
+              if (wanted) make_vertex(i, j, k, axis, positions[v], normals[v]);
               ++v;
             }
           }
@@ -645,6 +795,7 @@ class Extractor {
 
         // 4b. Triangles of the cells in this row.
         if (!is_cell_row(j, k)) continue;
+        if (partial_ && !row_cells_in_[r]) continue;
         std::size_t t = static_cast<std::size_t>(triangle_count_[r]);
         if (t == triangle_count_[r + 1]) continue;  // no crossed cell
         crossed_cells(g_, j, k, cm, tmp);
@@ -670,9 +821,19 @@ class Extractor {
           ranks[o].prefix = prefix;
         }
         const CellRow row = cell_row(j, k);
+        const std::uint8_t* cell_in = partial_ ? cell_in_.data() + r * chunks_ : nullptr;
+        int chunk = -1;
         for (std::size_t w = 0; w < words; ++w) {
           for (std::uint64_t m = cm[w]; m != 0; m &= m - 1) {
             const int i = static_cast<int>(w * 64) + std::countr_zero(m);
+            if (cell_in) {
+              const std::size_t c = static_cast<std::size_t>(i / kChunk);
+              if (!cell_in[c]) continue;
+              if (static_cast<int>(c) != chunk) {
+                chunk = static_cast<int>(c);
+                t = static_cast<std::size_t>(triangle_count_[r] + chunk_first_[r * chunks_ + c]);
+              }
+            }
             const int corners = cell_case(row, i);
             const int key = cell_key(row, i, corners, iso_);
             std::uint32_t ids[12];
@@ -685,13 +846,13 @@ class Extractor {
             }
             for (std::uint32_t n = kCaseTable.first[key]; n != kCaseTable.first[key + 1]; ++n) {
               const auto& tri = kCaseTable.triangles[n];
-              auto& dst = out.triangles[t++];
+              auto& dst = triangles[t++];
               dst = {ids[tri[0]], ids[tri[1]], ids[tri[2]]};
               if (flip_winding_) std::swap(dst[1], dst[2]);
             }
           }
         }
-        CHECK(t == triangle_count_[r + 1], "row ", r, " wrote ", t, " triangles, expected ",
+        CHECK(partial_ || t == triangle_count_[r + 1], "row ", r, " wrote ", t, " triangles, expected ",
               triangle_count_[r + 1]);
       }
     }
@@ -709,6 +870,16 @@ class Extractor {
   std::vector<std::uint64_t> bits_;
   std::vector<std::uint64_t> vertex_count_;    // after pass 3: first vertex id of each row
   std::vector<std::uint64_t> triangle_count_;  // after pass 3: first triangle id of each row
+  // marching_cubes_within: runs of kChunk cells (and of voxels) per row to write.
+  bool partial_ = false;
+  std::size_t chunks_ = 0;   // runs of cells per row
+  std::size_t vchunks_ = 0;  // runs of voxels per row
+  std::vector<std::uint8_t> cell_in_, voxel_in_;            // rows x runs
+  std::vector<std::uint8_t> row_cells_in_, row_voxels_in_;  // any run of the row
+  std::vector<std::uint32_t> chunk_first_;  // rows x runs: the row's triangles before each run
+  std::mutex bounds_mutex_;
+  glm::dvec3 lo_{std::numeric_limits<double>::infinity()};
+  glm::dvec3 hi_{-std::numeric_limits<double>::infinity()};
 };
 
 void validate(const Volume& volume, const MarchingCubesOptions& options) {
@@ -741,6 +912,14 @@ void marching_cubes(const Volume& volume, const MarchingCubesOptions& options, I
   out.normals.clear();
   out.triangles.clear();
   Extractor(volume, options.iso, progress).run(out);
+}
+
+PartialIsoSurface marching_cubes_within(const Volume& volume, const MarchingCubesOptions& options,
+                                        const WorldBoxExcluded& excluded, Progress* progress) {
+  validate(volume, options);
+  PartialIsoSurface out;
+  Extractor(volume, options.iso, progress).run_within(excluded, out);
+  return out;
 }
 
 IsoSurface marching_cubes(const Volume& volume, const MarchingCubesOptions& options,

@@ -44,6 +44,9 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
+#include <limits>
+#include <memory>
 #include <vector>
 
 #include <glm/glm.hpp>
@@ -104,6 +107,36 @@ IsoSurface marching_cubes(const Volume& volume, const MarchingCubesOptions& opti
 // replaced), for callers that extract surfaces repeatedly.
 void marching_cubes(const Volume& volume, const MarchingCubesOptions& options, IsoSurface& out,
                     Progress* progress = nullptr);
+
+// The part of marching_cubes(volume, options) that a region of world space can reach,
+// for a frame that traces only that region (render/ray_reach.h): the same ids, vertex
+// values and triangles, but written only for the cells whose world box the region may
+// hold, and never touched elsewhere (neither computed nor paged in).
+struct PartialIsoSurface {
+  std::size_t vertex_count = 0;    // of the whole surface
+  std::size_t triangle_count = 0;  // of the whole surface
+  // Indexed by the whole surface's vertex and triangle ids; only the triangles of
+  // `written` and the vertices they name hold values.
+  std::unique_ptr<glm::dvec3[]> positions;
+  std::unique_ptr<glm::vec3[]> normals;
+  std::unique_ptr<std::array<std::uint32_t, 3>[]> triangles;
+  // Written triangle ids as ascending, disjoint [begin, end) ranges.
+  std::vector<std::array<std::size_t, 2>> written;
+  // Bounds of every vertex of the whole surface (lo > hi when it has none).
+  glm::dvec3 lo{std::numeric_limits<double>::infinity()};
+  glm::dvec3 hi{-std::numeric_limits<double>::infinity()};
+};
+
+// True when no point of the world box [lo, hi] (mm) can be reached.
+using WorldBoxExcluded = std::function<bool(const glm::dvec3& lo, const glm::dvec3& hi)>;
+
+// Marching cubes over the cells `excluded` does not rule out: every triangle whose own
+// bounding box `excluded` does not rule out is in a written range, with the vertices
+// it names, exactly as marching_cubes gives them (ranges may hold more: cells are
+// tested in runs of 16 along x). Classification and counting still read the whole
+// volume, so the ids and the bounds are the whole surface's. Throws as marching_cubes.
+PartialIsoSurface marching_cubes_within(const Volume& volume, const MarchingCubesOptions& options,
+                                        const WorldBoxExcluded& excluded, Progress* progress = nullptr);
 
 // Units marching_cubes advances a Progress by for a volume of this geometry.
 std::size_t marching_cubes_work_units(const VolumeGeometry& geometry);

@@ -30,6 +30,11 @@ class MagicLensShader final : public Shader {
   AttributeMask required_attributes() const override {
     return inside_->required_attributes() | outside_->required_attributes();
   }
+  // Either shader may shade any hit, so the reach must hold both shaders' rays. Each
+  // only widens the region, so widening it by one and then the other holds both.
+  bool extend_reach(RayReach& reach) const override {
+    return inside_->extend_reach(reach) && outside_->extend_reach(reach);
+  }
 
  private:
   MagicLensParams params_;

@@ -203,6 +203,57 @@ MeshBvh::MeshBvh(const IsoSurface& surface, const EmbreeSceneOptions& options,
   build(options, std::move(device), lo, hi);
 }
 
+MeshBvh::MeshBvh(const PartialIsoSurface& surface, const EmbreeSceneOptions& options,
+                 std::shared_ptr<const EmbreeDevice> device, const RayReach& reach) {
+  const std::size_t nv = surface.vertex_count;
+  CHECK(nv < std::numeric_limits<std::uint32_t>::max() &&
+            surface.triangle_count < std::numeric_limits<std::uint32_t>::max(),
+        "surface too large for 32-bit indices: ", nv, " vertices, ", surface.triangle_count, " triangles");
+  if (nv > 0 && !(finite3(surface.lo) && finite3(surface.hi))) {
+    throw InvalidInput("iso-surface: the bounds of its vertices are not finite; expected world coordinates in mm");
+  }
+  surface_vertex_count_ = nv;
+  surface_triangle_count_ = surface.triangle_count;
+  // The filter and compaction of the whole-surface constructor with a reach, over the
+  // written ranges (which hold every triangle the reach does not exclude), so Embree
+  // gets the same triangles in the same order.
+  constexpr std::uint32_t kUnused = std::numeric_limits<std::uint32_t>::max();
+  std::vector<std::uint32_t> compact(nv, kUnused);
+  for (const std::array<std::size_t, 2>& range : surface.written) {
+    CHECK(range[0] <= range[1] && range[1] <= surface.triangle_count, "written triangles [", range[0], ", ",
+          range[1], ") of ", surface.triangle_count);
+    for (std::size_t f = range[0]; f < range[1]; ++f) {
+      const std::array<std::uint32_t, 3>& t = surface.triangles[f];
+      if (t[0] >= nv || t[1] >= nv || t[2] >= nv) {
+        throw InvalidInput(concat("iso-surface: triangle ", f, " names vertex ", std::max({t[0], t[1], t[2]}), " of ",
+                                  nv));
+      }
+      const glm::dvec3& a = surface.positions[t[0]];
+      const glm::dvec3& b = surface.positions[t[1]];
+      const glm::dvec3& c = surface.positions[t[2]];
+      if (reach.excludes_box(glm::min(a, glm::min(b, c)), glm::max(a, glm::max(b, c)))) continue;
+      std::array<std::uint32_t, 3> k{};
+      for (std::size_t corner = 0; corner < 3; ++corner) {
+        std::uint32_t& id = compact[t[corner]];
+        if (id == kUnused) {
+          const glm::dvec3& p = surface.positions[t[corner]];
+          if (!finite3(p)) {
+            throw InvalidInput(concat("iso-surface: vertex ", t[corner], " is not finite (", p.x, ", ", p.y, ", ", p.z,
+                                      "); expected world coordinates in mm"));
+          }
+          id = static_cast<std::uint32_t>(vertices_.size());
+          vertices_.push_back(VertexRecord{p, surface.normals[t[corner]]});
+          vertex_of_.push_back(t[corner]);
+        }
+        k[corner] = id;
+      }
+      triangles_.push_back(k);
+      primitive_of_.push_back(static_cast<std::uint32_t>(f));
+    }
+  }
+  build(options, std::move(device), surface.lo, surface.hi);
+}
+
 void MeshBvh::build(const EmbreeSceneOptions& options, std::shared_ptr<const EmbreeDevice> device,
                     const glm::dvec3& lo, const glm::dvec3& hi) {
   // Local frame: anchor at the bounding-box centre. The largest local coordinate is
@@ -243,6 +294,20 @@ MeshTracer::MeshTracer(std::shared_ptr<const MeshBvh> bvh, const SurfaceMesh* at
                               " vertices but the BVH ", bvh_->vertex_count(), "; expected the BVH's surface"));
   }
   bind_attributes(*attribute_mesh, attributes);
+}
+
+MeshTracer::MeshTracer(std::shared_ptr<const MeshBvh> bvh, const SurfaceMesh& traced_attribute_mesh,
+                       const std::vector<AttributeBinding>& attributes, TracedVertices)
+    : bvh_(std::move(bvh)), attributes_per_record_(true) {
+  if (!bvh_) throw InvalidInput("mesh tracer: the BVH is null");
+  if (bvh_->traced_vertices().empty() && bvh_->traced_triangle_count() > 0) {
+    throw InvalidInput("mesh tracer: attributes of the traced vertices only, but the BVH holds the whole surface");
+  }
+  if (traced_attribute_mesh.n_vertices() != bvh_->traced_vertices().size()) {
+    throw InvalidInput(concat("mesh tracer: the attribute mesh has ", traced_attribute_mesh.n_vertices(),
+                              " vertices but the BVH traces ", bvh_->traced_vertices().size()));
+  }
+  bind_attributes(traced_attribute_mesh, attributes);
 }
 
 void MeshTracer::bind_attributes(const SurfaceMesh& mesh, const std::vector<AttributeBinding>& attributes) {
@@ -334,9 +399,10 @@ void MeshTracer::fill_hit(const Ray& ray, std::uint32_t embree_primitive, float 
   const double d0 = glm::dot(hit.position - p0, hit.position - p0);
   const double d1 = glm::dot(hit.position - p1, hit.position - p1);
   const double d2 = glm::dot(hit.position - p2, hit.position - p2);
-  // Attribute values are per surface vertex.
-  const auto surface_vertex = [&bvh](std::uint32_t record) {
-    return bvh.vertex_of_.empty() ? record : bvh.vertex_of_[record];
+  // Attribute values are per surface vertex, or per record when only the traced
+  // vertices have them.
+  const auto surface_vertex = [&bvh, this](std::uint32_t record) {
+    return attributes_per_record_ || bvh.vertex_of_.empty() ? record : bvh.vertex_of_[record];
   };
   const std::array<std::uint32_t, 3> corner{surface_vertex(tri[0]), surface_vertex(tri[1]), surface_vertex(tri[2])};
   const std::uint32_t nearest = d0 <= d1 && d0 <= d2 ? corner[0] : (d1 <= d2 ? corner[1] : corner[2]);

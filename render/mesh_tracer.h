@@ -68,6 +68,7 @@ const char* default_vertex_property(Attribute attribute);
 std::vector<AttributeBinding> default_attribute_bindings(AttributeMask mask);
 
 struct IsoSurface;
+struct PartialIsoSurface;
 
 // The BVH over one surface and the vertex records hit records are made from: what the
 // surface alone determines. Tracers whose hits carry different attributes share one
@@ -90,6 +91,11 @@ class MeshBvh {
   // fraction of the time. Rays leaving the region may miss what lies outside it.
   MeshBvh(const IsoSurface& surface, const EmbreeSceneOptions& options,
           std::shared_ptr<const EmbreeDevice> device = nullptr, const RayReach* reach = nullptr);
+  // The same BVH as MeshBvh(whole, options, device, &reach) from the part of the
+  // surface marching_cubes_within wrote for `reach` (its excludes_box as the test):
+  // the same triangles in the same order, vertex records, anchor and offset.
+  MeshBvh(const PartialIsoSurface& surface, const EmbreeSceneOptions& options,
+          std::shared_ptr<const EmbreeDevice> device, const RayReach& reach);
 
   const glm::dvec3& anchor() const { return anchor_; }
   double extent() const { return extent_; }
@@ -98,6 +104,9 @@ class MeshBvh {
   // The triangles Embree holds: triangle_count() unless a reach left some out.
   std::size_t traced_triangle_count() const { return triangles_.size(); }
   std::size_t vertex_count() const { return surface_vertex_count_; }
+  // The surface vertices the traced triangles use, in the order of the BVH's vertex
+  // records; empty when the BVH holds the whole surface.
+  std::span<const std::uint32_t> traced_vertices() const { return vertex_of_; }
   const EmbreeScene& scene() const { return *scene_; }
   glm::vec3 local_from_world(const glm::dvec3& world) const { return glm::vec3(world - anchor_); }
 
@@ -155,6 +164,13 @@ class MeshTracer final : public SurfaceTracer {
   // mesh with another vertex count, or a binding as above.
   MeshTracer(std::shared_ptr<const MeshBvh> bvh, const SurfaceMesh* attribute_mesh,
              const std::vector<AttributeBinding>& attributes);
+  // The same with `attribute_mesh` holding only the traced vertices: its vertex i is
+  // MeshBvh::traced_vertices()[i] of the surface (a point set, no faces needed), so the
+  // attributes of a reach-limited BVH are computed for what it can hit and no more.
+  // Throws InvalidInput if the BVH holds the whole surface or the vertex counts differ.
+  struct TracedVertices {};
+  MeshTracer(std::shared_ptr<const MeshBvh> bvh, const SurfaceMesh& traced_attribute_mesh,
+             const std::vector<AttributeBinding>& attributes, TracedVertices);
 
   // Closest hits, 16 rays a packet. Rays with tnear > tfar miss. Throws InternalError
   // for a non-finite origin or direction or a negative tnear (a caller's bug).
@@ -188,6 +204,7 @@ class MeshTracer final : public SurfaceTracer {
 
   std::shared_ptr<const MeshBvh> bvh_;
   std::vector<BoundAttribute> attributes_;
+  bool attributes_per_record_ = false;  // values indexed by vertex record, not surface vertex
 };
 
 }  // namespace colonray

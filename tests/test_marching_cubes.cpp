@@ -3,10 +3,12 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <limits>
 #include <map>
 #include <numbers>
 #include <string>
 #include <tuple>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
@@ -711,6 +713,88 @@ TEST(MarchingCubes, VerticesAndTrianglesComeInRowMajorOrder) {
     const std::int64_t cell = linear(glm::ivec3(glm::floor(g.voxel_from_world(centroid))));
     ASSERT_GE(cell, previous) << "triangle " << n;
     previous = cell;
+  }
+}
+
+// Marching cubes within a region writes exactly the whole extraction's triangles and
+// vertices wherever the region may reach, with the whole surface's ids and bounds.
+TEST(MarchingCubes, WithinARegionWritesTheWholeSurfacesTrianglesThere) {
+  struct Case {
+    std::string name;
+    VolumeGeometry geometry;
+  };
+  VolumeGeometry wide;
+  wide.dims = {70, 21, 19};  // more than one 64-bit word and several runs of 16 cells per row
+  wide.spacing = {0.7, 0.8, 1.25};
+  wide.origin = glm::dvec3(-24.0, -8.0, -11.0);
+  const VolumeGeometry oblique = oblique_geometry(true);
+  for (const Case& c : {Case{"wide", wide}, Case{"oblique, reflected", oblique}}) {
+    Volume v(c.geometry, 0.0f);
+    for (std::size_t n = 0; n < v.size(); ++n) {
+      Rng rng(7, 1, n);
+      v.samples()[n] = static_cast<float>(rng.uniform(-1000.0, 300.0));
+    }
+    const MarchingCubesOptions options{-350.0f};
+    const IsoSurface whole = marching_cubes(v, options);
+    ASSERT_GT(whole.triangle_count(), 1000u) << c.name;
+    glm::dvec3 lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
+    for (const glm::dvec3& p : whole.positions) {
+      lo = glm::min(lo, p);
+      hi = glm::max(hi, p);
+    }
+    // A half-space x + 0.5 y <= offset through the middle of the surface, and a region
+    // that excludes nothing.
+    const glm::dvec3 normal = glm::normalize(glm::dvec3(1.0, 0.5, 0.0));
+    const double offset = glm::dot(normal, 0.5 * (lo + hi));
+    const auto excludes = [&](const glm::dvec3& a, const glm::dvec3& b) {
+      const glm::dvec3 inner(normal.x >= 0.0 ? a.x : b.x, normal.y >= 0.0 ? a.y : b.y, normal.z >= 0.0 ? a.z : b.z);
+      return glm::dot(normal, inner) > offset;
+    };
+    const auto nothing = [](const glm::dvec3&, const glm::dvec3&) { return false; };
+    for (int region = 0; region < 2; ++region) {
+      const std::string what = c.name + (region == 0 ? ", half-space" : ", all of space");
+      const WorldBoxExcluded test = region == 0 ? WorldBoxExcluded(excludes) : WorldBoxExcluded(nothing);
+      const PartialIsoSurface part = marching_cubes_within(v, options, test);
+      ASSERT_EQ(part.vertex_count, whole.vertex_count()) << what;
+      ASSERT_EQ(part.triangle_count, whole.triangle_count()) << what;
+      EXPECT_EQ(part.lo, lo) << what;
+      EXPECT_EQ(part.hi, hi) << what;
+      std::vector<std::uint8_t> written(whole.triangle_count(), 0);
+      std::size_t previous_end = 0;
+      for (const auto& range : part.written) {
+        ASSERT_LT(range[0], range[1]) << what;
+        ASSERT_LE(range[1], whole.triangle_count()) << what;
+        if (&range != &part.written.front()) {
+          ASSERT_LT(previous_end, range[0]) << what << ": ascending, disjoint";
+        }
+        previous_end = range[1];
+        for (std::size_t f = range[0]; f < range[1]; ++f) {
+          written[f] = 1;
+          ASSERT_EQ(part.triangles[f], whole.triangles[f]) << what << ", triangle " << f;
+          for (const std::uint32_t corner : part.triangles[f]) {
+            ASSERT_EQ(part.positions[corner], whole.positions[corner]) << what << ", vertex " << corner;
+            ASSERT_EQ(part.normals[corner], whole.normals[corner]) << what << ", vertex " << corner;
+          }
+        }
+      }
+      std::size_t kept = 0, count = 0;
+      for (std::size_t f = 0; f < whole.triangle_count(); ++f) {
+        const auto& t = whole.triangles[f];
+        const glm::dvec3& a = whole.positions[t[0]];
+        const glm::dvec3& b = whole.positions[t[1]];
+        const glm::dvec3& d = whole.positions[t[2]];
+        count += written[f];
+        if (test(glm::min(a, glm::min(b, d)), glm::max(a, glm::max(b, d)))) continue;
+        ++kept;
+        ASSERT_TRUE(written[f]) << what << ": triangle " << f << " may be reached but was not written";
+      }
+      EXPECT_GT(kept, 0u) << what;
+      if (region == 0) {
+        EXPECT_LT(count, whole.triangle_count() * 3 / 4) << what << ": about half the surface is left out";
+      } else {
+        EXPECT_EQ(count, whole.triangle_count()) << what;
+      }
+    }
   }
 }
 

@@ -1,13 +1,17 @@
 #include "src/pipeline/pipeline.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <limits>
+#include <span>
 
 #include <gtest/gtest.h>
 
 #include "features/dilation.h"
+#include "meshing/marching_cubes.h"
 #include "src/core/errors.h"
 #include "render/mesh_tracer.h"
 #include "src/io/volume_io.h"
@@ -187,7 +191,8 @@ TEST(Pipeline, SingleViewBvhHoldsOnlyTheReachableTrianglesAndRendersTheSameFrame
     single.set_single_view(true);
     const Film a = whole.render();
     const Film b = single.render();
-    EXPECT_EQ(cache.computed(stage::kMarchingCubes), 1) << label;
+    // The single view's marching cubes writes only the cells its reach may hold.
+    EXPECT_EQ(cache.computed(stage::kMarchingCubes), 2) << label;
     ASSERT_EQ(cache.computed(stage::kBvh), 2) << label << ": the single view's BVH is its own";
 
     const std::unique_ptr<Camera> camera = single.make_camera();
@@ -216,6 +221,119 @@ TEST(Pipeline, SingleViewBvhHoldsOnlyTheReachableTrianglesAndRendersTheSameFrame
     // Only a tie on a shared edge may pick the neighbouring triangle (another BVH).
     EXPECT_LE(color_differs, 2) << label;
   }
+}
+
+// A single view's attributes are computed for the vertices its BVH traces only, with no
+// OpenMesh surface, and colour the frame exactly as the whole surface's attributes do;
+// the magic lens bounds its rays as its two shaders do.
+TEST(Pipeline, SingleViewComputesAttributesForTheTracedVerticesOnlyAndRendersTheSameFrame) {
+  struct Case {
+    std::vector<std::string> overrides;
+    bool attributes;  // the shading reads vertex attributes
+  };
+  const std::vector<Case> cases = {
+      {{"shading.model=\"curvature\"", "shading.coloring=\"shape_index\""}, true},
+      {{"shading.model=\"curvature\"", "shading.coloring=\"curvedness\"", "shadows.enabled=true",
+        "lighting.model=\"point\""},
+       true},
+      {{"shading.model=\"dilation\"", "surface.source=\"dilated_lesions\""}, true},
+      {{"shading.model=\"contrast\"", "surface.source=\"dilated_clusters\""}, true},
+      {{"shading.model=\"transparency\"", "magic_lens.shape=\"disc\"", "magic_lens.center_px=[16.0, 16.0]",
+        "magic_lens.radius_px=8.0"},
+       false},
+  };
+  for (const Case& c : cases) {
+    std::vector<std::string> overrides = {"render.bvh_quality=\"medium\"", "output.aovs=[\"depth\"]"};
+    overrides.insert(overrides.end(), c.overrides.begin(), c.overrides.end());
+    std::string label;
+    for (const std::string& o : c.overrides) label += o + " ";
+    StageCache cache;
+    Timings timings;
+    Pipeline whole(small_scene(overrides), cache, timings);
+    Pipeline single(small_scene(overrides), cache, timings);
+    single.set_single_view(true);
+
+    const std::unique_ptr<Camera> camera = single.make_camera();
+    std::optional<RayReach> reach = camera->primary_reach();
+    ASSERT_TRUE(reach.has_value()) << label;
+    const std::unique_ptr<Shader> shader = single.make_shader(*camera, RenderPath::kMesh);
+    ASSERT_TRUE(shader->extend_reach(*reach)) << label << ": the shader's rays are bounded";
+    EXPECT_EQ(shader->required_attributes().empty(), !c.attributes) << label;
+
+    const Film b = single.render();
+    EXPECT_EQ(cache.computed(stage::kMeshBuild), 0) << label << ": one frame builds no OpenMesh surface";
+    const std::shared_ptr<const MeshBvh> bvh = single.mesh_bvh(&*reach);
+    EXPECT_LT(bvh->traced_triangle_count(), bvh->triangle_count()) << label;
+    EXPECT_GT(bvh->traced_triangle_count(), 0u) << label;
+    EXPECT_LT(bvh->traced_vertices().size(), bvh->vertex_count()) << label;
+    const Film a = whole.render();
+    EXPECT_EQ(cache.computed(stage::kMeshBuild), c.attributes ? 1 : 0) << label;
+
+    const std::vector<float>& da = a.channel(a.find_channel("depth")).data;
+    const std::vector<float>& db = b.channel(b.find_channel("depth")).data;
+    int hits = 0, color_differs = 0;
+    for (std::size_t p = 0; p < da.size(); ++p) {
+      ASSERT_EQ(std::isfinite(da[p]), std::isfinite(db[p])) << label << "pixel " << p;
+      if (std::isfinite(da[p])) ++hits;
+      const glm::vec3 d = glm::abs(a.color()[p] - b.color()[p]);
+      if (std::max({d.x, d.y, d.z}) > 0.0f) ++color_differs;
+    }
+    EXPECT_GT(hits, 900) << label;
+    // Only a tie on a shared edge may pick the neighbouring triangle (another BVH).
+    EXPECT_LE(color_differs, 2) << label;
+  }
+}
+
+// The traced-vertex attributes are the whole surface's values at those vertices.
+TEST(Pipeline, TracedVertexAttributesAreTheWholeSurfacesValuesThere) {
+  StageCache cache;
+  Timings timings;
+  Pipeline single(small_scene({"shading.model=\"curvature\"", "shading.coloring=\"shape_index\""}), cache,
+                  timings);
+  single.set_single_view(true);
+  const std::unique_ptr<Camera> camera = single.make_camera();
+  std::optional<RayReach> reach = camera->primary_reach();
+  ASSERT_TRUE(reach.has_value());
+  const std::unique_ptr<Shader> shader = single.make_shader(*camera, RenderPath::kMesh);
+  ASSERT_TRUE(shader->extend_reach(*reach));
+  const std::shared_ptr<const SurfaceTracer> tracer =
+      single.tracer(RenderPath::kMesh, shader->required_attributes(), &*reach);
+  EXPECT_EQ(cache.computed(stage::kMeshBuild), 0);
+  const auto* mesh_tracer = dynamic_cast<const MeshTracer*>(tracer.get());
+  ASSERT_NE(mesh_tracer, nullptr);
+  const std::span<const std::uint32_t> traced = mesh_tracer->bvh()->traced_vertices();
+  ASSERT_GT(traced.size(), 10u);
+
+  const std::shared_ptr<const SurfaceMesh> whole = single.annotated_mesh({"shape_index"});
+  const std::shared_ptr<const IsoSurface> surface = single.iso_surface();
+  const auto handle = find_vertex_property<float>(*whole, "shape_index");
+  ASSERT_TRUE(handle.has_value());
+  // Trace straight at a few traced vertices from the camera and compare the
+  // interpolated attribute with the whole mesh's vertex values around the hit.
+  const glm::dvec3 eye(0.0, 0.0, -20.0);
+  int compared = 0;
+  for (std::size_t i = 0; i < traced.size(); i += traced.size() / 50 + 1) {
+    const auto vh = whole->vertex_handle(static_cast<int>(traced[i]));
+    const auto& p = whole->point(vh);
+    Ray ray;
+    ray.origin = eye;
+    ray.direction = glm::normalize(glm::dvec3(p[0], p[1], p[2]) - eye);
+    ray.tnear = 0.0;
+    ray.tfar = std::numeric_limits<double>::infinity();
+    SurfaceHit hit;
+    tracer->intersect(std::span<const Ray>(&ray, 1), std::span<SurfaceHit>(&hit, 1));
+    if (!hit.hit) continue;
+    // The hit's triangle as marching cubes numbered it (u weights the second corner).
+    const std::array<std::uint32_t, 3>& t = surface->triangles[hit.primitive];
+    std::array<float, 3> corner{};
+    for (std::size_t j = 0; j < 3; ++j) corner[j] = whole->property(*handle, whole->vertex_handle(static_cast<int>(t[j])));
+    const double u = hit.barycentric.x, v = hit.barycentric.y;
+    const double expected = (1.0 - u - v) * corner[0] + u * corner[1] + v * corner[2];
+    ASSERT_TRUE(hit.attributes.has(Attribute::kShapeIndex));
+    EXPECT_EQ(hit.attributes.get(Attribute::kShapeIndex), static_cast<float>(expected)) << "vertex " << traced[i];
+    ++compared;
+  }
+  EXPECT_GT(compared, 10);
 }
 
 TEST(StageCache, HandsResultsBackOnlyAsTheirTypeAndEvictsTheLeastRecentlyUsed) {

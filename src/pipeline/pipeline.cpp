@@ -397,48 +397,91 @@ std::shared_ptr<const SurfaceMesh> Pipeline::annotated_mesh(std::vector<std::str
   if (properties.empty()) return surface_mesh();
   const Annotations a = annotations_of(properties);
   if (ao_only(a)) return ao_baked_mesh();
-  const bool curvature = a.curvature, ao = a.ao, thickness = a.thickness;
+  const bool ao = a.ao;
   return cache_.get<SurfaceMesh>(
       stage::kAnnotate, annotated_mesh_key(properties),
-      [this, curvature, ao, thickness, properties]() -> std::shared_ptr<const SurfaceMesh> {
+      [this, ao, properties]() -> std::shared_ptr<const SurfaceMesh> {
         auto mesh = std::make_shared<SurfaceMesh>(ao ? *ao_baked_mesh() : *surface_mesh());
-        if (curvature) {
-          const auto wants = [&](const char* name) {
-            return std::find(properties.begin(), properties.end(), name) != properties.end();
-          };
-          const bool directions = wants(vertex_property::kK1Direction) || wants(vertex_property::kK2Direction);
-          Progress progress("curvature", mesh->n_vertices(), progress_lines_ && stderr_is_terminal());
-          if (scene_.curvature.method == CurvatureMethod::kMesh) {
-            MeshCurvatureOptions options = scene_.curvature.mesh;
-            options.write_principal_directions = directions;
-            compute_mesh_curvature(*mesh, options, &progress);
-          } else {
-            VolumetricCurvatureOptions options = scene_.curvature.volume;
-            options.write_principal_directions = directions;
-            compute_volumetric_curvature(*surface_volume(), *mesh, options, &progress);
-          }
-        }
-        const auto wants_any = [&](std::initializer_list<const char*> names) {
-          for (const char* n : names) {
-            if (std::find(properties.begin(), properties.end(), n) != properties.end()) return true;
-          }
-          return false;
-        };
-        if (wants_any({vertex_property::kDisplacement})) {
-          // Against the original volume: 0 everywhere on an undilated surface.
-          compute_displacement(*volume(), *mesh, scene_.surface.iso, scene_.lesions.displacement);
-        }
-        if (wants_any({vertex_property::kContrast, vertex_property::kContrastPeak})) {
-          const std::shared_ptr<const ContrastClusters> clusters = contrast_clusters();
-          assign_contrast_properties(*mesh, *clusters, scene_.lesions.contrast_radius_mm);
-        }
-        if (thickness) {
-          // The probe of the wall_thickness shader, into the HU volume the shaders read.
-          compute_wall_thickness(*volume(), *mesh, scene_.behind_wall.wall_thickness);
-        }
+        annotate(*mesh, properties);
         return mesh;
       },
       &timings_);
+}
+
+bool Pipeline::pointwise_properties(const std::vector<std::string>& properties) const {
+  const Annotations a = annotations_of(properties);
+  // The jet fit reads a ring of neighbours; every other estimate probes the volume from
+  // the vertex alone.
+  return !a.ao && !(a.curvature && scene_.curvature.method == CurvatureMethod::kMesh);
+}
+
+std::shared_ptr<const SurfaceMesh> Pipeline::traced_annotated_mesh(const MeshBvh& bvh, const RayReach* reach,
+                                                                   AttributeMask attributes,
+                                                                   const std::vector<std::string>& requested) {
+  const std::vector<std::string> properties = sorted_unique(requested);
+  return cache_.get<SurfaceMesh>(
+      stage::kAnnotate, StageKey("annotate traced").input(bvh_key(reach)).input(annotated_mesh_key(properties)).str(),
+      [this, &bvh, reach, attributes, properties]() -> std::shared_ptr<const SurfaceMesh> {
+        auto mesh = std::make_shared<SurfaceMesh>();
+        const std::span<const std::uint32_t> traced = bvh.traced_vertices();
+        mesh->reserve(traced.size(), 0, 0);
+        // The points and normals to_surface_mesh would give these vertices, from the
+        // surface the BVH was built from.
+        const auto add = [&](const glm::dvec3& p, const glm::vec3& n) {
+          const auto vh = mesh->add_vertex(SurfaceMesh::Point(p.x, p.y, p.z));
+          mesh->set_normal(vh, SurfaceMesh::Normal(n.x, n.y, n.z));
+        };
+        if (reach && reached_surface_only(reach, attributes)) {
+          const std::shared_ptr<const PartialIsoSurface> surface = reached_iso_surface(*reach);
+          for (const std::uint32_t v : traced) add(surface->positions[v], surface->normals[v]);
+        } else {
+          const std::shared_ptr<const IsoSurface> surface = iso_surface();
+          for (const std::uint32_t v : traced) {
+            add(surface->positions[v], v < surface->normals.size() ? surface->normals[v] : glm::vec3(0.0f));
+          }
+        }
+        annotate(*mesh, properties);
+        return mesh;
+      },
+      &timings_);
+}
+
+void Pipeline::annotate(SurfaceMesh& mesh, const std::vector<std::string>& properties) {
+  const Annotations a = annotations_of(properties);
+  if (a.curvature) {
+    const auto wants = [&](const char* name) {
+      return std::find(properties.begin(), properties.end(), name) != properties.end();
+    };
+    const bool directions = wants(vertex_property::kK1Direction) || wants(vertex_property::kK2Direction);
+    Progress progress("curvature", mesh.n_vertices(), progress_lines_ && stderr_is_terminal());
+    if (scene_.curvature.method == CurvatureMethod::kMesh) {
+      MeshCurvatureOptions options = scene_.curvature.mesh;
+      options.write_principal_directions = directions;
+      compute_mesh_curvature(mesh, options, &progress);
+    } else {
+      VolumetricCurvatureOptions options = scene_.curvature.volume;
+      options.write_principal_directions = directions;
+      compute_volumetric_curvature(*surface_volume(), mesh, options, &progress);
+    }
+  }
+  const auto wants_any = [&](std::initializer_list<const char*> names) {
+    for (const char* n : names) {
+      if (std::find(properties.begin(), properties.end(), n) != properties.end()) return true;
+    }
+    return false;
+  };
+  if (wants_any({vertex_property::kDisplacement})) {
+    // Against the original volume: 0 everywhere on an undilated surface.
+    compute_displacement(*volume(), mesh, scene_.surface.iso, scene_.lesions.displacement);
+  }
+  if (wants_any({vertex_property::kContrast, vertex_property::kContrastPeak})) {
+    const std::shared_ptr<const ContrastClusters> clusters = contrast_clusters();
+    assign_contrast_properties(mesh, *clusters, scene_.lesions.contrast_radius_mm);
+  }
+  if (a.thickness) {
+    // The probe of the wall_thickness shader, into the HU volume the shaders read.
+    compute_wall_thickness(*volume(), mesh, scene_.behind_wall.wall_thickness);
+  }
 }
 
 BvhQuality Pipeline::bvh_quality() const {
@@ -449,7 +492,7 @@ std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, Attribute
                                                       const RayReach* reach) {
   switch (path) {
     case RenderPath::kMesh: {
-      const std::shared_ptr<const MeshBvh> bvh = mesh_bvh(reach);
+      const std::shared_ptr<const MeshBvh> bvh = mesh_bvh(reach, attribute_mask);
       if (attribute_mask.empty()) return std::make_shared<const MeshTracer>(bvh, nullptr, std::vector<AttributeBinding>{});
       std::vector<std::string> properties;
       const std::vector<AttributeBinding> bindings = default_attribute_bindings(attribute_mask);
@@ -461,7 +504,14 @@ std::shared_ptr<const SurfaceTracer> Pipeline::tracer(RenderPath path, Attribute
               .input(annotated_mesh_key(sorted_unique(properties)))
               .value("attributes", attribute_mask.bits())
               .str(),
-          [this, bvh, properties, bindings]() -> std::shared_ptr<const SurfaceTracer> {
+          [this, bvh, reach, attribute_mask, properties, bindings]() -> std::shared_ptr<const SurfaceTracer> {
+            // A reach-limited BVH hits only its traced vertices: properties that each
+            // vertex's position and normal determine are computed for those alone.
+            const bool limited = !bvh->traced_vertices().empty() || bvh->traced_triangle_count() == 0;
+            if (limited && reach && pointwise_properties(properties)) {
+              const std::shared_ptr<const SurfaceMesh> traced = traced_annotated_mesh(*bvh, reach, attribute_mask, properties);
+              return std::make_shared<const MeshTracer>(bvh, *traced, bindings, MeshTracer::TracedVertices{});
+            }
             const std::shared_ptr<const SurfaceMesh> mesh = annotated_mesh(properties);
             return std::make_shared<const MeshTracer>(bvh, mesh.get(), bindings);
           },
@@ -526,13 +576,44 @@ std::string Pipeline::bvh_key(const RayReach* reach) const {
       .str();
 }
 
-std::shared_ptr<const MeshBvh> Pipeline::mesh_bvh(const RayReach* reach) {
+bool Pipeline::reached_surface_only(const RayReach* reach, AttributeMask attributes) const {
+  if (!single_view_ || !reach || reach->planes.empty()) return false;
+  // Sub-sampling re-fits every vertex normal and decimation edits the whole mesh.
+  if (scene_.surface.decimate != 1.0 || scene_.surface.step != 1) return false;
+  if (attributes.empty()) return true;
+  std::vector<std::string> properties;
+  for (const AttributeBinding& b : default_attribute_bindings(attributes)) properties.push_back(b.property);
+  return pointwise_properties(properties);
+}
+
+std::shared_ptr<const PartialIsoSurface> Pipeline::reached_iso_surface(const RayReach& reach) {
+  return cache_.get<PartialIsoSurface>(
+      scene_.surface.source == SurfaceSource::kOriginal ? stage::kMarchingCubes : stage::kDilatedSurface,
+      StageKey("marching cubes within").input(mesh_key()).value("reach", reach.key()).str(),
+      [this, &reach]() -> std::shared_ptr<const PartialIsoSurface> {
+        const std::shared_ptr<const Volume> v = surface_volume();
+        MarchingCubesOptions options;
+        options.iso = scene_.surface.iso;
+        Progress progress("marching cubes", marching_cubes_work_units(v->geometry()), progress_lines_ && stderr_is_terminal());
+        return std::make_shared<const PartialIsoSurface>(marching_cubes_within(
+            *v, options, [&reach](const glm::dvec3& lo, const glm::dvec3& hi) { return reach.excludes_box(lo, hi); },
+            &progress));
+      },
+      &timings_);
+}
+
+std::shared_ptr<const MeshBvh> Pipeline::mesh_bvh(const RayReach* reach, AttributeMask attributes) {
   if (scene_.surface.decimate != 1.0) reach = nullptr;  // the decimated mesh is built whole
   return cache_.get<MeshBvh>(
       stage::kBvh, bvh_key(reach),
-      [this, reach]() -> std::shared_ptr<const MeshBvh> {
+      [this, reach, attributes]() -> std::shared_ptr<const MeshBvh> {
         EmbreeSceneOptions options;
         options.quality = bvh_quality();
+        // One frame that needs nothing of the surface beyond its reach: marching cubes
+        // writes only the cells the reach may hold (the same triangles, the same BVH).
+        if (reached_surface_only(reach, attributes)) {
+          return std::make_shared<const MeshBvh>(*reached_iso_surface(*reach), options, nullptr, *reach);
+        }
         // The OpenMesh build costs more than marching cubes and adds nothing the BVH
         // needs; it runs only when decimation (or an attribute, an export) asks for it.
         if (scene_.surface.decimate == 1.0) {

@@ -129,7 +129,10 @@ class Pipeline {
   // from the marching-cubes output, so a plain render builds no OpenMesh surface.
   // With a `reach` (no decimation), over only the triangles the reach does not exclude;
   // such a BVH is cached under the reach.
-  std::shared_ptr<const MeshBvh> mesh_bvh(const RayReach* reach = nullptr);
+  // A single view (set_single_view) whose hits carry only `attributes` that each
+  // vertex determines alone (no mesh neighbourhood, no baked AO) runs marching cubes
+  // over the cells the reach may hold only (marching_cubes_within): the same BVH.
+  std::shared_ptr<const MeshBvh> mesh_bvh(const RayReach* reach = nullptr, AttributeMask attributes = {});
 
   // The lumen centerline: read from [centerline] path, or extracted from the volume.
   std::shared_ptr<const Centerline> centerline();
@@ -212,6 +215,22 @@ class Pipeline {
   std::string bvh_key(const RayReach* reach) const;
   // The key of the stage annotated_mesh(properties) returns (properties sorted, unique).
   std::string annotated_mesh_key(const std::vector<std::string>& properties) const;
+  // Computes the named properties (not baked AO) on `mesh`, a copy of the surface's
+  // vertices: the body of annotated_mesh.
+  void annotate(SurfaceMesh& mesh, const std::vector<std::string>& properties);
+  // True if every property among `properties` is a function of one vertex's position
+  // and normal alone (no mesh neighbourhood, no baked AO), so computing it for a
+  // subset of the vertices gives the same values there.
+  bool pointwise_properties(const std::vector<std::string>& properties) const;
+  // The named properties for the traced vertices of a reach-limited `bvh` only, as a
+  // point set in the BVH's record order (MeshTracer::TracedVertices).
+  std::shared_ptr<const SurfaceMesh> traced_annotated_mesh(const MeshBvh& bvh, const RayReach* reach,
+                                                           AttributeMask attributes,
+                                                           const std::vector<std::string>& properties);
+  // True when mesh_bvh(reach, attributes) builds from reached_iso_surface(*reach).
+  bool reached_surface_only(const RayReach* reach, AttributeMask attributes) const;
+  // Marching cubes over the cells `reach` may hold (cached under the reach).
+  std::shared_ptr<const PartialIsoSurface> reached_iso_surface(const RayReach& reach);
 
   Scene scene_;
   bool progress_lines_ = true;
