@@ -528,23 +528,37 @@ class Extractor {
     voxel_in_.assign(g_.rows * vchunks_, 0);
     row_cells_in_.assign(g_.rows, 0);
     row_voxels_in_.assign(g_.rows, 0);
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, g_.rows, grain_), [&](const tbb::blocked_range<std::size_t>& range) {
-      for (std::size_t r = range.begin(); r != range.end(); ++r) {
-        const int j = row_j(r), k = row_k(r);
-        if (!is_cell_row(j, k)) continue;
-        for (std::size_t c = 0; c < chunks_; ++c) {
-          const double i0 = static_cast<double>(c * kChunk);
-          const double i1 = std::min(static_cast<double>((c + 1) * kChunk), static_cast<double>(g_.nx - 1));
-          glm::dvec3 lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
-          for (int corner = 0; corner < 8; ++corner) {
-            const glm::dvec3 index((corner & 1) ? i1 : i0, j + ((corner >> 1) & 1), k + ((corner >> 2) & 1));
-            const glm::dvec3 world = origin_ + world_from_index_ * index;
-            lo = glm::min(lo, world);
-            hi = glm::max(hi, world);
-          }
-          // The corners' box holds the cells' (a linear map of a box lies in the box of
-          // its mapped corners), so an excluded box excludes every triangle in it.
-          if (!excluded(lo, hi)) {
+    // Boxes of index-space boxes: centre and half extent through |M|, padded so that
+    // rounding never leaves a vertex (placed as make_vertex places it) outside its
+    // cells' box; a larger box only keeps more.
+    glm::dmat3 abs_m;
+    for (int col = 0; col < 3; ++col) abs_m[col] = glm::abs(world_from_index_[col]);
+    const auto world_box = [&](const glm::dvec3& a, const glm::dvec3& b, glm::dvec3& lo, glm::dvec3& hi) {
+      const glm::dvec3 c = origin_ + world_from_index_ * (0.5 * (a + b));
+      const glm::dvec3 h = abs_m * (0.5 * (b - a));
+      const glm::dvec3 pad = 1e-9 * (glm::abs(c) + h) + glm::dvec3(1e-9);
+      lo = c - h - pad;
+      hi = c + h + pad;
+    };
+    // Tiles of kTile x kTile cell rows first: one test rules out the runs of all their
+    // rows, and only the tiles the region meets are tested row by row.
+    constexpr int kTile = 8;
+    const int cell_ny = g_.ny - 1, cell_nz = g_.nz - 1;
+    const int tiles_j = (cell_ny + kTile - 1) / kTile, tiles_k = (cell_nz + kTile - 1) / kTile;
+    tbb::parallel_for(0, tiles_j * tiles_k, [&](int tile) {
+      const int j0 = (tile % tiles_j) * kTile, k0 = (tile / tiles_j) * kTile;
+      const int j1 = std::min(j0 + kTile, cell_ny), k1 = std::min(k0 + kTile, cell_nz);
+      for (std::size_t c = 0; c < chunks_; ++c) {
+        const double i0 = static_cast<double>(c * kChunk);
+        const double i1 = std::min(static_cast<double>((c + 1) * kChunk), static_cast<double>(g_.nx - 1));
+        glm::dvec3 lo, hi;
+        world_box(glm::dvec3(i0, j0, k0), glm::dvec3(i1, j1, k1), lo, hi);
+        if (excluded(lo, hi)) continue;
+        for (int k = k0; k < k1; ++k) {
+          for (int j = j0; j < j1; ++j) {
+            world_box(glm::dvec3(i0, j, k), glm::dvec3(i1, j + 1, k + 1), lo, hi);
+            if (excluded(lo, hi)) continue;
+            const std::size_t r = static_cast<std::size_t>(j) + static_cast<std::size_t>(g_.ny) * static_cast<std::size_t>(k);
             cell_in_[r * chunks_ + c] = 1;
             row_cells_in_[r] = 1;
           }
