@@ -48,18 +48,6 @@ PinholeCamera::PinholeCamera(const PinholeCameraParams& params) : params_(params
   tan_half_fov_ = std::tan(0.5 * params.fov_degrees * std::numbers::pi / 180.0);
 }
 
-bool PinholeCamera::generate_ray(double x, double y, Ray& ray) const {
-  const double aspect = static_cast<double>(params_.width) / static_cast<double>(params_.height);
-  // Image plane at distance 1: x spans [-aspect, aspect]·tan, y spans [tan, -tan] top to bottom.
-  const double sx = (2.0 * x / params_.width - 1.0) * aspect * tan_half_fov_;
-  const double sy = (1.0 - 2.0 * y / params_.height) * tan_half_fov_;
-  ray.origin = params_.position;
-  ray.direction = glm::normalize(forward_ + sx * right_ + sy * up_);
-  ray.tnear = 0.0;
-  ray.tfar = std::numeric_limits<double>::infinity();
-  return true;
-}
-
 std::optional<RayReach> PinholeCamera::primary_reach() const {
   // The corner rays in order around the image; every pixel's ray is a positive
   // combination of them, so it lies in the pyramid they span.

@@ -4,6 +4,7 @@
 // through pixel centres ((x + 0.5, y + 0.5) for pixel (x, y)), right = forward × up.
 #pragma once
 
+#include <limits>
 #include <optional>
 
 #include <glm/glm.hpp>
@@ -48,7 +49,18 @@ class PinholeCamera final : public Camera {
   explicit PinholeCamera(const PinholeCameraParams& params);
   int width() const override { return params_.width; }
   int height() const override { return params_.height; }
-  bool generate_ray(double x, double y, Ray& ray) const override;
+  // Inline: the integrator calls it on the final type, once a pixel.
+  bool generate_ray(double x, double y, Ray& ray) const override {
+    const double aspect = static_cast<double>(params_.width) / static_cast<double>(params_.height);
+    // Image plane at distance 1: x spans [-aspect, aspect]·tan, y spans [tan, -tan] top to bottom.
+    const double sx = (2.0 * x / params_.width - 1.0) * aspect * tan_half_fov_;
+    const double sy = (1.0 - 2.0 * y / params_.height) * tan_half_fov_;
+    ray.origin = params_.position;
+    ray.direction = glm::normalize(forward_ + sx * right_ + sy * up_);
+    ray.tnear = 0.0;
+    ray.tfar = std::numeric_limits<double>::infinity();
+    return true;
+  }
   glm::dvec3 view_plane_normal(const Ray&) const override { return forward_; }
   // The viewing pyramid: four planes through the position and the image's corner rays.
   std::optional<RayReach> primary_reach() const override;

@@ -3,9 +3,9 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
+#include <new>
 #include <chrono>
 #include <limits>
-#include <optional>
 #include <span>
 #include <vector>
 
@@ -66,12 +66,19 @@ struct AovTargets {
 };
 
 // One thread's scratch for one 4 x 4 block; lives on the worker's stack, reused for
-// every block of a tile, so no pixel allocates.
+// every block of a tile, so no pixel allocates. Every entry is written before it is
+// read, so nothing is initialised per block (zeroing these arrays showed in perf).
 struct BlockScratch {
   std::array<Ray, kBlockRays> rays;
   std::array<SurfaceHit, kBlockRays> hits;
-  std::array<std::size_t, kBlockRays> pixels{};
-  std::array<glm::ivec2, kBlockRays> xy{};  // kept: a division per pixel was measurable
+  std::array<std::size_t, kBlockRays> pixels;
+  std::array<glm::ivec2, kBlockRays> xy;  // kept: a division per pixel was measurable
+  // The shading points of the block's hits (ShadingPoint holds references, so it is
+  // constructed in place, never assigned), their pixels and colours.
+  alignas(ShadingPoint) unsigned char point_storage[kBlockRays * sizeof(ShadingPoint)];
+  std::array<const ShadingPoint*, kBlockRays> shaded;
+  std::array<std::size_t, kBlockRays> shaded_pixel;
+  std::array<glm::vec3, kBlockRays> shaded_color;
 };
 
 }  // namespace
@@ -105,7 +112,9 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
   std::atomic<long long> trace_ns{0}, shade_ns{0};
   std::atomic<std::size_t> ray_count{0}, hit_count{0};
 
-  auto render_tile = [&](int tile_index) {
+  // On the final camera type the compiler inlines the per-pixel ray and view-plane-normal
+  // calls, which through Camera are two virtual calls a pixel.
+  auto render_tile = [&](const auto& cam, int tile_index) {
     if (settings.cancel) settings.cancel->throw_if_requested("render");
     const int x0 = (tile_index % tiles_x) * tile;
     const int y0 = (tile_index / tiles_x) * tile;
@@ -122,7 +131,7 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
           for (int x = bx; x < std::min(bx + kBlock, x1); ++x) {
             const std::size_t pixel = film.pixel_index(x, y);
             Ray& ray = scratch.rays[n];
-            if ((!mask || (*mask)[pixel] != 0) && camera.generate_ray(x + 0.5, y + 0.5, ray)) {
+            if ((!mask || (*mask)[pixel] != 0) && cam.generate_ray(x + 0.5, y + 0.5, ray)) {
               scratch.xy[n] = glm::ivec2(x, y);
               scratch.pixels[n++] = pixel;
             } else {
@@ -138,11 +147,9 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
                          std::span<SurfaceHit>(scratch.hits.data(), n));
         const Clock::time_point t1 = stats ? Clock::now() : Clock::time_point{};
         tile_rays += n;
-        // 3. Shade the block's hits together (shadow rays as one batch) and write.
-        std::array<std::optional<ShadingPoint>, kBlockRays> points;
-        std::array<const ShadingPoint*, kBlockRays> shaded{};
-        std::array<std::size_t, kBlockRays> shaded_pixel{};
-        std::array<glm::vec3, kBlockRays> shaded_color;
+        // 3. Shade the block's hits together (shadow rays as one batch) and write. Each
+        // shading point is built in place: a temporary copied into a slot stalls on
+        // store forwarding, which showed in perf.
         std::size_t m = 0;
         for (std::size_t k = 0; k < n; ++k) {
           const std::size_t pixel = scratch.pixels[k];
@@ -168,16 +175,16 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
             aov.probe_depth[pixel] = std::numeric_limits<float>::quiet_NaN();
             probe_depth_out = aov.probe_depth + pixel;
           }
-          points[m].emplace(ShadingPoint{ray, hit, camera.view_plane_normal(ray), scratch.xy[k].x, scratch.xy[k].y,
-                                         ao_out, shadow_out, probe_depth_out});
-          shaded[m] = &*points[m];
-          shaded_pixel[m++] = pixel;
+          scratch.shaded[m] = ::new (static_cast<void*>(scratch.point_storage + m * sizeof(ShadingPoint)))
+              ShadingPoint{ray, hit, cam.view_plane_normal(ray), scratch.xy[k].x, scratch.xy[k].y,
+                           ao_out, shadow_out, probe_depth_out};
+          scratch.shaded_pixel[m++] = pixel;
           aov.write_hit(pixel, hit);
           ++tile_hits;
         }
-        shader.shade_block(std::span<const ShadingPoint* const>(shaded.data(), m), services,
-                           std::span<glm::vec3>(shaded_color.data(), m));
-        for (std::size_t i = 0; i < m; ++i) color[shaded_pixel[i]] = shaded_color[i];
+        shader.shade_block(std::span<const ShadingPoint* const>(scratch.shaded.data(), m), services,
+                           std::span<glm::vec3>(scratch.shaded_color.data(), m));
+        for (std::size_t i = 0; i < m; ++i) color[scratch.shaded_pixel[i]] = scratch.shaded_color[i];
         if (stats) {
           tile_trace_ns += std::chrono::duration_cast<std::chrono::nanoseconds>(t1 - t0).count();
           tile_shade_ns += std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - t1).count();
@@ -195,10 +202,16 @@ void render_frame(const Camera& camera, const SurfaceTracer& tracer, const Shade
     }
   };
 
-  tbb::parallel_for(tbb::blocked_range<int>(0, tiles_x * tiles_y),
-                    [&](const tbb::blocked_range<int>& range) {
-                      for (int t = range.begin(); t != range.end(); ++t) render_tile(t);
-                    });
+  auto render_tiles = [&](const auto& cam) {
+    tbb::parallel_for(tbb::blocked_range<int>(0, tiles_x * tiles_y), [&](const tbb::blocked_range<int>& range) {
+      for (int t = range.begin(); t != range.end(); ++t) render_tile(cam, t);
+    });
+  };
+  if (const auto* pinhole = dynamic_cast<const PinholeCamera*>(&camera)) {
+    render_tiles(*pinhole);
+  } else {
+    render_tiles(camera);
+  }
   if (stats) {
     stats->trace_seconds = static_cast<double>(trace_ns.load()) * 1e-9;
     stats->shade_seconds = static_cast<double>(shade_ns.load()) * 1e-9;

@@ -35,13 +35,6 @@ DirectionalLight::DirectionalLight(const DirectionalLightParams& params)
   }
 }
 
-LightSample DirectionalLight::sample(const ShadingPoint& point) const {
-  LightSample s;
-  s.direction = towards_light_ ? *towards_light_ : -point.view_plane_normal;
-  s.intensity = intensity_;
-  return s;
-}
-
 PointLight::PointLight(const PointLightParams& params)
     : position_(params.position),
       intensity_(params.intensity),
@@ -54,32 +47,6 @@ PointLight::PointLight(const PointLightParams& params)
     throw InvalidInput(concat("point light: falloff distance ", falloff_distance_mm_,
                               " mm must be finite and >= 0 (0 = no falloff)"));
   }
-}
-
-namespace {
-
-// A light at `to_light` (d = its length) from the shading point: unit direction, distance
-// and the intensity with the inverse-square falloff (none when falloff_distance_mm is 0).
-// A light exactly at the point lights it head-on.
-LightSample sample_at_distance(const ShadingPoint& point, const glm::dvec3& to_light, double d,
-                               const glm::vec3& intensity, double falloff_distance_mm) {
-  LightSample s;
-  s.direction = d > 0.0 ? to_light / d : -point.ray.direction;
-  s.distance = d;
-  s.intensity = intensity;
-  if (falloff_distance_mm > 0.0) {
-    const double ratio = falloff_distance_mm / std::max(d, 1e-6);
-    s.intensity *= static_cast<float>(ratio * ratio);
-  }
-  return s;
-}
-
-}  // namespace
-
-LightSample PointLight::sample(const ShadingPoint& point) const {
-  const glm::dvec3 light = position_ ? *position_ : point.ray.origin;
-  const glm::dvec3 to_light = light - point.hit.position;
-  return sample_at_distance(point, to_light, glm::length(to_light), intensity_, falloff_distance_mm_);
 }
 
 TubeLight::TubeLight(std::shared_ptr<const PolylineNearest> centerline, const glm::vec3& intensity,
@@ -95,8 +62,26 @@ TubeLight::TubeLight(std::shared_ptr<const PolylineNearest> centerline, const gl
 
 LightSample TubeLight::sample(const ShadingPoint& point) const {
   const PolylinePoint nearest = centerline_->nearest(point.hit.position);
-  return sample_at_distance(point, nearest.position - point.hit.position, nearest.distance_mm, intensity_,
+  return light_sample_at_distance(point, nearest.position - point.hit.position, nearest.distance_mm, intensity_,
                             falloff_distance_mm_);
+}
+
+LightSet::LightSet(std::span<const std::shared_ptr<const Light>> lights) {
+  lights_.reserve(lights.size());
+  for (std::size_t i = 0; i < lights.size(); ++i) {
+    const Light* light = lights[i].get();
+    if (!light) throw InvalidInput(concat("light ", i, " is null"));
+    if (const auto* d = dynamic_cast<const DirectionalLight*>(light)) {
+      lights_.emplace_back(*d);
+    } else if (const auto* p = dynamic_cast<const PointLight*>(light)) {
+      lights_.emplace_back(*p);
+    } else if (const auto* t = dynamic_cast<const TubeLight*>(light)) {
+      lights_.emplace_back(*t);
+    } else {
+      throw InvalidInput(concat("light ", i, " is of a kind LightSet does not list; expected a directional, point or "
+                                "tube light"));
+    }
+  }
 }
 
 std::vector<std::shared_ptr<const Light>> make_three_point_lights(const ThreePointParams& p) {

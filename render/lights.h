@@ -1,9 +1,13 @@
 // Light variants (the interface is render/light.h).
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <memory>
+#include <new>
 #include <optional>
+#include <span>
+#include <variant>
 #include <vector>
 
 #include <glm/glm.hpp>
@@ -12,6 +16,22 @@
 #include "render/polyline_nearest.h"
 
 namespace colonray {
+
+// A light at `to_light` (d = its length) from the shading point: unit direction, distance
+// and the intensity with the inverse-square falloff (none when falloff_distance_mm is 0).
+// A light exactly at the point lights it head-on. (Point and tube lights.)
+inline LightSample light_sample_at_distance(const ShadingPoint& point, const glm::dvec3& to_light, double d,
+                                            const glm::vec3& intensity, double falloff_distance_mm) {
+  LightSample s;
+  s.direction = d > 0.0 ? to_light / d : -point.ray.direction;
+  s.distance = d;
+  s.intensity = intensity;
+  if (falloff_distance_mm > 0.0) {
+    const double ratio = falloff_distance_mm / std::max(d, 1e-6);
+    s.intensity *= static_cast<float>(ratio * ratio);
+  }
+  return s;
+}
 
 struct DirectionalLightParams {
   // World direction the light travels in (need not be unit). Unset: along the view plane
@@ -27,7 +47,12 @@ class DirectionalLight final : public Light {
   // Throws InvalidInput if the direction is zero or not finite, or an intensity
   // component is negative or not finite.
   explicit DirectionalLight(const DirectionalLightParams& params);
-  LightSample sample(const ShadingPoint& point) const override;
+  LightSample sample(const ShadingPoint& point) const override {
+    LightSample s;
+    s.direction = towards_light_ ? *towards_light_ : -point.view_plane_normal;
+    s.intensity = intensity_;
+    return s;
+  }
   bool follows_view() const { return !towards_light_.has_value(); }
 
  private:
@@ -50,7 +75,11 @@ class PointLight final : public Light {
   // Throws InvalidInput if the position is not finite, an intensity component is
   // negative or not finite, or the falloff distance is negative or not finite.
   explicit PointLight(const PointLightParams& params);
-  LightSample sample(const ShadingPoint& point) const override;
+  LightSample sample(const ShadingPoint& point) const override {
+    const glm::dvec3 light = position_ ? *position_ : point.ray.origin;
+    const glm::dvec3 to_light = light - point.hit.position;
+    return light_sample_at_distance(point, to_light, glm::length(to_light), intensity_, falloff_distance_mm_);
+  }
   bool at_camera() const { return !position_.has_value(); }
   Reach shadow_reach() const override {
     return position_ ? Reach{Reach::Kind::kPoint, *position_} : Reach{Reach::Kind::kAtCamera, glm::dvec3(0.0)};
@@ -108,5 +137,32 @@ struct ThreePointParams {
 // distance, a negative share, key and fill shares summing to 0, a negative or non-finite
 // back intensity, or an invalid frame.
 std::vector<std::shared_ptr<const Light>> make_three_point_lights(const ThreePointParams& params);
+
+// The light kinds above as a closed set: a shader's block loop picks the kind once per
+// light and block (std::visit) and samples every point of the block with a direct,
+// inlinable call, where the Light interface would cost a virtual call per point and
+// light. The samples equal Light::sample() bit for bit (the same functions).
+class LightSet {
+ public:
+  using Kind = std::variant<DirectionalLight, PointLight, TubeLight>;
+  LightSet() = default;
+  // Copies of `lights`; throws InvalidInput for a null light or one of another kind
+  // (every kind must be listed in Kind).
+  explicit LightSet(std::span<const std::shared_ptr<const Light>> lights);
+  std::size_t size() const { return lights_.size(); }
+  bool empty() const { return lights_.empty(); }
+  // Writes light `index`'s sample at *points[p] to out[p] (storage for points.size()
+  // samples, which may be uninitialised).
+  void sample_block(std::size_t index, std::span<const ShadingPoint* const> points, LightSample* out) const {
+    std::visit(
+        [&](const auto& light) {
+          for (std::size_t p = 0; p < points.size(); ++p) ::new (static_cast<void*>(out + p)) LightSample(light.sample(*points[p]));
+        },
+        lights_[index]);
+  }
+
+ private:
+  std::vector<Kind> lights_;
+};
 
 }  // namespace colonray

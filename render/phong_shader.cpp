@@ -71,6 +71,7 @@ PhongShader::PhongShader(const PhongParams& params, std::vector<std::shared_ptr<
   for (std::size_t i = 0; i < lights_.size(); ++i) {
     if (!lights_[i]) throw InvalidInput(concat("Phong shader: light ", i, " is null"));
   }
+  light_set_ = LightSet(lights_);
   if (params_.shininess <= 1024.0 && params_.shininess == std::floor(params_.shininess)) {
     integer_shininess_ = static_cast<int>(params_.shininess);
   }
@@ -221,33 +222,34 @@ void PhongShader::block_kernel(std::span<const ShadingPoint* const> points, cons
   const bool shadows = occlusion_.shadows && !lights_.empty();
   if (shadows) CHECK(services.tracer != nullptr, "shadows need ShadingServices::tracer");
   const double offset = shadows ? services.tracer->secondary_ray_offset() : 0.0;
+  // Light-major (k = i·n + p): each light's samples are one loop over the block, and
+  // its shadow rays fill packets of their own (neighbouring points towards one light).
   ScratchArray<LightSample, kMaxBlockPoints * kMaxBatchedLights> samples;
   ScratchArray<Ray, kMaxBlockPoints * kMaxBatchedLights> rays;
   std::array<std::uint8_t, kMaxBlockPoints * kMaxBatchedLights> blocked{};
   for (std::size_t first = 0; first < lights_.size(); first += kMaxBatchedLights) {
     const std::size_t count = std::min(kMaxBatchedLights, lights_.size() - first);
-    for (std::size_t p = 0; p < n; ++p) {
-      for (std::size_t i = 0; i < count; ++i) {
-        const std::size_t k = p * count + i;
-        samples.emplace(k, lights_[first + i]->sample(*points[p]));
-        if (!shadows) continue;
-        Ray& ray = rays.emplace(k, Ray{points[p]->hit.position + offset * state[p].geometric, samples[k].direction,
-                                       0.0, 0.0});
-        // Stop short of a point light; a light behind the point's own surface gets an
-        // empty ray (tnear > tfar: not occluded, and N·L <= 0 adds nothing anyway).
-        ray.tfar = std::isfinite(samples[k].distance) ? samples[k].distance - 2.0 * offset
-                                                      : std::numeric_limits<double>::infinity();
-        if (!(glm::dot(state[p].normal, samples[k].direction) > 0.0)) ray.tfar = -1.0;
-      }
-    }
+    for (std::size_t i = 0; i < count; ++i) light_set_.sample_block(first + i, points, samples.data() + i * n);
     if (shadows) {
+      for (std::size_t i = 0; i < count; ++i) {
+        for (std::size_t p = 0; p < n; ++p) {
+          const std::size_t k = i * n + p;
+          Ray& ray = rays.emplace(k, Ray{points[p]->hit.position + offset * state[p].geometric, samples[k].direction,
+                                         0.0, 0.0});
+          // Stop short of a point light; a light behind the point's own surface gets an
+          // empty ray (tnear > tfar: not occluded, and N·L <= 0 adds nothing anyway).
+          ray.tfar = std::isfinite(samples[k].distance) ? samples[k].distance - 2.0 * offset
+                                                        : std::numeric_limits<double>::infinity();
+          if (!(glm::dot(state[p].normal, samples[k].direction) > 0.0)) ray.tfar = -1.0;
+        }
+      }
       services.tracer->occluded(std::span<const Ray>(rays.data(), n * count),
                                 std::span<std::uint8_t>(blocked.data(), n * count));
     }
     for (std::size_t p = 0; p < n; ++p) {
       State& st = state[p];
       for (std::size_t i = 0; i < count; ++i) {
-        const std::size_t k = p * count + i;
+        const std::size_t k = i * n + p;
         if (shadows && blocked[k]) {
           ++st.blocked_lights;
           continue;  // shadowed: ambient (and rim) only

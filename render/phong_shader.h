@@ -44,6 +44,7 @@
 
 #include "render/ambient_occlusion.h"
 #include "render/light.h"
+#include "render/lights.h"
 #include "render/shading.h"
 
 namespace colonray {
@@ -140,6 +141,7 @@ class PhongShader final : public Shader {
 
   PhongParams params_;
   std::vector<std::shared_ptr<const Light>> lights_;
+  LightSet light_set_;  // lights_ as a closed set, for the block kernel
   PhongOcclusion occlusion_;
   int integer_shininess_ = 0;  // > 0: shininess is this integer (fast power)
   glm::dvec3 ambient_{0.0};    // ka·Ia (times C at shading time)
