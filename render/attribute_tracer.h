@@ -27,6 +27,9 @@ class AttributeEvaluatingTracer final : public SurfaceTracer {
   void occluded(std::span<const Ray> rays, std::span<std::uint8_t> occluded) const override {
     inner_->occluded(rays, occluded);
   }
+  void occluded_coherent(std::span<const Ray> rays, std::span<std::uint8_t> occluded) const override {
+    inner_->occluded_coherent(rays, occluded);
+  }
   double secondary_ray_offset() const override { return inner_->secondary_ray_offset(); }
   std::string_view name() const override { return inner_->name(); }
 

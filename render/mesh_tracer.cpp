@@ -393,6 +393,14 @@ void MeshTracer::intersect(std::span<const Ray> rays, std::span<SurfaceHit> hits
 }
 
 void MeshTracer::occluded(std::span<const Ray> rays, std::span<std::uint8_t> occluded) const {
+  trace_occluded(rays, occluded, /*coherent=*/false);
+}
+
+void MeshTracer::occluded_coherent(std::span<const Ray> rays, std::span<std::uint8_t> occluded) const {
+  trace_occluded(rays, occluded, /*coherent=*/true);
+}
+
+void MeshTracer::trace_occluded(std::span<const Ray> rays, std::span<std::uint8_t> occluded, bool coherent) const {
   CHECK(occluded.size() == rays.size(), "occluded: ", rays.size(), " rays but ", occluded.size(),
         " results");
   if (bvh_->triangles_.empty()) {
@@ -402,7 +410,7 @@ void MeshTracer::occluded(std::span<const Ray> rays, std::span<std::uint8_t> occ
     }
     return;
   }
-  RTCIntersectContext context = make_intersect_context(/*coherent=*/false);
+  RTCIntersectContext context = make_intersect_context(coherent);
   for (std::size_t first = 0; first < rays.size(); first += kPacketSize) {
     const int n = static_cast<int>(std::min<std::size_t>(kPacketSize, rays.size() - first));
     RTCRay16 packet;

@@ -160,6 +160,10 @@ class MeshTracer final : public SurfaceTracer {
   // for a non-finite origin or direction or a negative tnear (a caller's bug).
   void intersect(std::span<const Ray> rays, std::span<SurfaceHit> hits) const override;
   void occluded(std::span<const Ray> rays, std::span<std::uint8_t> occluded) const override;
+  // With Embree's coherent hint: the shadowed frame is about 10 % cheaper with it, while
+  // AO rays (one point's directions, sorted into cones) are 1.1x slower (bench_render,
+  // bench_lighting).
+  void occluded_coherent(std::span<const Ray> rays, std::span<std::uint8_t> occluded) const override;
   double secondary_ray_offset() const override { return bvh_->secondary_ray_offset(); }
   std::string_view name() const override { return "mesh"; }
 
@@ -182,6 +186,7 @@ class MeshTracer final : public SurfaceTracer {
     std::vector<float> values;    // one per vertex
   };
 
+  void trace_occluded(std::span<const Ray> rays, std::span<std::uint8_t> occluded, bool coherent) const;
   void bind_attributes(const SurfaceMesh& mesh, const std::vector<AttributeBinding>& attributes);
   void fill_hit(const Ray& ray, std::uint32_t primitive, float u, float v, const glm::vec3& ng,
                 SurfaceHit& hit) const;

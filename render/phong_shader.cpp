@@ -243,8 +243,8 @@ void PhongShader::block_kernel(std::span<const ShadingPoint* const> points, cons
           if (!(glm::dot(state[p].normal, samples[k].direction) > 0.0)) ray.tfar = -1.0;
         }
       }
-      services.tracer->occluded(std::span<const Ray>(rays.data(), n * count),
-                                std::span<std::uint8_t>(blocked.data(), n * count));
+      services.tracer->occluded_coherent(std::span<const Ray>(rays.data(), n * count),
+                                         std::span<std::uint8_t>(blocked.data(), n * count));
     }
     for (std::size_t p = 0; p < n; ++p) {
       State& st = state[p];

@@ -26,6 +26,13 @@ class SurfaceTracer {
   // Thread-safe.
   virtual void occluded(std::span<const Ray> rays, std::span<std::uint8_t> occluded) const = 0;
 
+  // occluded() for a batch of coherent packets: each 16 rays neighbouring points' rays
+  // towards one light (a block's shadow rays), which a tracer may traverse together.
+  // The same results as occluded(); the default calls it.
+  virtual void occluded_coherent(std::span<const Ray> rays, std::span<std::uint8_t> occluded) const {
+    this->occluded(rays, occluded);
+  }
+
   // Distance (mm) to move the origin of a secondary ray off the surface along the
   // normal to avoid self-intersection; scaled to the scene, never a bare constant.
   virtual double secondary_ray_offset() const = 0;
