@@ -1,6 +1,7 @@
 // Lighting models (rim, three-point, tube light), hard shadows and their determinism,
 // on both ray paths where a tracer is involved.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <memory>
 #include <vector>
@@ -338,6 +339,62 @@ std::shared_ptr<const Light> point_light(const glm::dvec3& at) {
   PointLightParams l;
   l.position = at;
   return std::make_shared<PointLight>(l);
+}
+
+// ---- the closed light set -------------------------------------------------------------
+
+// A light of a kind LightSet does not list.
+class UnlistedLight final : public Light {
+ public:
+  LightSample sample(const ShadingPoint&) const override { return {}; }
+};
+
+TEST(LightSet, SamplesEqualEachLightsOwnSampleBitForBit) {
+  DirectionalLightParams along_view;
+  along_view.intensity = glm::vec3(1.0f, 0.9f, 0.7f);
+  DirectionalLightParams fixed;
+  fixed.direction = glm::dvec3(0.3, -1.0, 0.2);
+  PointLightParams at_camera;
+  PointLightParams placed;
+  placed.position = glm::dvec3(4.0, -7.0, 21.0);
+  placed.falloff_distance_mm = 12.5;
+  const std::vector<std::shared_ptr<const Light>> lights{
+      std::make_shared<DirectionalLight>(along_view), std::make_shared<DirectionalLight>(fixed),
+      std::make_shared<PointLight>(at_camera), std::make_shared<PointLight>(placed),
+      std::make_shared<TubeLight>(std::make_shared<const PolylineNearest>(helix(200)), glm::vec3(0.5f), 8.0)};
+  const LightSet set(lights);
+  ASSERT_EQ(set.size(), lights.size());
+  // A block of 16 points with different positions, rays and view-plane normals.
+  Rng rng(7);
+  std::array<Ray, 16> rays;
+  std::array<SurfaceHit, 16> hits;
+  std::vector<ShadingPoint> points;
+  for (std::size_t p = 0; p < 16; ++p) {
+    rays[p].origin = glm::dvec3(rng.uniform(-5, 5), rng.uniform(-5, 5), rng.uniform(-5, 5));
+    rays[p].direction = glm::normalize(glm::dvec3(rng.uniform(-1, 1), rng.uniform(-1, 1), 1.0));
+    hits[p].hit = true;
+    hits[p].position = glm::dvec3(rng.uniform(-40, 40), rng.uniform(-40, 40), rng.uniform(0, 80));
+    points.push_back(ShadingPoint{rays[p], hits[p], glm::normalize(glm::dvec3(0.1 * rng.uniform(-1, 1), 0.0, 1.0)),
+                                  static_cast<int>(p), 0});
+  }
+  std::vector<const ShadingPoint*> block;
+  for (const ShadingPoint& point : points) block.push_back(&point);
+  for (std::size_t i = 0; i < lights.size(); ++i) {
+    std::array<LightSample, 16> samples;
+    set.sample_block(i, block, samples.data());
+    for (std::size_t p = 0; p < block.size(); ++p) {
+      const LightSample want = lights[i]->sample(*block[p]);
+      EXPECT_EQ(samples[p].direction, want.direction) << "light " << i << " point " << p;
+      EXPECT_EQ(samples[p].distance, want.distance) << "light " << i << " point " << p;
+      EXPECT_EQ(samples[p].intensity, want.intensity) << "light " << i << " point " << p;
+    }
+  }
+}
+
+TEST(LightSet, RejectsNullAndUnlistedLights) {
+  EXPECT_THROW(LightSet(std::vector<std::shared_ptr<const Light>>{nullptr}), InvalidInput);
+  EXPECT_THROW(LightSet(std::vector<std::shared_ptr<const Light>>{std::make_shared<UnlistedLight>()}), InvalidInput);
+  EXPECT_THROW(PhongShader(PhongParams{}, {std::make_shared<UnlistedLight>()}), InvalidInput);
 }
 
 TEST(HardShadows, NoAcneOnAPlane) {

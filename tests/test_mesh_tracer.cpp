@@ -482,6 +482,28 @@ TEST(MeshTracer, SecondaryRaysFromASphereNeverSelfHit) {
   }
 }
 
+TEST(MeshTracer, CoherentOcclusionGivesTheSameResults) {
+  // Rays from points inside a sphere, some ending before the wall and some beyond it,
+  // some empty: occluded_coherent (Embree's coherent hint) must answer as occluded.
+  const glm::dvec3 c(-30.0, 45.0, 120.0);
+  const SurfaceMesh mesh = testing::make_icosphere(c, kRadius, kSubdivisions, Lumen::kInside);
+  const MeshTracer tracer(mesh);
+  Rng rng(31);
+  std::vector<Ray> rays;
+  for (const glm::dvec3& d : fibonacci_directions(997)) {
+    const glm::dvec3 origin = c + glm::dvec3(rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-3, 3));
+    const double tfar = rng.uniform(-1.0, 2.0 * kRadius);  // negative: empty interval
+    rays.push_back(make_ray(origin, d, 0.0, tfar));
+  }
+  const std::vector<std::uint8_t> plain = occlusion(tracer, rays);
+  std::vector<std::uint8_t> coherent(rays.size(), 2);
+  tracer.occluded_coherent(rays, coherent);
+  EXPECT_EQ(coherent, plain);
+  const auto blocked = std::count(plain.begin(), plain.end(), 1);
+  EXPECT_GT(blocked, 100) << "rays reaching the wall";
+  EXPECT_LT(blocked, static_cast<long>(rays.size()) - 100) << "rays ending before it";
+}
+
 TEST(MeshTracer, OcclusionRaysThroughAThinClosedPlateAreBlocked) {
   const glm::dvec3 lo(80.0, -60.0, 200.0);
   const glm::dvec3 hi(120.0, -20.0, 200.5);  // 0.5 mm thick
