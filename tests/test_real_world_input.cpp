@@ -649,6 +649,34 @@ TEST(RealWorldNifti, NonFiniteOrSingularTransformsAreRefusedBeforeItkSeesThem) {
   EXPECT_EQ(r.volume.dims(), glm::ivec3(4, 5, 7));
 }
 
+// NrrdIO formats an error message quoting a header line it cannot parse into a 1025-byte
+// stack buffer without a bound: a long line smashed its stack (found by fuzzing). Header
+// lines over 480 bytes are refused before ITK, naming the line; 480 still read.
+TEST(RealWorldHeaders, LongNrrdHeaderLinesAreRefusedBeforeNrrdIoQuotesThem) {
+  TempDir dir;
+  const fs::path p = dir.path() / "t.nrrd";
+  auto nrrd = [&](const std::string& extra_line) {
+    spit(p, concat("NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\n", extra_line,
+                   "\nencoding: raw\n\n", std::string(8, '\x05')));
+    return read(p);
+  };
+  // A comment of 480 bytes in all is read; one of 481 is not.
+  Read r = nrrd("#" + std::string(479, 'c'));
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  EXPECT_EQ(r.volume.at(1, 1, 1), 5.0f);
+  r = nrrd("#" + std::string(480, 'c'));
+  EXPECT_TRUE(contains(r.error, "t.nrrd") && contains(r.error, "line 5 of the NRRD header is 481 bytes long"))
+      << r.error;
+  // An unknown field of 2000 bytes: what overflowed NrrdIO's buffer.
+  r = nrrd(std::string(2000, 'x') + ": 1");
+  EXPECT_TRUE(contains(r.error, "line 5 of the NRRD header is 2003 bytes long")) << r.error;
+  fs::copy_file(fs::path(COLONRAY_SOURCE_DIR) / "tests/fuzz/regressions/nrrd/nrrdio-error-message-stack-overflow.nrrd",
+                p, fs::copy_options::overwrite_existing);
+  r = read(p);
+  EXPECT_TRUE(contains(r.error, "of the NRRD header is") && contains(r.error, "bytes long; at most 480 are read"))
+      << r.error;
+}
+
 TEST(RealWorldHeaders, NrrdAndMetaImageDirectionsAreCheckedBeforeItk) {
   TempDir dir;
   auto nrrd = [&](const std::string& directions, const std::string& origin) {

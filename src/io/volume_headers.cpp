@@ -661,8 +661,21 @@ DataLayout inspect_nrrd_header(const fs::path& path, bool& has_spacing) {
   std::int64_t line_skip = 0;
   std::int64_t byte_skip = 0;
   std::optional<std::uint64_t> data_start;  // attached data: just after the blank line
+  // NrrdIO formats its error messages, which quote the offending header line, into a
+  // 1025-byte buffer on the stack without a bound (biffMsgAddVL): a longer line that it
+  // cannot parse overflowed it (stack smashing, found by fuzzing). Lines are therefore
+  // limited to less than half of that, so that even a message quoting a line twice fits.
+  constexpr std::size_t kMaxNrrdLine = 480;
+  std::size_t line_number = 1;
+  auto check_length = [&](std::size_t begin, std::size_t end) {
+    if (end - begin > kMaxNrrdLine) {
+      header_error(path, concat("line ", line_number, " of the NRRD header is ", end - begin,
+                                " bytes long; at most ", kMaxNrrdLine, " are read"));
+    }
+  };
   std::size_t pos = text.find('\n');
   if (pos == std::string::npos) header_error(path, "the NRRD header has no end of line");
+  check_length(0, pos);
   ++pos;
   while (pos < text.size()) {
     std::size_t end = text.find('\n', pos);
@@ -670,6 +683,8 @@ DataLayout inspect_nrrd_header(const fs::path& path, bool& has_spacing) {
       if (text.size() == kMaxTextHeader) header_error(path, "the NRRD header is longer than 1 MiB");
       end = text.size();
     }
+    ++line_number;
+    check_length(pos, end);
     const std::string line = trim(std::string_view(text).substr(pos, end - pos));
     const std::size_t next = std::min(end + 1, text.size());
     if (line.empty()) {
