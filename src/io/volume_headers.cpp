@@ -641,7 +641,9 @@ void read_nifti_samples(const fs::path& path, const NiftiHeaderFacts& facts, std
     std::ifstream in(path, std::ios::binary);
     if (!in) throw IoError(concat(path.string(), ": cannot open"));
     in.seekg(static_cast<std::streamoff>(facts.layout.file_offset));
-    std::vector<unsigned char> buffer(1 << 20);
+    // No larger than the samples: a zero-filled 1 MiB buffer for a file of a few hundred
+    // bytes cost more than reading it.
+    std::vector<unsigned char> buffer(static_cast<std::size_t>(std::min<std::uint64_t>(need, 1 << 20)));
     while (done < out.size() && in) {
       in.read(reinterpret_cast<char*>(buffer.data()), static_cast<std::streamsize>(buffer.size()));
       consume(buffer.data(), static_cast<std::size_t>(in.gcount()));
