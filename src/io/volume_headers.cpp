@@ -641,7 +641,9 @@ void read_nifti_samples(const fs::path& path, const NiftiHeaderFacts& facts, std
     std::ifstream in(path, std::ios::binary);
     if (!in) throw IoError(concat(path.string(), ": cannot open"));
     in.seekg(static_cast<std::streamoff>(facts.layout.file_offset));
-    std::vector<unsigned char> buffer(1 << 20);
+    // No larger than the samples: a zero-filled 1 MiB buffer for a file of a few hundred
+    // bytes cost more than reading it.
+    std::vector<unsigned char> buffer(static_cast<std::size_t>(std::min<std::uint64_t>(need, 1 << 20)));
     while (done < out.size() && in) {
       in.read(reinterpret_cast<char*>(buffer.data()), static_cast<std::streamsize>(buffer.size()));
       consume(buffer.data(), static_cast<std::size_t>(in.gcount()));
@@ -661,8 +663,21 @@ DataLayout inspect_nrrd_header(const fs::path& path, bool& has_spacing) {
   std::int64_t line_skip = 0;
   std::int64_t byte_skip = 0;
   std::optional<std::uint64_t> data_start;  // attached data: just after the blank line
+  // NrrdIO formats its error messages, which quote the offending header line, into a
+  // 1025-byte buffer on the stack without a bound (biffMsgAddVL): a longer line that it
+  // cannot parse overflowed it (stack smashing, found by fuzzing). Lines are therefore
+  // limited to less than half of that, so that even a message quoting a line twice fits.
+  constexpr std::size_t kMaxNrrdLine = 480;
+  std::size_t line_number = 1;
+  auto check_length = [&](std::size_t begin, std::size_t end) {
+    if (end - begin > kMaxNrrdLine) {
+      header_error(path, concat("line ", line_number, " of the NRRD header is ", end - begin,
+                                " bytes long; at most ", kMaxNrrdLine, " are read"));
+    }
+  };
   std::size_t pos = text.find('\n');
   if (pos == std::string::npos) header_error(path, "the NRRD header has no end of line");
+  check_length(0, pos);
   ++pos;
   while (pos < text.size()) {
     std::size_t end = text.find('\n', pos);
@@ -670,6 +685,8 @@ DataLayout inspect_nrrd_header(const fs::path& path, bool& has_spacing) {
       if (text.size() == kMaxTextHeader) header_error(path, "the NRRD header is longer than 1 MiB");
       end = text.size();
     }
+    ++line_number;
+    check_length(pos, end);
     const std::string line = trim(std::string_view(text).substr(pos, end - pos));
     const std::size_t next = std::min(end + 1, text.size());
     if (line.empty()) {
