@@ -712,6 +712,22 @@ TEST(RealWorldHeaders, NrrdAndMetaImageDirectionsAreCheckedBeforeItk) {
   EXPECT_TRUE(r.invalid_input && contains(r.error, "singular")) << r.error;
   r = mha("1 0 0 0 1 0 0 0 1", "0 -inf 0");
   EXPECT_TRUE(r.invalid_input && contains(r.error, "Offset holds -inf")) << r.error;
+  // MetaIO strcpy's string values into 255-byte fields: a 254-character Comment is read,
+  // a 255-character one refused before ITK, as is the fuzzing input that overflowed
+  // ObjectType (glibc's fortify check aborted the process).
+  auto commented = [&](std::size_t length) {
+    const fs::path p = dir.path() / "c.mha";
+    spit(p, concat("ObjectType = Image\nNDims = 3\nComment = ", std::string(length, 'c'),
+                   "\nDimSize = 2 2 2\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n", std::string(8, '\x07')));
+    return read(p);
+  };
+  r = commented(254);
+  EXPECT_TRUE(r.error.empty()) << r.error;
+  r = commented(255);
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "value of Comment is 255 characters long; MetaIO reads at most 254"))
+      << r.error;
+  r = read(fs::path(COLONRAY_SOURCE_DIR) / "tests/fuzz/regressions/metaimage/metaio-strcpy-overflow-long-object-type.mha");
+  EXPECT_TRUE(r.invalid_input && contains(r.error, "value of ObjectType is")) << r.error;
   // MetaIO reads NDims numbers per array field: it hung on this one (found by fuzzing).
   const fs::path hang = fs::path(COLONRAY_SOURCE_DIR) / "tests/fuzz/regressions/metaimage/ndims-5616863434.mha";
   r = read(hang);

@@ -797,6 +797,12 @@ DataLayout inspect_metaimage_header(const fs::path& path) {
     any_field = true;
     const std::string key = trim(std::string_view(line).substr(0, eq));
     const std::string value = trim(std::string_view(line).substr(eq + 1));
+    // MetaIO copies string values (ObjectType, Comment, Name, ElementDataFile, ...) into
+    // 255-byte fields with strcpy: a longer value overflows them (found by fuzzing).
+    if (value.size() > 254) {
+      throw InvalidInput(concat(path.string(), ": the MetaImage header value of ", printable(key.substr(0, 40)), " is ",
+                                value.size(), " characters long; MetaIO reads at most 254"));
+    }
     // A key is a MetaIO field name. Carriage returns inside a line (other than the one of
     // a CRLF ending, which trim drops) or a key with spaces or control characters are
     // read differently by MetaIO than here: it took "NDims \r\r\r\rX = 26027209412102947"
