@@ -81,6 +81,14 @@ void write_series(const fs::path& dir, const std::string& uid, float value = 40.
   write_dicom_series(v, dir, o);
 }
 
+// One slice of a fresh series in `dir` (any of them), for tests that damage its bytes.
+fs::path one_slice_of_a_series(const fs::path& dir, const std::string& uid) {
+  write_series(dir, uid);
+  fs::path slice;
+  for (const fs::directory_entry& e : fs::directory_iterator(dir)) slice = e.path();
+  return slice;
+}
+
 // --- pydicom's test files ---
 
 TEST(RealWorldDicom, OneFileOfPydicomsFolderReadsItsSeriesDespiteTheOthers) {
@@ -167,9 +175,7 @@ TEST(RealWorldDicom, DuplicatesAndDamagedSlicesOfASeriesAreRefusedNamingThem) {
 // refused by colonray's walker, naming the element, before GDCM reads it.
 TEST(RealWorldDicom, FileMetaElementsWithAnUndefinedVrOrASequenceAreRefusedBeforeGdcm) {
   TempDir dir;
-  write_series(dir.path(), "1.2.826.0.1.3680043.2.1143.77");
-  fs::path slice;
-  for (const fs::directory_entry& e : fs::directory_iterator(dir.path())) slice = e.path();
+  const fs::path slice = one_slice_of_a_series(dir.path(), "1.2.826.0.1.3680043.2.1143.77");
   const std::string bytes = slurp(slice);
   // (0002,0016) SourceApplicationEntityTitle, which GDCM's writer always puts in.
   const std::string source_title("\x02\x00\x16\x00" "AE", 6);
@@ -210,9 +216,7 @@ TEST(RealWorldDicom, FileMetaElementsWithAnUndefinedVrOrASequenceAreRefusedBefor
 // read every element where GDCM reads it.
 TEST(RealWorldDicom, UndefinedVrsOfTheDataSetAreWalkedAsUnWithA32BitLengthAsGdcmReadsThem) {
   TempDir dir;
-  write_series(dir.path(), "1.2.826.0.1.3680043.2.1143.78");
-  fs::path slice;
-  for (const fs::directory_entry& e : fs::directory_iterator(dir.path())) slice = e.path();
+  const fs::path slice = one_slice_of_a_series(dir.path(), "1.2.826.0.1.3680043.2.1143.78");
   const std::string bytes = slurp(slice);
   const std::size_t at = bytes.find(std::string("\x20\x00\x0D\x00" "UI", 6));  // StudyInstanceUID
   ASSERT_NE(at, std::string::npos);
@@ -247,9 +251,7 @@ TEST(RealWorldDicom, UndefinedVrsOfTheDataSetAreWalkedAsUnWithA32BitLengthAsGdcm
 // reading it: the walker walks it as fragments too, whose lengths must be defined.
 TEST(RealWorldDicom, NestedEncapsulatedPixelDataIsWalkedAsFragmentsAsGdcmReadsIt) {
   TempDir dir;
-  write_series(dir.path(), "1.2.826.0.1.3680043.2.1143.79");
-  fs::path slice;
-  for (const fs::directory_entry& e : fs::directory_iterator(dir.path())) slice = e.path();
+  const fs::path slice = one_slice_of_a_series(dir.path(), "1.2.826.0.1.3680043.2.1143.79");
   const std::string bytes = slurp(slice);
   const std::size_t at = bytes.find(std::string("\x20\x00\x0D\x00" "UI", 6));  // StudyInstanceUID
   ASSERT_NE(at, std::string::npos);
